@@ -1,0 +1,5 @@
+"""``python -m motionref``: the command line."""
+
+from motionref.cli import main
+
+main()

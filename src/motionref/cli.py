@@ -1,0 +1,254 @@
+"""The ``motionref`` command line: a thin typer layer over the library.
+
+Exit codes everywhere: 0 ok, 1 findings (or skipped motions), 2 usage or I/O error.
+Machine-readable output (``--json``) goes to stdout alone; messages and progress go to stderr.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any, NoReturn, TypeVar
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from motionref.io.folder import MotionFormatError, MotionIOError
+from motionref.io.safe_pickle import PickleLoadError, UnsafePickleError
+from motionref.motion import FPS
+
+app = typer.Typer(
+    name="motionref",
+    help="Reference motions for the SONIC G1 deployment stack (29 joints, 50 Hz): "
+    "validate, inspect, convert, compute kinematics.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+err = Console(stderr=True)
+out = Console()
+
+T = TypeVar("T")
+
+USER_ERRORS: tuple[type[BaseException], ...] = (
+    MotionIOError,
+    MotionFormatError,
+    UnsafePickleError,
+    PickleLoadError,
+    FileNotFoundError,
+    NotADirectoryError,
+    IsADirectoryError,
+    PermissionError,
+    ValueError,
+)
+
+
+def fail(message: str, code: int = 2) -> NoReturn:
+    err.print(f"[bold red]error:[/] {message}", highlight=False)
+    raise typer.Exit(code)
+
+
+def run_user(fn: Callable[[], T]) -> T:
+    """Run ``fn``; a user mistake (bad path, bad file) becomes a message and exit 2, not a traceback."""
+    try:
+        return fn()
+    except USER_ERRORS as exc:
+        fail(str(exc))
+
+
+@contextmanager
+def progress_bar(total: int, label: str) -> Iterator[Callable[[str], None]]:
+    """A rich progress bar on stderr; yields ``advance(name)``. Hidden for tiny jobs."""
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        TextColumn("{task.fields[item]}"),
+        console=err,
+        transient=True,
+        disable=total < 2,
+    ) as progress:
+        task = progress.add_task(label, total=total, item="")
+
+        def advance(name: str) -> None:
+            progress.update(task, advance=1, item=name)
+
+        yield advance
+
+
+def print_json(data: Any) -> None:
+    sys.stdout.write(json.dumps(data, indent=1, allow_nan=False, default=_json_default) + "\n")
+    sys.stdout.flush()
+
+
+def _json_default(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"not JSON serializable: {type(value).__name__}")
+
+
+def require_dir(path: Path) -> Path:
+    if not path.exists():
+        fail(f"{path}: no such directory")
+    if not path.is_dir():
+        fail(f"{path}: not a directory")
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# validate / info
+# ---------------------------------------------------------------------------------------------
+
+
+@app.command()
+def validate(
+    path: Annotated[Path, typer.Argument(help="A dataset folder (one motion per subfolder) or one motion folder.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")] = False,
+) -> None:
+    """Predict the C++ reader's verdict for every motion, then list what it lets through.
+
+    `compatible` = the deployment stack loads the motion (with the shapes shown); `errors` =
+    damage a careful reader refuses (NaN, shifted rows, missing header, non-unit quaternions...).
+    Exit 0 when every motion is compatible and error-free, 1 otherwise, 2 for a bad path.
+    """
+    from motionref.validate import validate as run_validate
+
+    require_dir(path)
+    reports = run_user(lambda: run_validate(path))
+    if as_json:
+        print_json({"motions": [r.to_json() for r in reports]})
+    else:
+        _print_validate_table(path, reports)
+    raise typer.Exit(0 if all(r.ok for r in reports) else 1)
+
+
+def _print_validate_table(path: Path, reports: list[Any]) -> None:
+    table = Table(title=f"{path} — {len(reports)} motion(s)", title_justify="left")
+    table.add_column("motion", overflow="fold", min_width=12)
+    table.add_column("C++ reader")
+    table.add_column("frames", justify="right")
+    table.add_column("duration", justify="right")
+    table.add_column("errors", justify="right")
+    table.add_column("warnings", justify="right")
+    table.add_column("first reasons", overflow="fold")
+    for r in reports:
+        v = r.verdict
+        verdict = "[green]loads[/]" if v.compatible else "[red]skips[/]"
+        frames = str(v.frames) if v.compatible else "-"
+        duration = f"{v.frames / FPS:.2f} s" if v.compatible and v.frames and v.frames > 0 else "-"
+        reasons = "; ".join(f"{f.code} ({f.where()})" if f.where() else f.code for f in (r.errors or r.warnings)[:2])
+        table.add_row(r.name, verdict, frames, duration,
+                      f"[red]{len(r.errors)}[/]" if r.errors else "0",
+                      f"[yellow]{len(r.warnings)}[/]" if r.warnings else "0",
+                      reasons)
+    out.print(table)
+    bad = sum(not r.ok for r in reports)
+    if bad:
+        out.print(f"[red]{bad} motion(s) with errors or skipped by the C++ reader[/]")
+    else:
+        out.print("[green]all motions load and have no errors[/]")
+
+
+@app.command()
+def info(
+    path: Annotated[Path, typer.Argument(help="A dataset folder or one motion folder.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")] = False,
+) -> None:
+    """Per motion: frames, duration at 50 Hz, joints, bodies, files."""
+    from motionref.io.folder import discover_motions, is_motion_folder, scan_folder
+    from motionref.validate.compat import reader_verdict
+
+    require_dir(path)
+    folders = [path] if is_motion_folder(path) else run_user(lambda: discover_motions(path))
+    rows = []
+    for folder in folders:
+        scan = run_user(lambda folder=folder: scan_folder(folder))
+        v = reader_verdict(scan)
+        files = sorted(p.name for p in folder.iterdir() if p.is_file())
+        rows.append({
+            "name": folder.name,
+            "compatible": v.compatible,
+            "frames": v.frames if v.compatible else None,
+            "duration_s": (v.frames / FPS) if v.compatible and v.frames and v.frames > 0 else None,
+            "joints": v.joints,
+            "bodies": v.bodies,
+            "body_quaternions": v.body_quaternions,
+            "body_part_indexes": v.body_part_indexes if v.compatible else [],
+            "files": files,
+        })
+    if as_json:
+        print_json({"motions": rows})
+        return
+    table = Table(title=f"{path} — {len(rows)} motion(s)", title_justify="left")
+    for col, just in (("motion", "left"), ("frames", "right"), ("duration", "right"), ("joints", "right"),
+                      ("bodies", "right"), ("quats", "right"), ("files", "left")):
+        table.add_column(col, justify=just, overflow="fold")  # type: ignore[arg-type]
+    for r in rows:
+        table.add_row(r["name"], "-" if r["frames"] is None else str(r["frames"]),
+                      "-" if r["duration_s"] is None else f"{r['duration_s']:.2f} s",
+                      str(r["joints"]), str(r["bodies"]), str(r["body_quaternions"]), " ".join(r["files"]))
+    out.print(table)
+
+
+# ---------------------------------------------------------------------------------------------
+# convert
+# ---------------------------------------------------------------------------------------------
+
+
+@app.command()
+def convert(
+    input: Annotated[Path, typer.Argument(help="The input file (an upstream joblib .pkl).")],
+    output: Annotated[Path | None, typer.Argument(help="Output dataset folder (default: next to the input, named after it).")] = None,
+    source_format: Annotated[str, typer.Option("--from", help="Input format: auto or sonic-pkl.")] = "auto",
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing motion folders.")] = False,
+    precision: Annotated[int, typer.Option("--precision", min=0, max=17, help="Decimals per value (6 = upstream; 17 = exact).")] = 6,
+    allow_unsafe_pickle: Annotated[bool, typer.Option("--allow-unsafe-pickle", help="Load pickles with joblib (runs any code in the file). Only for files you trust.")] = False,
+    rename_unsafe: Annotated[bool, typer.Option("--rename-unsafe", help="Map unsafe motion names to safe folder names instead of skipping them.")] = False,
+) -> None:
+    """Convert motions into the format (byte-identical to the upstream converter for its pickles)."""
+    from motionref.sources.sonic_pkl import SourceError, convert_sonic_pickle
+
+    if not input.exists():
+        fail(f"{input}: no such file")
+    if source_format not in ("auto", "sonic-pkl"):
+        fail(f"unknown --from {source_format!r} (known: auto, sonic-pkl)")
+    err.print(f"format: sonic-pkl (upstream joblib pickle){' (detected)' if source_format == 'auto' else ''}")
+    if allow_unsafe_pickle:
+        err.print("[yellow]warning:[/] --allow-unsafe-pickle: code inside the pickle can run")
+
+    def run() -> Any:
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return convert_sonic_pickle(input, output, precision=precision, force=force,
+                                        allow_unsafe=allow_unsafe_pickle, rename_unsafe=rename_unsafe)
+
+    try:
+        result = run()
+    except SourceError as exc:
+        fail(str(exc))
+    except USER_ERRORS as exc:
+        fail(str(exc))
+    for w in result.warnings:
+        err.print(f"[yellow]warning:[/] {w}", highlight=False)
+    for name, why in result.skipped.items():
+        err.print(f"[red]skipped[/] {name!r}: {why}", highlight=False)
+    err.print(f"wrote {len(result.written)} motion(s) to {result.output}"
+              + (f", skipped {len(result.skipped)}" if result.skipped else ""))
+    raise typer.Exit(1 if result.skipped else 0)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()
+
+
+if __name__ == "__main__":
+    main()

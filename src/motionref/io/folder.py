@@ -1,0 +1,310 @@
+"""Motion folders and datasets on disk: discovery, reading, atomic writing."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import uuid
+from collections.abc import Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from motionref.io.layout import CSV_SPECS, INFO_FILE, METADATA_FILE, SUMMARY_FILE, CsvSpec
+from motionref.io.metadata import (
+    Metadata,
+    format_info,
+    format_metadata,
+    format_summary,
+    read_metadata,
+)
+from motionref.io.table import Table, format_table, read_table
+from motionref.motion import Motion
+from motionref.findings import Finding
+
+
+class MotionIOError(OSError):
+    """A path that cannot be read or written (missing, not a folder, exists without force)."""
+
+
+class MotionFormatError(ValueError):
+    """A motion folder whose files cannot be turned into arrays; ``findings`` say where."""
+
+    def __init__(self, folder: Path, findings: list[Finding]):
+        self.folder = folder
+        self.findings = findings
+        first = "; ".join(str(f) for f in findings[:3])
+        more = f" (+{len(findings) - 3} more)" if len(findings) > 3 else ""
+        super().__init__(f"{folder}: {first}{more}")
+
+
+# ---------------------------------------------------------------------------------------------
+# discovery
+# ---------------------------------------------------------------------------------------------
+
+
+def discover_motions(dataset: str | os.PathLike[str]) -> list[Path]:
+    """Motion folders of a dataset as the C++ reader finds them, sorted by name.
+
+    Every directory directly under ``dataset`` is a motion, except names starting with ``.`` and a
+    directory named ``motion_summary.txt``; files are ignored.
+    """
+    root = Path(dataset)
+    if not root.exists():
+        raise MotionIOError(f"{root}: no such file or directory")
+    if not root.is_dir():
+        raise MotionIOError(f"{root}: not a directory")
+    names = []
+    with os.scandir(root) as entries:
+        for entry in entries:
+            if entry.name.startswith(".") or entry.name == SUMMARY_FILE:
+                continue
+            if entry.is_dir():  # follows symlinks, like std::filesystem::directory_entry::is_directory
+                names.append(entry.name)
+    return [root / n for n in sorted(names)]
+
+
+def is_motion_folder(path: Path) -> bool:
+    """True when ``path`` holds at least one file of the format (so it is one motion, not a dataset)."""
+    return path.is_dir() and any((path / s.filename).is_file() for s in CSV_SPECS)
+
+
+# ---------------------------------------------------------------------------------------------
+# reading
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class FolderScan:
+    """Every file of one motion folder, parsed: the raw material for loading and validation.
+
+    ``tables`` maps a CSV file name to its `Table`, or to None when the file exists but cannot be
+    read (the finding says why). Absent files are absent from the dict.
+    """
+
+    folder: Path
+    tables: dict[str, Table | None] = field(default_factory=dict)
+    metadata: Metadata | None = None
+    findings: list[Finding] = field(default_factory=list)
+
+    @property
+    def name(self) -> str:
+        return self.folder.name
+
+
+def scan_folder(folder: str | os.PathLike[str]) -> FolderScan:
+    """Read and parse every file of a motion folder (no validation beyond parsing)."""
+    folder = Path(folder)
+    scan = FolderScan(folder)
+    for spec in CSV_SPECS:
+        path = folder / spec.filename
+        if not path.exists():
+            continue
+        try:
+            scan.tables[spec.filename] = read_table(path)
+        except OSError as exc:
+            scan.tables[spec.filename] = None
+            scan.findings.append(Finding("unreadable_file", spec.filename, None, None, f"cannot read: {exc.strerror or exc}"))
+    meta_path = folder / METADATA_FILE
+    if meta_path.exists():
+        try:
+            scan.metadata = read_metadata(meta_path)
+        except OSError as exc:
+            scan.findings.append(Finding("unreadable_file", METADATA_FILE, None, None, f"cannot read: {exc.strerror or exc}"))
+    return scan
+
+
+def motion_from_scan(scan: FolderScan, fps: float = 50.0) -> Motion:
+    """Build a `Motion` from a scan; raises `MotionFormatError` when arrays cannot be formed."""
+    problems: list[Finding] = [f for f in scan.findings if f.severity == "error"]
+    arrays: dict[str, np.ndarray] = {}
+    for spec in CSV_SPECS:
+        if spec.filename not in scan.tables:
+            continue
+        table = scan.tables[spec.filename]
+        if table is None:
+            continue
+        blocking = [f for f in table.findings if f.severity == "error" and f.code not in ("non_finite",)]
+        if blocking or table.values is None:
+            problems.extend(blocking or [Finding("ragged_row", spec.filename, None, None, "rows differ in length")])
+            continue
+        values = table.values
+        if spec.width is not None:
+            if values.shape[1] % spec.width:
+                problems.append(Finding("bad_column_count", spec.filename, 1, None,
+                                        f"{values.shape[1]} columns is not a multiple of {spec.width}"))
+                continue
+            values = values.reshape(values.shape[0], values.shape[1] // spec.width, spec.width)
+        arrays[spec.field] = values
+    frames = {name: a.shape[0] for name, a in arrays.items()}
+    if len(set(frames.values())) > 1:
+        detail = ", ".join(f"{n}: {t}" for n, t in frames.items())
+        problems.append(Finding("frame_count_mismatch", None, None, None, f"files disagree on the frame count ({detail})"))
+    if problems:
+        raise MotionFormatError(scan.folder, problems)
+    indexes = None
+    if scan.metadata is not None and scan.metadata.indexes is not None:
+        indexes = scan.metadata.indexes
+    return Motion(name=scan.name, fps=fps, body_indexes=indexes, **arrays)
+
+
+def load_motion(folder: str | os.PathLike[str]) -> Motion:
+    """Load one motion folder into a `Motion` (arrays float64; IsaacLab joint order as stored).
+
+    Raises `MotionIOError` for a missing folder and `MotionFormatError` (with findings naming
+    file, line and column) when a file cannot be parsed strictly. NaN cells load as NaN; use
+    `motionref.validate` to find them.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise MotionIOError(f"{folder}: {'not a directory' if folder.exists() else 'no such directory'}")
+    return motion_from_scan(scan_folder(folder))
+
+
+def iter_dataset(dataset: str | os.PathLike[str], workers: int = 4) -> Iterator[Motion | MotionFormatError]:
+    """Yield each motion of a dataset in name order (or the error it raised), reading in parallel."""
+    folders = discover_motions(dataset)
+
+    def _one(folder: Path) -> Motion | MotionFormatError:
+        try:
+            return motion_from_scan(scan_folder(folder))
+        except MotionFormatError as exc:
+            return exc
+
+    if workers <= 1 or len(folders) < 2:
+        yield from map(_one, folders)
+        return
+    with ThreadPoolExecutor(max_workers=workers) as pool:  # pyarrow kernels release the GIL
+        yield from pool.map(_one, folders)
+
+
+def load_dataset(dataset: str | os.PathLike[str], *, skip_invalid: bool = False, workers: int = 4) -> list[Motion]:
+    """All motions of a dataset folder, sorted by name.
+
+    A folder that cannot be parsed raises `MotionFormatError`, or is left out with
+    ``skip_invalid=True`` (as the C++ reader skips it).
+    """
+    motions: list[Motion] = []
+    for item in iter_dataset(dataset, workers=workers):
+        if isinstance(item, MotionFormatError):
+            if skip_invalid:
+                continue
+            raise item
+        motions.append(item)
+    return motions
+
+
+# ---------------------------------------------------------------------------------------------
+# writing
+# ---------------------------------------------------------------------------------------------
+
+
+def motion_files(motion: Motion, precision: int = 6) -> dict[str, bytes]:
+    """The files of a motion folder as bytes, by file name (CSVs, metadata.txt, info.txt)."""
+    files: dict[str, bytes] = {}
+    arrays = motion.arrays()
+    for spec in CSV_SPECS:
+        if spec.field not in arrays:
+            continue
+        files[spec.filename] = _csv_bytes(spec, arrays[spec.field], precision)
+    files[METADATA_FILE] = format_metadata(motion.name, motion.body_indexes, motion.frames, arrays).encode()
+    extra = {"fps": motion.fps, **{k: v for k, v in motion.info.items()}}
+    files[INFO_FILE] = format_info(motion.name, arrays, extra).encode()
+    return files
+
+
+def _csv_bytes(spec: CsvSpec, array: np.ndarray, precision: int) -> bytes:
+    frames = array.shape[0]
+    if spec.width is None:
+        entries = array.shape[1]
+        flat = array
+    else:
+        entries = array.shape[1]
+        flat = array.reshape(frames, -1)
+    return format_table(spec.header(entries), flat, precision)
+
+
+@contextmanager
+def atomic_folder(target: Path, *, force: bool = False) -> Iterator[Path]:
+    """Yield a temporary folder next to ``target``; on success it replaces ``target`` in one rename.
+
+    On any exception the temporary folder is removed and ``target`` is untouched. Without
+    ``force``, an existing ``target`` raises `MotionIOError`.
+    """
+    target = Path(target)
+    if target.exists() and not force:
+        raise MotionIOError(f"{target}: already exists (use --force / force=True to overwrite)")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name[:40]}.tmp-", dir=target.parent))
+    try:
+        yield tmp
+        if target.exists():
+            trash = target.parent / f".{target.name[:40]}.old-{uuid.uuid4().hex[:8]}"
+            os.rename(target, trash)
+            try:
+                os.rename(tmp, target)
+            except BaseException:
+                os.rename(trash, target)
+                raise
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.rename(tmp, target)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def write_files_atomically(target: Path, files: dict[str, bytes], *, force: bool = False) -> Path:
+    """Write a folder of files atomically (temp folder in the same parent, then rename)."""
+    with atomic_folder(target, force=force) as tmp:
+        for name, data in files.items():
+            with open(tmp / name, "wb") as fh:
+                fh.write(data)
+    return target
+
+
+def write_file_atomically(path: Path, data: bytes) -> None:
+    """Write one file via a temp file in the same folder and ``os.replace``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.tmp-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_motion(motion: Motion, folder: str | os.PathLike[str], precision: int = 6, *, force: bool = False) -> Path:
+    """Write ``motion`` as a motion folder, atomically.
+
+    Values are formatted like ``f"{v:.6f}"`` (``precision`` decimals; 17 or more = exact
+    round-trip). An existing folder is only replaced with ``force=True``.
+    """
+    return write_files_atomically(Path(folder), motion_files(motion, precision), force=force)
+
+
+def save_dataset(
+    motions: Iterable[Motion],
+    dataset: str | os.PathLike[str],
+    precision: int = 6,
+    *,
+    force: bool = False,
+    summary: bool = True,
+) -> list[Path]:
+    """Write motions as folders of ``dataset`` (one atomic folder each) and ``motion_summary.txt``."""
+    root = Path(dataset)
+    root.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    entries: list[tuple[str, int, int, int]] = []
+    for motion in motions:
+        written.append(save_motion(motion, root / motion.name, precision, force=force))
+        entries.append((motion.name, motion.frames, motion.num_joints, motion.num_bodies))
+    if summary:
+        write_file_atomically(root / SUMMARY_FILE, format_summary(entries).encode())
+    return written

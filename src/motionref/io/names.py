@@ -1,0 +1,61 @@
+"""Motion names that become folder names: checked so nothing is written outside the output."""
+
+from __future__ import annotations
+
+import hashlib
+import re
+
+MAX_NAME_BYTES = 255
+
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
+class UnsafeNameError(ValueError):
+    """A motion name that is not a safe single folder name."""
+
+
+def name_problem(name: str) -> str | None:
+    """Why ``name`` is not a safe folder name (None when it is)."""
+    if name == "":
+        return "the name is empty"
+    if "/" in name or "\\" in name:
+        return "the name contains a path separator"
+    if name in (".", ".."):
+        return "the name is a relative path component"
+    if name.startswith("."):
+        return "the name starts with a dot (hidden; the stack's reader skips it)"
+    if _CONTROL.search(name):
+        return "the name contains control characters"
+    if len(name.encode("utf-8", errors="surrogateescape")) > MAX_NAME_BYTES:
+        return f"the name is longer than {MAX_NAME_BYTES} bytes"
+    if name == "motion_summary.txt":
+        return "the name is reserved (the reader skips a folder of that name)"
+    return None
+
+
+def safe_name(name: str) -> str:
+    """A safe folder name derived from ``name`` (separators and control characters to '_')."""
+    fixed = _CONTROL.sub("_", name.replace("/", "_").replace("\\", "_")).lstrip(".")
+    if fixed in ("", "motion_summary.txt"):
+        fixed = "motion_" + hashlib.sha1(name.encode("utf-8", "surrogateescape")).hexdigest()[:8]
+    encoded = fixed.encode("utf-8", errors="surrogateescape")
+    if len(encoded) > MAX_NAME_BYTES:
+        digest = hashlib.sha1(encoded).hexdigest()[:8]
+        fixed = encoded[: MAX_NAME_BYTES - 9].decode("utf-8", errors="ignore") + "_" + digest
+    return fixed
+
+
+def check_motion_name(name: str, *, rename: bool = False, taken: set[str] | None = None) -> str:
+    """Return the folder name for motion ``name``; raise `UnsafeNameError` unless ``rename``."""
+    problem = name_problem(name)
+    if problem is None:
+        return name
+    if not rename:
+        raise UnsafeNameError(f"unsafe motion name {name!r}: {problem} (use --rename-unsafe to map it)")
+    candidate = safe_name(name)
+    taken = taken or set()
+    base, i = candidate, 1
+    while candidate in taken:
+        i += 1
+        candidate = f"{base[: MAX_NAME_BYTES - 8]}_{i}"
+    return candidate

@@ -1,0 +1,118 @@
+"""Loading pickles (joblib or plain, compressed or not) without running code from the file.
+
+A pickle names the callables it wants called while loading; a hostile one names ``os.system``.
+`load_pickle` resolves only the classes real motion pickles need (numpy arrays, dtypes and
+scalars, joblib's array wrapper, builtin containers and numbers) and refuses anything else
+*before* calling it, naming the class. ``allow_unsafe=True`` falls back to ``joblib.load``.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import warnings
+from pathlib import Path
+from typing import Any
+
+import joblib
+from joblib.numpy_pickle import NumpyArrayWrapper, NumpyUnpickler
+from joblib.numpy_pickle_compat import NDArrayWrapper
+from joblib.numpy_pickle_utils import _validate_fileobject_and_memmap
+
+ALLOWED_GLOBALS: frozenset[tuple[str, str]] = frozenset(
+    {
+        # numpy arrays, dtypes and scalars as numpy pickles them (numpy 1.x and 2.x module paths)
+        ("numpy.core.multiarray", "_reconstruct"),
+        ("numpy._core.multiarray", "_reconstruct"),
+        ("numpy.core.multiarray", "scalar"),
+        ("numpy._core.multiarray", "scalar"),
+        ("numpy", "ndarray"),
+        ("numpy", "dtype"),
+        ("numpy.core.numeric", "_frombuffer"),
+        ("numpy._core.numeric", "_frombuffer"),
+        # joblib writes arrays as this wrapper followed by the raw bytes
+        ("joblib.numpy_pickle", "NumpyArrayWrapper"),
+        # protocol 2 pickles encode bytes with this pure function
+        ("_codecs", "encode"),
+        # builtin containers and numbers
+        ("builtins", "dict"),
+        ("builtins", "list"),
+        ("builtins", "tuple"),
+        ("builtins", "set"),
+        ("builtins", "frozenset"),
+        ("builtins", "int"),
+        ("builtins", "float"),
+        ("builtins", "complex"),
+        ("builtins", "bool"),
+        ("builtins", "str"),
+        ("builtins", "bytes"),
+        ("builtins", "bytearray"),
+        ("builtins", "slice"),
+        ("collections", "OrderedDict"),
+    }
+)
+"""(module, name) pairs a motion pickle may reference. Each is a data constructor, not a callable
+that touches the file system, the network or the interpreter."""
+
+
+class UnsafePickleError(ValueError):
+    """The pickle references a class outside `ALLOWED_GLOBALS`; nothing from it was run."""
+
+
+class PickleLoadError(ValueError):
+    """The file is not a readable pickle."""
+
+
+class _RestrictedUnpickler(NumpyUnpickler):
+    dispatch = NumpyUnpickler.dispatch.copy()
+
+    def find_class(self, module: str, name: str) -> Any:
+        if (module, name) not in ALLOWED_GLOBALS:
+            raise UnsafePickleError(
+                f"{self.filename or 'pickle'}: refuses to load {module}.{name} "
+                "(a pickle can run code while loading; only numpy arrays and builtin containers are "
+                "allowed). If you trust this file, pass --allow-unsafe-pickle."
+            )
+        return super().find_class(module, name)
+
+    def load_build(self) -> None:
+        pickle._Unpickler.load_build(self)  # type: ignore[attr-defined]
+        top = self.stack[-1]
+        if isinstance(top, NDArrayWrapper):
+            raise UnsafePickleError(f"{self.filename}: joblib < 0.10 companion-file format is not supported")
+        if isinstance(top, NumpyArrayWrapper):
+            if top.dtype.hasobject:
+                # joblib reads object arrays with an unrestricted pickle.load: refuse them
+                raise UnsafePickleError(f"{self.filename}: object arrays are refused (they can run code)")
+            wrapper = self.stack.pop()
+            self.stack.append(wrapper.read(self, self.ensure_native_byte_order))
+
+    dispatch[pickle.BUILD[0]] = load_build
+
+
+def load_pickle(path: str | os.PathLike[str], *, allow_unsafe: bool = False) -> Any:
+    """Load a joblib or plain pickle, safely unless ``allow_unsafe``.
+
+    Raises `UnsafePickleError` for a forbidden class, `PickleLoadError` for a file that is not a
+    pickle, `FileNotFoundError` for a missing path.
+    """
+    path = Path(path)
+    if allow_unsafe:
+        warnings.warn(f"{path}: loading with --allow-unsafe-pickle: code in the file can run", stacklevel=2)
+        try:
+            return joblib.load(path)
+        except (pickle.UnpicklingError, EOFError, ValueError, TypeError, KeyError, IndexError) as exc:
+            raise PickleLoadError(f"{path}: not a readable pickle ({exc})") from exc
+    with open(path, "rb") as fh:
+        try:
+            with _validate_fileobject_and_memmap(fh, str(path), None) as (fobj, _):
+                if isinstance(fobj, str):
+                    raise PickleLoadError(f"{path}: joblib < 0.10 format is not supported")
+                return _RestrictedUnpickler(str(path), fobj, True).load()
+        except UnsafePickleError:
+            raise
+        except PickleLoadError:
+            raise
+        except (pickle.UnpicklingError, EOFError, ValueError, TypeError, KeyError, IndexError,
+                AttributeError, OSError, MemoryError, OverflowError, UnicodeDecodeError) as exc:
+            raise PickleLoadError(f"{path}: not a readable pickle ({type(exc).__name__}: {exc})") from exc

@@ -1,0 +1,262 @@
+"""Load the G1 MuJoCo model and extract the kinematic tree the FK runs on.
+
+`load_model()` returns the bundled model (``assets/g1_29dof.xml``: the SONIC G1 kinematics with
+primitive geoms, a floor and a light) or a user MJCF. `KinematicTree.from_model()` turns any
+compiled model holding the 29 G1 joints into plain arrays, indexed by IsaacLab body index, so
+`motionref.robot.kinematics` works for the bundled and for user models alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from motionref import quat
+from motionref.robot import g1
+
+BUNDLED_MODEL_PATH = Path(__file__).resolve().parent / "assets" / "g1_29dof.xml"
+"""The MJCF shipped with motionref (no external files)."""
+
+
+class ModelError(ValueError):
+    """A model cannot be loaded or lacks what motionref needs (the 29 G1 hinge joints)."""
+
+
+# ---- loading -----------------------------------------------------------------------------------
+def _missing_mesh_files(spec: mujoco.MjSpec) -> list[str]:
+    base = Path(spec.modelfiledir or ".")
+    mesh_dir = Path(spec.meshdir or "")
+    if not mesh_dir.is_absolute():
+        mesh_dir = base / mesh_dir
+    missing = []
+    for mesh in spec.meshes:
+        if not mesh.file:
+            continue
+        path = Path(mesh.file)
+        if not path.is_absolute():
+            path = mesh_dir / path
+        if not path.exists():
+            missing.append(mesh.name or mesh.file)
+    return missing
+
+
+def _strip_meshes(spec: mujoco.MjSpec, mesh_names: set[str]) -> None:
+    """Delete the named meshes and every geom that uses one of them."""
+    for geom in list(spec.geoms):
+        if geom.type == mujoco.mjtGeom.mjGEOM_MESH and geom.meshname in mesh_names:
+            spec.delete(geom)
+    for mesh in list(spec.meshes):
+        if (mesh.name or mesh.file) in mesh_names:
+            spec.delete(mesh)
+
+
+def check_joints(model: mujoco.MjModel) -> None:
+    """Raise `ModelError` unless the model has the 29 G1 joints, as hinges, by MJCF name."""
+    missing = []
+    not_hinge = []
+    for name in g1.MJCF_JOINT_NAMES_MUJOCO:
+        joint_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if joint_id < 0:
+            missing.append(name)
+        elif model.jnt_type[joint_id] != mujoco.mjtJoint.mjJNT_HINGE:
+            not_hinge.append(name)
+    if missing:
+        raise ModelError(
+            f"the model lacks {len(missing)} of the 29 G1 joints: {', '.join(missing)} "
+            "(expected MJCF joint names like 'left_hip_pitch_joint')"
+        )
+    if not_hinge:
+        raise ModelError(f"these G1 joints are not hinge joints: {', '.join(not_hinge)}")
+
+
+def load_model(path: str | Path | None = None) -> mujoco.MjModel:
+    """Compile an MJCF: the bundled G1 model by default, else the user file at ``path``.
+
+    For a user file whose mesh files are missing, the geoms using those meshes (and the meshes)
+    are removed before compiling; kinematics do not depend on them. Raises `ModelError` when the
+    file does not exist, does not compile, or lacks one of the 29 G1 joints.
+    """
+    if path is None:
+        model = mujoco.MjModel.from_xml_path(str(BUNDLED_MODEL_PATH))
+        check_joints(model)
+        return model
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"model file not found: {path}")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+        missing = _missing_mesh_files(spec)
+        if missing:
+            _strip_meshes(spec, set(missing))
+        model = spec.compile()
+    except ModelError:
+        raise
+    except Exception as error:  # mujoco raises ValueError with the parser's / compiler's message
+        raise ModelError(f"cannot load model {path}: {error}") from error
+    check_joints(model)
+    return model
+
+
+# ---- kinematic tree ------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class KinematicTree:
+    """The G1 kinematic tree as plain arrays, indexed by IsaacLab body index (0 = root, 30 bodies).
+
+    Body b > 0 turns about its hinge by the angle in IsaacLab joint column
+    ``joint_index_isaaclab[b]`` (= b - 1). Its world pose, as the deployment stack and MuJoCo
+    compute it::
+
+        pos[b]  = pos[parent] + rotate(quat[parent], offset_pos[b])
+        quat[b] = quat[parent] * rest_quat[b] * axis_angle(joint_axis[b], angle)
+
+    Attributes:
+        body_names: link names (the model's).
+        parent: (30,) parent body index, -1 for the root.
+        offset_pos: (30, 3) body origin in the parent body frame (m); root: zeros.
+        rest_quat: (30, 4) body orientation in the parent frame at zero angle (w, x, y, z).
+        joint_axis: (30, 3) unit hinge axis in the body frame; root: zeros.
+        joint_index_isaaclab: (30,) IsaacLab joint column moving each body, -1 for the root.
+        model_body_ids: (30,) body ids in the MuJoCo model the tree came from.
+    """
+
+    body_names: tuple[str, ...]
+    parent: np.ndarray
+    offset_pos: np.ndarray
+    rest_quat: np.ndarray
+    joint_axis: np.ndarray
+    joint_index_isaaclab: np.ndarray
+    model_body_ids: np.ndarray
+
+    @property
+    def num_bodies(self) -> int:
+        return len(self.body_names)
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel) -> KinematicTree:
+        """Extract the tree from a compiled model holding the 29 G1 hinge joints.
+
+        Bodies without joints between two G1 bodies are folded into the child's offset and rest
+        rotation. Raises `ModelError` for a missing joint, a hinge with a non-zero anchor (the
+        stack's FK ignores anchors), several joints on one G1 body, or a moving body between the
+        root and a G1 body.
+        """
+        check_joints(model)
+        joint_ids = [
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in g1.MJCF_JOINT_NAMES_ISAACLAB
+        ]
+        body_ids_joint = [int(model.jnt_bodyid[j]) for j in joint_ids]
+        for name, joint_id in zip(g1.MJCF_JOINT_NAMES_ISAACLAB, joint_ids, strict=True):
+            body = int(model.jnt_bodyid[joint_id])
+            if model.body_jntnum[body] != 1:
+                raise ModelError(
+                    f"body {model.body(body).name!r} of joint {name!r} has "
+                    f"{model.body_jntnum[body]} joints; motionref's FK needs exactly one"
+                )
+            if np.any(np.abs(model.jnt_pos[joint_id]) > 1e-12):
+                raise ModelError(
+                    f"joint {name!r} has a non-zero anchor {model.jnt_pos[joint_id].tolist()}; "
+                    "the deployment stack's FK assumes hinges at the body origin"
+                )
+
+        root_id = _root_body(model, body_ids_joint)
+        body_ids = [root_id, *body_ids_joint]
+        index_of = {b: i for i, b in enumerate(body_ids)}
+        n = len(body_ids)
+        parent = np.full(n, -1, dtype=np.intp)
+        offset_pos = np.zeros((n, 3))
+        rest_quat = np.tile(quat.IDENTITY, (n, 1))
+        joint_axis = np.zeros((n, 3))
+        for i in range(1, n):
+            body = body_ids[i]
+            pos = model.body_pos[body].copy()
+            rot = model.body_quat[body].copy()
+            ancestor = int(model.body_parentid[body])
+            # Fold bodies without joints (fixed frames) into the offset.
+            while ancestor not in index_of:
+                if ancestor == 0:
+                    raise ModelError(
+                        f"body {model.body(body).name!r} is not below the root body "
+                        f"{model.body(root_id).name!r}"
+                    )
+                if model.body_jntnum[ancestor] != 0:
+                    raise ModelError(
+                        f"body {model.body(ancestor).name!r} between {model.body(body).name!r} and "
+                        "its G1 parent has its own joint; not a G1 29-DoF tree"
+                    )
+                a_pos = model.body_pos[ancestor]
+                a_rot = model.body_quat[ancestor]
+                pos = a_pos + quat.rotate(a_rot, pos)
+                rot = quat.mul(a_rot, rot)
+                ancestor = int(model.body_parentid[ancestor])
+            parent[i] = index_of[ancestor]
+            offset_pos[i] = pos
+            rest_quat[i] = quat.normalize(rot)
+            axis = model.jnt_axis[joint_ids[i - 1]]
+            joint_axis[i] = axis / np.linalg.norm(axis)
+
+        joint_index = np.arange(-1, n - 1, dtype=np.intp)
+        arrays = [parent, offset_pos, rest_quat, joint_axis, joint_index]
+        ids = np.array(body_ids, dtype=np.intp)
+        for array in (*arrays, ids):
+            array.setflags(write=False)
+        names = tuple(model.body(b).name for b in body_ids)
+        return cls(names, parent, offset_pos, rest_quat, joint_axis, joint_index, ids)
+
+    def topological_order(self) -> list[int]:
+        """Body indexes with every parent before its children (root first)."""
+        order: list[int] = []
+        placed = np.zeros(self.num_bodies, dtype=bool)
+        while len(order) < self.num_bodies:
+            progressed = False
+            for b in range(self.num_bodies):
+                if not placed[b] and (self.parent[b] < 0 or placed[self.parent[b]]):
+                    order.append(b)
+                    placed[b] = True
+                    progressed = True
+            if not progressed:
+                raise ModelError("the kinematic tree has a cycle")
+        return order
+
+
+def _root_body(model: mujoco.MjModel, joint_bodies: list[int]) -> int:
+    """The root (pelvis) body: the one holding the free joint, else the one named pelvis."""
+    free = [
+        int(model.jnt_bodyid[j])
+        for j in range(model.njnt)
+        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE
+    ]
+    candidates = [b for b in free if _is_ancestor(model, b, joint_bodies)]
+    if candidates:
+        return candidates[0]
+    pelvis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, g1.ROOT_BODY_NAME)
+    if pelvis >= 0 and _is_ancestor(model, pelvis, joint_bodies):
+        return pelvis
+    raise ModelError(
+        "cannot find the root body: no body with a free joint (or named 'pelvis') above all 29 joints"
+    )
+
+
+def _is_ancestor(model: mujoco.MjModel, ancestor: int, bodies: list[int]) -> bool:
+    for body in bodies:
+        b = body
+        while b != ancestor and b != 0:
+            b = int(model.body_parentid[b])
+        if b != ancestor:
+            return False
+    return True
+
+
+@lru_cache(maxsize=1)
+def bundled_model() -> mujoco.MjModel:
+    """The bundled model, compiled once (do not modify it; call `load_model()` for a copy)."""
+    return load_model()
+
+
+@lru_cache(maxsize=1)
+def default_tree() -> KinematicTree:
+    """The kinematic tree of the bundled model (the SONIC G1 numbers)."""
+    return KinematicTree.from_model(bundled_model())

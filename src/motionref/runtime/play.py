@@ -1,0 +1,449 @@
+"""``motionref play DATASET``: the interactive (or scripted) 50 Hz playback loop.
+
+Interactive mode reads the keyboard in a raw-ish terminal mode (no line buffering, no echo; the
+terminal is restored on every exit path, Ctrl-C included), ticks the `Player` in real time at
+50 Hz with a fixed robot base orientation (``--base-quat``; there is no IMU here), and shows a
+live status line. Scripted mode (``--playback-input``) replays a session CSV headlessly, as fast
+as possible. Both can log observations (``--log-observations``), publish the ``g1_debug`` stream
+(``--zmq-out``), record played takes (``--record``) and record the input (``--record-input``).
+
+Exit codes: 0 done (O pressed, session finished), 2 bad arguments or inputs, 130 Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import select
+import sys
+import time
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import TextIO
+
+import numpy as np
+from rich.console import Console
+from rich.text import Text
+
+from motionref.motion import Motion
+from motionref.runtime import _fastquat as fq
+from motionref.runtime.observations import (
+    ObservationComputer,
+    ObservationDataError,
+    UnknownObservationError,
+)
+from motionref.runtime.player import KEYS, Player, TickState
+from motionref.runtime.recorder import Recorder
+from motionref.runtime.session import (
+    ObservationLog,
+    SessionFormatError,
+    SessionRow,
+    SessionWriter,
+    read_session,
+)
+
+RATE_HZ = 50.0
+"""The stack's control rate (Hz)."""
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+HELP_KEYS = "T play  R rewind  N/P next/prev  Q/E heading ±15°  I re-init heading  O quit"
+
+
+# ---- argument helpers ---------------------------------------------------------------------------
+def parse_base_quat(value: str | Sequence[float] | np.ndarray) -> fq.Quat:
+    """``"w,x,y,z"`` (or 4 numbers) -> a unit quaternion; ValueError when not 4 finite numbers."""
+    if isinstance(value, str):
+        parts = [p for p in value.replace(" ", ",").split(",") if p]
+        try:
+            numbers = [float(p) for p in parts]
+        except ValueError:
+            raise ValueError(f"--base-quat must be 4 numbers w,x,y,z, got {value!r}") from None
+    else:
+        numbers = [float(v) for v in value]
+    if len(numbers) != 4:
+        raise ValueError(f"--base-quat must be 4 numbers w,x,y,z, got {len(numbers)}")
+    q = fq.as_quat(numbers)
+    if math.sqrt(sum(v * v for v in q)) < 1e-9:
+        raise ValueError("--base-quat must not be the zero quaternion")
+    return fq.normalize(q)
+
+
+def parse_observation_names(value: str | Sequence[str] | None) -> list[str]:
+    """``"A,B"`` or a list of names -> a list of names (empty for None / "")."""
+    if value is None:
+        return []
+    items = value.split(",") if isinstance(value, str) else list(value)
+    out: list[str] = []
+    for item in items:
+        out.extend(p.strip() for p in str(item).split(",") if p.strip())
+    return out
+
+
+# ---- real-time pacing ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class JitterStats:
+    """Tick wake-up lateness against the ideal schedule (ms), over ``ticks`` ticks."""
+
+    ticks: int
+    p50_ms: float
+    p99_ms: float
+    max_ms: float
+    overruns: int
+
+    def __str__(self) -> str:
+        return (
+            f"{self.ticks} ticks, tick jitter p50 {self.p50_ms:.3f} ms, p99 {self.p99_ms:.3f} ms, "
+            f"max {self.max_ms:.3f} ms, {self.overruns} overruns"
+        )
+
+
+class Pacer:
+    """Fixed-rate scheduler: `wait` returns at ``start + k / rate_hz`` for tick k.
+
+    Sleeps until ``spin_s`` before the deadline, then spins on ``time.perf_counter`` (a
+    sub-millisecond wake-up without a real-time kernel). If a tick is more than one period late
+    the schedule restarts from now (counted as an overrun) instead of bursting to catch up.
+    """
+
+    def __init__(self, rate_hz: float = RATE_HZ, *, spin_s: float = 0.001) -> None:
+        if rate_hz <= 0:
+            raise ValueError(f"rate must be positive, got {rate_hz}")
+        self.period = 1.0 / rate_hz
+        self.spin_s = spin_s
+        self.lateness: list[float] = []
+        self.overruns = 0
+        self._next: float | None = None
+
+    def start(self) -> None:
+        """Make now the deadline of tick 0."""
+        self._next = time.perf_counter()
+
+    def wait(self) -> float:
+        """Block until the next tick's deadline; returns the wake-up lateness (s)."""
+        if self._next is None:
+            self.start()
+            assert self._next is not None
+            self.lateness.append(0.0)
+            return 0.0
+        self._next += self.period
+        remaining = self._next - time.perf_counter()
+        if remaining > self.spin_s:
+            time.sleep(remaining - self.spin_s)
+        now = time.perf_counter()
+        while now < self._next:
+            now = time.perf_counter()
+        late = now - self._next
+        self.lateness.append(late)
+        if late > self.period:
+            self.overruns += 1
+            self._next = now
+        return late
+
+    def stats(self) -> JitterStats:
+        """Percentiles of the lateness of every tick after the first."""
+        late = np.asarray(self.lateness[1:], dtype=np.float64) * 1e3
+        if late.size == 0:
+            return JitterStats(0, 0.0, 0.0, 0.0, self.overruns)
+        return JitterStats(
+            int(late.size),
+            float(np.percentile(late, 50)),
+            float(np.percentile(late, 99)),
+            float(late.max()),
+            self.overruns,
+        )
+
+
+# ---- terminal keyboard ---------------------------------------------------------------------------
+class RawKeyboard:
+    """Non-blocking single-key input from a terminal (context manager).
+
+    Turns off line buffering and echo (``tty.setcbreak``: Ctrl-C still raises
+    KeyboardInterrupt) and restores the saved terminal attributes on exit, whatever the cause.
+    """
+
+    def __init__(self, stream: TextIO | None = None) -> None:
+        self.stream = stream or sys.stdin
+        self.fd = self.stream.fileno()
+        self._saved: list | None = None
+
+    def __enter__(self) -> RawKeyboard:
+        import termios
+        import tty
+
+        self._saved = termios.tcgetattr(self.fd)
+        tty.setcbreak(self.fd)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import termios
+
+        if self._saved is not None:
+            termios.tcsetattr(self.fd, termios.TCSADRAIN, self._saved)
+            self._saved = None
+
+    def read(self) -> str:
+        """Every character typed since the last call ("" if none); never blocks."""
+        chunks: list[str] = []
+        while select.select([self.fd], [], [], 0)[0]:
+            data = os.read(self.fd, 64)
+            if not data:
+                break
+            chunks.append(data.decode("utf-8", errors="replace"))
+        return "".join(chunks)
+
+
+# ---- the loop core ---------------------------------------------------------------------------
+class PlaybackRuntime:
+    """One playback run: player, observations, and the optional outputs, ticked by `step`.
+
+    Args:
+        motions: the dataset.
+        observation_names: terms to compute each tick (needed for ``log``).
+        publisher: a `motionref.runtime.stream.DebugPublisher` (``g1_debug`` each tick).
+        recorder: a `Recorder` of the played takes.
+        input_writer: a `SessionWriter` recording the input (keys, base orientation) per tick.
+        log: an `ObservationLog` (state and observations per tick).
+    """
+
+    def __init__(
+        self,
+        motions: Sequence[Motion],
+        observation_names: Sequence[str] = (),
+        *,
+        publisher: object | None = None,
+        recorder: Recorder | None = None,
+        input_writer: SessionWriter | None = None,
+        log: ObservationLog | None = None,
+        warn_unknown_keys: bool = True,
+    ) -> None:
+        self.motions = list(motions)
+        self.player = Player(self.motions, warn_unknown_keys=warn_unknown_keys)
+        self.computer = ObservationComputer(self.motions, observation_names)
+        self.computer.check()
+        self.publisher = publisher
+        self.recorder = recorder
+        self.input_writer = input_writer
+        self.log = log
+        self.last_state: TickState | None = None
+
+    def step(self, keys: str, base_quat: Sequence[float] | np.ndarray) -> TickState | None:
+        """Press ``keys``, then tick; returns the tick's state, or None once O was pressed."""
+        player = self.player
+        if keys:
+            player.press(keys)
+        if self.input_writer is not None:
+            known = "".join(c.upper() for c in keys if c.upper() in KEYS)
+            self.input_writer.write(SessionRow(player.ticks, known, fq.as_quat(base_quat)))
+        if player.exit_requested:
+            return None
+        state = player.tick(base_quat)
+        motion = self.motions[state.motion_index]
+        if self.log is not None:
+            values = self.computer.compute(state) if self.computer.names else {}
+            self.log.append(state.motion_index, state.frame, state.playing, values)
+        if self.publisher is not None:
+            self.publisher.publish(motion, state)  # type: ignore[attr-defined]
+        if self.recorder is not None:
+            self.recorder.record(motion, state)
+        self.last_state = state
+        return state
+
+
+def status_text(player: Player, state: TickState | None, note: str = "") -> Text:
+    """The live status line: motion, frame/T, playing, delta heading, key help."""
+    motion = player.motion
+    frame = state.frame if state is not None else player.frame
+    playing = state.playing if state is not None else player.playing
+    text = Text()
+    text.append(f"{motion.name}", style="bold")
+    text.append(f" [{player.motion_index + 1}/{len(player.motions)}]  ")
+    text.append(f"frame {frame:>4}/{motion.frames}  ")
+    text.append("▶ playing" if playing else "■ stopped", style="green" if playing else "yellow")
+    text.append(f"  Δheading {math.degrees(player.delta_heading):+6.1f}°  ")
+    text.append(HELP_KEYS, style="dim")
+    if note:
+        text.append(f"  {note}", style="red")
+    return text
+
+
+def run_realtime(
+    runtime: PlaybackRuntime,
+    read_keys: Callable[[], str],
+    base_quat: fq.Quat,
+    *,
+    pacer: Pacer,
+    max_ticks: int | None = None,
+    on_status: Callable[[Text], None] | None = None,
+    status_every: int = 5,
+) -> None:
+    """Tick ``runtime`` at the pacer's rate until O is pressed or ``max_ticks`` ticks ran."""
+    pacer.start()
+    ticks = 0
+    note = ""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        while max_ticks is None or ticks < max_ticks:
+            pacer.wait()
+            keys = read_keys()
+            if "\x03" in keys:  # Ctrl-C delivered as a character
+                raise KeyboardInterrupt
+            state = runtime.step(keys, base_quat)
+            if state is None:
+                break
+            ticks += 1
+            if caught:
+                note = str(caught[-1].message)
+                caught.clear()
+            if on_status is not None and ticks % status_every == 0:
+                on_status(status_text(runtime.player, state, note))
+
+
+def _load(dataset_path: str | os.PathLike[str]) -> list[Motion]:
+    from motionref import io as mio
+
+    loader = getattr(mio, "load_dataset", None)
+    if loader is None:  # the package's public name not exported yet
+        from motionref.io.folder import load_dataset as loader  # type: ignore[no-redef]
+    return list(loader(dataset_path))
+
+
+@contextlib.contextmanager
+def _maybe_open(path: str | os.PathLike[str] | None) -> Iterator[TextIO | None]:
+    if path is None:
+        yield None
+        return
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        yield fh
+
+
+def play(
+    dataset_path: str | os.PathLike[str],
+    *,
+    base_quat: str | Sequence[float] = (1.0, 0.0, 0.0, 0.0),
+    record_input: str | os.PathLike[str] | None = None,
+    playback_input: str | os.PathLike[str] | None = None,
+    observations: str | Sequence[str] | None = None,
+    log_observations: str | os.PathLike[str] | None = None,
+    zmq_out: str | None = None,
+    record: bool = False,
+    record_dir: str | os.PathLike[str] = "reference",
+    rate_hz: float = RATE_HZ,
+    max_ticks: int | None = None,
+    motions: Sequence[Motion] | None = None,
+    console: Console | None = None,
+) -> int:
+    """Play a dataset interactively (keyboard, 50 Hz) or replay a session headlessly.
+
+    Args:
+        dataset_path: dataset folder (motion folders), played sorted by name.
+        base_quat: fixed robot base orientation, ``"w,x,y,z"`` or 4 numbers (interactive mode;
+            normalized).
+        record_input: write the input (keys, base orientation per tick) to this session CSV.
+        playback_input: replay this session CSV headlessly, as fast as possible.
+        observations: observation names (``"A,B"`` or a list) computed each tick.
+        log_observations: ``np.savez`` file with ``motion_index``, ``frame``, ``playing`` and one
+            (ticks, dim) array per observation name.
+        zmq_out: publish ``g1_debug`` on this ZMQ address (``tcp://*:5557``, ``5557``...).
+        record: record the played takes under ``<record_dir>/recorded_motion/YYYYMMDD/``.
+        record_dir: base folder of ``--record`` (the stack's is ``reference``).
+        rate_hz: real-time rate (interactive mode).
+        max_ticks: stop after this many ticks (interactive mode; None = until O / Ctrl-C).
+        motions: already loaded motions (skips loading ``dataset_path``).
+        console: rich console for the status line and messages (default: stderr).
+
+    Returns the exit code: 0 done, 2 bad arguments / inputs, 130 interrupted (Ctrl-C).
+    """
+    out = console or Console(stderr=True)
+    try:
+        names = parse_observation_names(observations)
+        quat = parse_base_quat(base_quat)
+        rows = read_session(playback_input) if playback_input is not None else None
+        if motions is None:
+            motions = _load(dataset_path)
+        if not motions:
+            raise ValueError(f"{dataset_path}: no motions to play")
+        if rows is None and not sys.stdin.isatty():
+            raise ValueError("interactive play needs a terminal on stdin (or use --playback-input FILE)")
+        log = ObservationLog(ObservationComputer(motions, names).dimensions) if log_observations else None
+    except (UnknownObservationError, SessionFormatError, ValueError, OSError) as exc:
+        out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
+        return EXIT_USAGE
+
+    publisher = None
+    code = EXIT_OK
+    t0 = time.perf_counter()
+    pacer: Pacer | None = None
+    recorder = Recorder(record_dir) if record else None
+    try:
+        if zmq_out is not None:
+            import zmq
+
+            from motionref.runtime.stream import DebugPublisher
+
+            try:
+                publisher = DebugPublisher(zmq_out)
+            except (zmq.ZMQError, ValueError) as exc:
+                out.print(f"[red]error:[/red] --zmq-out {zmq_out}: {exc}", markup=True, highlight=False)
+                return EXIT_USAGE
+            out.print(f"publishing g1_debug on {publisher.endpoint}", highlight=False)
+        with _maybe_open(record_input) as fh:
+            writer = SessionWriter(fh) if fh is not None else None
+            try:
+                runtime = PlaybackRuntime(
+                    motions, names, publisher=publisher, recorder=recorder, input_writer=writer, log=log
+                )
+            except ObservationDataError as exc:
+                out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
+                return EXIT_USAGE
+            if rows is not None:
+                for row in rows:
+                    if runtime.step(row.keys, row.base_quat) is None:
+                        break
+            else:
+                pacer = Pacer(rate_hz)
+                code = _interactive(runtime, quat, pacer, max_ticks, out)
+    finally:
+        if publisher is not None:
+            publisher.close()
+        saved = recorder.close() if recorder is not None else []
+    elapsed = time.perf_counter() - t0
+    ticks = runtime.player.ticks
+    if rows is not None:
+        per_tick = 1e6 * elapsed / ticks if ticks else 0.0
+        out.print(f"replayed {ticks} ticks in {elapsed:.3f} s ({per_tick:.1f} µs/tick)", highlight=False)
+    elif pacer is not None:
+        out.print(str(pacer.stats()), highlight=False)
+    if log is not None and log_observations is not None:
+        log.save(log_observations)
+        out.print(f"observations logged to {log_observations}", highlight=False)
+    for folder in saved:
+        out.print(f"recorded {folder}", highlight=False)
+    if record_input is not None:
+        out.print(f"input recorded to {record_input}", highlight=False)
+    return code
+
+
+def _interactive(runtime: PlaybackRuntime, quat: fq.Quat, pacer: Pacer, max_ticks: int | None, out: Console) -> int:
+    from rich.live import Live
+
+    try:
+        with RawKeyboard() as keyboard, Live(
+            status_text(runtime.player, None), console=out, auto_refresh=False, transient=False
+        ) as live:
+            run_realtime(
+                runtime,
+                keyboard.read,
+                quat,
+                pacer=pacer,
+                max_ticks=max_ticks,
+                on_status=lambda text: live.update(text, refresh=True),
+            )
+    except KeyboardInterrupt:
+        out.print("interrupted", highlight=False)
+        return EXIT_INTERRUPTED
+    return EXIT_OK

@@ -1,0 +1,217 @@
+"""Recording what was played, in the stack's motion-recorder layout.
+
+The stack's ``MotionRecorder`` writes ``<base>/recorded_motion/YYYYMMDD/<name>_HHMMSS/`` with
+``joint_pos.csv``, ``joint_vel.csv``, ``body_pos.csv``, ``body_quat.csv``, ``body_lin_vel.csv``,
+``body_ang_vel.csv`` (and the SMPL files when the motion has them) with 9 decimals in fixed
+notation, and a ``metadata.txt`` whose body indexes are ``[0]``. The date and time are the local
+time at which the take started.
+
+A *take* is one uninterrupted run of played frames of one motion: it starts at the first tick
+that plays (T) and ends when playback stops (R, N, P, completion) or the recorder is closed. Each
+take becomes one folder holding the frames exactly as played (raw motion data, motion world frame,
+no heading alignment). Folders are written atomically: into a hidden temporary folder in the same
+parent, then renamed into place, so a reader never sees a partial take.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from motionref.motion import ARRAY_FIELDS, Motion
+from motionref.runtime.player import TickState
+
+RECORDED_DIR = "recorded_motion"
+"""The stack's recorder folder under its base directory (the stack uses ``reference/``)."""
+
+PRECISION = 9
+"""Decimals of the recorder's CSVs (fixed notation)."""
+
+RECORDED_BODY_INDEXES = [0]
+"""Body indexes the stack's recorder writes into ``metadata.txt``."""
+
+_BODY_FIELDS = ("body_pos", "body_quat", "body_lin_vel", "body_ang_vel")
+
+
+@dataclass
+class _Take:
+    motion: Motion
+    motion_index: int
+    started: datetime
+    frames: list[int] = field(default_factory=list)
+
+
+def take_folder(base_dir: str | os.PathLike[str], name: str, started: datetime) -> Path:
+    """``<base>/recorded_motion/YYYYMMDD/<name>_HHMMSS`` for a take started at ``started``."""
+    return Path(base_dir) / RECORDED_DIR / started.strftime("%Y%m%d") / f"{name}_{started.strftime('%H%M%S')}"
+
+
+def take_motion(
+    motion: Motion, frames: list[int] | np.ndarray, *, bodies: Literal["all", "root"] = "all"
+) -> Motion:
+    """The played frames of ``motion`` as a new motion with body indexes ``[0]``.
+
+    ``bodies="all"`` keeps every body column group (as the stack's recorder writes them);
+    ``"root"`` keeps only group 0, so the data agrees with the ``[0]`` of ``metadata.txt``.
+    """
+    idx = np.asarray(frames, dtype=np.int64)
+    arrays: dict[str, np.ndarray] = {}
+    for name in ARRAY_FIELDS:
+        value = getattr(motion, name)
+        if value is None:
+            continue
+        value = value[idx]
+        if bodies == "root" and name in _BODY_FIELDS:
+            value = value[:, :1]
+        arrays[name] = value
+    first, last = int(idx[0]), int(idx[-1])
+    info = {"recorded_from": motion.name, "recorded_frames": f"{first}..{last} ({len(idx)} frames)"}
+    return Motion(name=motion.name, fps=motion.fps, body_indexes=list(RECORDED_BODY_INDEXES), info=info, **arrays)
+
+
+class Recorder:
+    """Records the frames a `Player` plays, one folder per take.
+
+    Call `record` with every tick's state (as `Player.tick` returns it) and `close` at the end.
+
+    Args:
+        base_dir: the recorder base (the stack uses ``reference``); takes go to
+            ``<base_dir>/recorded_motion/YYYYMMDD/<name>_HHMMSS/``.
+        bodies: ``"all"`` (the stack's recorder) or ``"root"`` (see `take_motion`).
+        precision: CSV decimals (the stack: 9).
+        clock: returns the local time a take starts (for tests).
+    """
+
+    def __init__(
+        self,
+        base_dir: str | os.PathLike[str],
+        *,
+        bodies: Literal["all", "root"] = "all",
+        precision: int = PRECISION,
+        clock: Callable[[], datetime] = datetime.now,
+    ) -> None:
+        if bodies not in ("all", "root"):
+            raise ValueError(f"bodies must be 'all' or 'root', got {bodies!r}")
+        self.base_dir = Path(base_dir)
+        self.bodies: Literal["all", "root"] = bodies
+        self.precision = precision
+        self.clock = clock
+        self.saved: list[Path] = []
+        self._take: _Take | None = None
+
+    @property
+    def recording(self) -> bool:
+        """Whether a take is open."""
+        return self._take is not None
+
+    def record(self, motion: Motion, state: TickState) -> None:
+        """Note one tick: a playing tick adds ``state.frame`` of ``motion`` to the open take."""
+        take = self._take
+        if not state.playing:
+            self.finish()
+            return
+        if take is not None and (
+            take.motion_index != state.motion_index or state.frame != take.frames[-1] + 1
+        ):
+            self.finish()
+            take = None
+        if take is None:
+            take = self._take = _Take(motion, state.motion_index, self.clock())
+        take.frames.append(state.frame)
+        if state.completed:
+            self.finish()
+
+    def finish(self) -> Path | None:
+        """Write the open take (if any) and return its folder."""
+        take, self._take = self._take, None
+        if take is None or not take.frames:
+            return None
+        motion = take_motion(take.motion, take.frames, bodies=self.bodies)
+        folder = _unique(take_folder(self.base_dir, take.motion.name, take.started))
+        save_recorded_motion(motion, folder, precision=self.precision)
+        self.saved.append(folder)
+        return folder
+
+    def close(self) -> list[Path]:
+        """Finish the open take; returns every folder written."""
+        self.finish()
+        return list(self.saved)
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _unique(folder: Path) -> Path:
+    """``folder``, or ``folder_2``, ``folder_3``... if it exists (two takes in one second)."""
+    if not folder.exists():
+        return folder
+    n = 2
+    while (candidate := folder.with_name(f"{folder.name}_{n}")).exists():
+        n += 1
+    return candidate
+
+
+def save_recorded_motion(motion: Motion, folder: Path, *, precision: int = PRECISION) -> Path:
+    """Write a recorded take atomically (via `motionref.io.save_motion` when available)."""
+    try:
+        from motionref.io import save_motion  # type: ignore[attr-defined]
+    except ImportError:
+        save_motion = None
+    if save_motion is not None:
+        return save_motion(motion, folder, precision=precision)
+    return _save_minimal(motion, folder, precision)
+
+
+# ---- minimal writer (until motionref.io.save_motion is exported) --------------------------------
+_HEADERS = {
+    "joint_pos": lambda n: [f"joint_{i}" for i in range(n)],
+    "joint_vel": lambda n: [f"joint_vel_{i}" for i in range(n)],
+    "body_pos": lambda n: [f"body_{b}_{a}" for b in range(n) for a in "xyz"],
+    "body_quat": lambda n: [f"body_{b}_{a}" for b in range(n) for a in "wxyz"],
+    "body_lin_vel": lambda n: [f"body_{b}_vel_{a}" for b in range(n) for a in "xyz"],
+    "body_ang_vel": lambda n: [f"body_{b}_angvel_{a}" for b in range(n) for a in "xyz"],
+    "smpl_joint": lambda n: [f"smpl_joint_{b}_{a}" for b in range(n) for a in "xyz"],
+    "smpl_pose": lambda n: [f"smpl_pose_{b}_{a}" for b in range(n) for a in "xyz"],
+}
+
+
+def _csv_text(header: list[str], values: np.ndarray, precision: int) -> str:
+    rows = [",".join(header)]
+    fmt = f"{{:.{precision}f}}"
+    for row in values.reshape(values.shape[0], -1):
+        rows.append(",".join(fmt.format(float(v)) for v in row))
+    return "\n".join(rows) + "\n"
+
+
+def _save_minimal(motion: Motion, folder: Path, precision: int) -> Path:
+    folder = Path(folder)
+    if folder.exists():
+        raise FileExistsError(f"{folder}: already exists")
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name[:40]}.tmp-", dir=folder.parent))
+    try:
+        for name, values in motion.arrays().items():
+            header = _HEADERS[name](values.shape[1])
+            (tmp / f"{name}.csv").write_text(_csv_text(header, values, precision), encoding="utf-8")
+        indexes = " ".join(str(i) for i in (motion.body_indexes or []))
+        meta = (
+            f"Metadata for: {motion.name}\n{'=' * 30}\n\nBody part indexes:\n[{indexes}]\n\n"
+            f"Total timesteps: {motion.frames}\n"
+        )
+        (tmp / "metadata.txt").write_text(meta, encoding="utf-8")
+        os.rename(tmp, folder)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return folder

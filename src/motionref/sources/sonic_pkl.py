@@ -1,0 +1,209 @@
+"""The upstream joblib pickle (``reference/convert_motions.py`` input) to motion folders.
+
+Input: ``{motion name: {"joint_pos" (T, 29), "joint_vel" (T, 29), "body_pos_w" (T, B, 3),
+"body_quat_w" (T, B, 4) w-x-y-z, "body_lin_vel_w", "body_ang_vel_w" (T, B, 3), "_body_indexes"
+(B,), "time_step_total"}}``. Output is byte-identical to the upstream converter: the same CSV
+headers and ``f"{v:.6f}"`` values, and ``metadata.txt`` / ``info.txt`` / ``motion_summary.txt``
+written the way it writes them (Python/numpy ``str`` of whatever the pickle holds), including
+every extra key the pickle carries.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from motionref.io.folder import MotionIOError, write_file_atomically, write_files_atomically
+from motionref.io.layout import SPEC_BY_FIELD
+from motionref.io.metadata import format_summary
+from motionref.io.names import UnsafeNameError, check_motion_name
+from motionref.io.safe_pickle import load_pickle
+from motionref.io.table import format_table
+from motionref.motion import Motion
+
+REQUIRED_KEYS = ("joint_pos", "joint_vel", "body_pos_w", "body_quat_w", "body_lin_vel_w", "body_ang_vel_w")
+OPTIONAL_KEYS = ("_body_indexes", "time_step_total")
+
+# pickle key -> (Motion field, file spec)
+_ARRAY_KEYS = {
+    "joint_pos": "joint_pos",
+    "joint_vel": "joint_vel",
+    "body_pos_w": "body_pos",
+    "body_quat_w": "body_quat",
+    "body_lin_vel_w": "body_lin_vel",
+    "body_ang_vel_w": "body_ang_vel",
+}
+
+
+class SourceError(ValueError):
+    """An input file that cannot be converted (clear message, no traceback for the user)."""
+
+
+@dataclass
+class ConversionResult:
+    """What a conversion did: folders written, motions skipped (with why), warnings."""
+
+    output: Path
+    written: list[str] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+
+def read_sonic_pickle(path: str | os.PathLike[str], *, allow_unsafe: bool = False) -> dict[Any, Any]:
+    """Load the pickle and check it is a dict of dicts (else `SourceError`)."""
+    data = load_pickle(path, allow_unsafe=allow_unsafe)
+    if not isinstance(data, dict):
+        raise SourceError(f"{path}: expected a dict of motions (name -> dict of arrays), got {type(data).__name__}")
+    bad = [repr(k) for k, v in data.items() if not isinstance(v, dict)]
+    if bad:
+        raise SourceError(f"{path}: expected a dict of dicts; the values of {', '.join(bad[:5])} are not dicts")
+    return data
+
+
+def check_motion_entry(name: str, entry: dict[str, Any]) -> str | None:
+    """Why a pickle entry cannot be converted (None when it can)."""
+    missing = [k for k in REQUIRED_KEYS if k not in entry]
+    if missing:
+        return f"missing key{'s' if len(missing) > 1 else ''}: {', '.join(missing)}"
+    shapes = {}
+    for key in REQUIRED_KEYS:
+        value = entry[key]
+        if not hasattr(value, "shape") or not hasattr(value, "dtype"):
+            return f"{key} is a {type(value).__name__}, not an array"
+        if value.dtype.kind not in "fiub":
+            return f"{key} has dtype {value.dtype}, not numbers"
+        shapes[key] = value.shape
+    if len(shapes["joint_pos"]) != 2 or len(shapes["joint_vel"]) != 2:
+        return f"joint_pos/joint_vel must be (T, joints), got {shapes['joint_pos']} and {shapes['joint_vel']}"
+    frames = shapes["joint_pos"][0]
+    for key, shape in shapes.items():
+        if len(shape) == 0 or shape[0] != frames:
+            return f"{key} has shape {shape}; every array must have {frames} frames like joint_pos"
+    for key, width in (("body_pos_w", 3), ("body_quat_w", 4), ("body_lin_vel_w", 3), ("body_ang_vel_w", 3)):
+        shape = shapes[key]
+        if len(shape) != 3 or shape[2] != width:
+            return f"{key} must be (T, bodies, {width}), got {shape}"
+    return None
+
+
+def motion_from_entry(name: str, entry: dict[str, Any]) -> Motion:
+    """A `Motion` (float64) from one pickle entry (checked with `check_motion_entry`)."""
+    arrays = {field_name: np.asarray(entry[key], dtype=np.float64) for key, field_name in _ARRAY_KEYS.items()}
+    indexes = entry.get("_body_indexes")
+    body_indexes = None if indexes is None else [int(i) for i in np.asarray(indexes).ravel()]
+    return Motion(name=name, body_indexes=body_indexes, **arrays)
+
+
+def upstream_files(name: str, entry: dict[str, Any], precision: int = 6) -> dict[str, bytes]:
+    """The files the upstream converter writes for one motion, as bytes."""
+    frames = entry["joint_pos"].shape[0]
+    files: dict[str, bytes] = {}
+    for key, field_name in _ARRAY_KEYS.items():
+        spec = SPEC_BY_FIELD[field_name]
+        array = np.asarray(entry[key])
+        flat = array.reshape(frames, -1)
+        entries = flat.shape[1] if spec.width is None else flat.shape[1] // spec.width
+        files[spec.filename] = format_table(spec.header(entries), flat.astype(np.float64, copy=False), precision)
+    files["metadata.txt"] = upstream_metadata(name, entry).encode()
+    files["info.txt"] = upstream_info(name, entry).encode()
+    return files
+
+
+def upstream_metadata(name: str, entry: dict[str, Any]) -> str:
+    out = f"Metadata for: {name}\n" + "=" * 30 + "\n\n"
+    if "_body_indexes" in entry:
+        out += f"Body part indexes:\n{entry['_body_indexes']}\n\n"
+    if "time_step_total" in entry:
+        out += f"Total timesteps: {entry['time_step_total']}\n\n"
+    out += "Data arrays summary:\n"
+    for key, value in entry.items():
+        if hasattr(value, "shape"):
+            out += f"  {key}: {value.shape} ({value.dtype})\n"
+    return out
+
+
+def upstream_info(name: str, entry: dict[str, Any]) -> str:
+    out = f"Motion Information: {name}\n" + "=" * 50 + "\n\n"
+    for key, value in entry.items():
+        out += f"{key}:\n"
+        if hasattr(value, "shape"):
+            out += f"  Shape: {value.shape}\n  Dtype: {value.dtype}\n"
+            if value.size > 0:
+                flat = value.flatten()
+                out += f"  Range: [{flat.min():.3f}, {flat.max():.3f}]\n  Sample: {flat[:5]}\n"
+        else:
+            out += f"  Value: {value}\n"
+        out += "\n"
+    return out
+
+
+def default_output_dir(pkl: Path) -> Path:
+    """Upstream default: next to the pickle, named after it without the extension."""
+    return Path(os.path.dirname(str(pkl))) / os.path.splitext(os.path.basename(str(pkl)))[0]
+
+
+def convert_sonic_pickle(
+    pkl: str | os.PathLike[str],
+    output: str | os.PathLike[str] | None = None,
+    *,
+    precision: int = 6,
+    force: bool = False,
+    allow_unsafe: bool = False,
+    rename_unsafe: bool = False,
+    progress: Callable[[str], None] | None = None,
+) -> ConversionResult:
+    """Convert an upstream pickle into a dataset folder; each motion folder is written atomically.
+
+    Motions that lack keys or have inconsistent shapes are skipped (``result.skipped`` says why);
+    the rest are written. ``motion_summary.txt`` lists the written motions.
+    """
+    pkl = Path(pkl)
+    if not pkl.exists():
+        raise MotionIOError(f"{pkl}: no such file")
+    if pkl.is_dir():
+        raise MotionIOError(f"{pkl}: is a directory, expected a .pkl file")
+    data = read_sonic_pickle(pkl, allow_unsafe=allow_unsafe)
+    out = Path(output) if output is not None else default_output_dir(pkl)
+    result = ConversionResult(out)
+    plan: list[tuple[str, str, dict[str, Any]]] = []  # (name as in pickle, folder name, entry)
+    used: set[str] = set()
+    for key, entry in data.items():
+        name = str(key)
+        try:
+            folder_name = check_motion_name(name, rename=rename_unsafe, taken=used)
+        except UnsafeNameError as exc:
+            result.skipped[name] = str(exc)
+            continue
+        if folder_name != name:
+            result.warnings.append(f"motion {name!r} is written as {folder_name!r} (unsafe name)")
+        used.add(folder_name)
+        problem = check_motion_entry(name, entry)
+        if problem is not None:
+            result.skipped[name] = problem
+            continue
+        for key_name in OPTIONAL_KEYS:
+            if key_name not in entry:
+                result.warnings.append(f"motion {name!r} has no {key_name!r}: metadata.txt will lack it")
+        plan.append((name, folder_name, entry))
+    if not force:
+        existing = [folder for _, folder, _ in plan if (out / folder).exists()]
+        if existing:
+            raise MotionIOError(
+                f"{out}: {len(existing)} motion folder(s) already exist ({', '.join(existing[:3])}); "
+                "use --force to overwrite"
+            )
+    out.mkdir(parents=True, exist_ok=True)
+    summary: list[tuple[str, int, int, int]] = []
+    for name, folder_name, entry in plan:
+        write_files_atomically(out / folder_name, upstream_files(name, entry, precision), force=force)
+        result.written.append(folder_name)
+        summary.append((name, entry["joint_pos"].shape[0], entry["joint_pos"].shape[1], entry["body_pos_w"].shape[1]))
+        if progress is not None:
+            progress(name)
+    write_file_atomically(out / "motion_summary.txt", format_summary(summary).encode())
+    return result

@@ -165,9 +165,14 @@ def load_motion(folder: str | os.PathLike[str]) -> Motion:
     return motion_from_scan(scan_folder(folder))
 
 
-def iter_dataset(dataset: str | os.PathLike[str], workers: int = 4) -> Iterator[Motion | MotionFormatError]:
-    """Yield each motion of a dataset in name order (or the error it raised), reading in parallel."""
+def iter_dataset(dataset: str | os.PathLike[str], workers: int | None = None) -> Iterator[Motion | MotionFormatError]:
+    """Yield each motion of a dataset in name order (or the error it raised), reading in parallel.
+
+    ``workers`` threads (default: one per CPU) parse motions concurrently; pyarrow kernels
+    release the GIL.
+    """
     folders = discover_motions(dataset)
+    workers = workers or os.cpu_count() or 2
 
     def _one(folder: Path) -> Motion | MotionFormatError:
         try:
@@ -178,11 +183,11 @@ def iter_dataset(dataset: str | os.PathLike[str], workers: int = 4) -> Iterator[
     if workers <= 1 or len(folders) < 2:
         yield from map(_one, folders)
         return
-    with ThreadPoolExecutor(max_workers=workers) as pool:  # pyarrow kernels release the GIL
+    with ThreadPoolExecutor(max_workers=workers) as pool:
         yield from pool.map(_one, folders)
 
 
-def load_dataset(dataset: str | os.PathLike[str], *, skip_invalid: bool = False, workers: int = 4) -> list[Motion]:
+def load_dataset(dataset: str | os.PathLike[str], *, skip_invalid: bool = False, workers: int | None = None) -> list[Motion]:
     """All motions of a dataset folder, sorted by name.
 
     A folder that cannot be parsed raises `MotionFormatError`, or is left out with

@@ -105,30 +105,37 @@ def _read_fast(path: Path, data: bytes) -> Table | None:
         if body.count(b"\r") != body.count(b"\r\n"):
             return None
         body = body.replace(b"\r\n", b"\n")
-    if (
-        body.startswith(b"\n")
-        or b"\n\n" in body
-        or b'"' in data
-        or b"\x00" in data
-    ):
-        return None
     header_line = data[:first_nl].decode("utf-8", errors="replace")
     header_cells = split_cells(header_line)
     if _looks_like_data(header_cells):
         return None
     if body.endswith(b"\n"):
         body = body[:-1]
+    # Blank lines, quotes, NUL bytes, empty cells and text all fail the uniform-rows check or
+    # the float cast below, and go to the exact parser.
+    rows = body.count(b"\n") + 1
+    flat_text = body.replace(b"\n", b",")
     try:
-        lines = pc.split_pattern(pa.array([body], type=pa.large_binary()), b"\n").flatten()
-        cells = pc.split_pattern(lines, b",")
-        lengths = pc.min_max(pc.list_value_length(cells)).as_py()
-        if lengths["min"] != lengths["max"]:
+        # zero-copy view of the bytes as one string; a non-UTF-8 byte fails the float cast
+        text = pa.LargeStringArray.from_buffers(
+            1, pa.py_buffer(np.array([0, len(flat_text)], dtype=np.int64)), pa.py_buffer(flat_text)
+        )
+        cells = pc.split_pattern(text, ",").flatten()
+        count = len(cells)
+        cols = count // rows
+        if cols == 0 or cols * rows != count:
             return None
-        flat = pc.cast(cells.flatten().cast(pa.large_string()), pa.float64()).to_numpy()
+        # Every row must hold exactly `cols` cells: the separator before cell k*cols must be a
+        # newline of the original text. split_pattern drops one separator byte per cell, so cell
+        # i starts at offsets[i] + i in the text.
+        offsets = np.frombuffer(cells.buffers()[1], dtype=np.int64)[cells.offset : cells.offset + count + 1]
+        starts = np.arange(cols, count, cols)
+        if not (np.frombuffer(body, dtype=np.uint8)[offsets[starts] + starts - 1] == 10).all():
+            return None
+        flat = pc.cast(cells, pa.float64()).to_numpy()
     except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
         return None
-    rows = len(lines)
-    values = flat.reshape(rows, -1) if rows else np.empty((0, 0))
+    values = flat.reshape(rows, cols)
     if values.size and not np.isfinite(values).all():
         return None
     if values.size and ((values != 0) & (np.abs(values) < DBL_MIN)).any():
@@ -206,7 +213,8 @@ def _read_exact(path: Path, data: bytes) -> Table:
             if cell_findings <= max_cell_findings:
                 findings.append(Finding(problem, fname, lineno, col, _cell_message(problem, cell)))
         if line.rstrip("\r").endswith(","):
-            findings.append(Finding("trailing_comma", fname, lineno, len(cells) + 1, "the line ends with a comma"))
+            findings.append(Finding("trailing_comma", fname, lineno, len(cells) + 1,
+                                    "the line ends with a comma (the reader ignores it)", "warning"))
         rows.append(row)
         row_lines.append(lineno)
         widths[len(row)] = widths.get(len(row), 0) + 1
@@ -290,7 +298,8 @@ def format_rows(values: np.ndarray, precision: int = 6) -> bytes:
     """Rows of numbers as CSV bytes, each value exactly like Python's ``f"{v:.{precision}f}"``.
 
     ``precision >= 17`` writes ``repr(float(v))`` instead (shortest exact representation, which
-    may use scientific notation; the C++ reader parses it). Lines end with ``\\n``.
+    may use scientific notation; the C++ reader parses it), except that subnormal values, which
+    the C++ reader cannot read, are written as zero. Lines end with ``\\n``.
     """
     values = np.asarray(values, dtype=np.float64)
     if values.ndim == 1:
@@ -301,6 +310,8 @@ def format_rows(values: np.ndarray, precision: int = 6) -> bytes:
     if cols == 0:
         return b"\n" * rows
     if precision >= LOSSLESS:
+        # The C++ reader drops subnormals (strtod ERANGE) and shifts the row: write them as zero.
+        values = np.where(np.abs(values) < DBL_MIN, 0.0 * values, values)
         return "".join(",".join(map(repr, r)) + "\n" for r in values.tolist()).encode()
     if precision > 9:
         fmt = f"{{:.{precision}f}}".format

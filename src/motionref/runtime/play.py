@@ -108,20 +108,50 @@ class Pacer:
     Sleeps until ``spin_s`` before the deadline, then spins on ``time.perf_counter`` (a
     sub-millisecond wake-up without a real-time kernel). If a tick is more than one period late
     the schedule restarts from now (counted as an overrun) instead of bursting to catch up.
+
+    Args:
+        rate_hz: tick rate (Hz).
+        spin_s: how long before each deadline to stop sleeping and spin (s).
+        realtime: between `start` and `stop`, ask the OS for ``SCHED_FIFO`` scheduling (Linux;
+            needs the privilege, silently skipped without it). It removes most scheduler
+            latency on a loaded machine; `realtime_active` tells whether it was granted.
     """
 
-    def __init__(self, rate_hz: float = RATE_HZ, *, spin_s: float = 0.001) -> None:
+    def __init__(self, rate_hz: float = RATE_HZ, *, spin_s: float = 0.001, realtime: bool = False) -> None:
         if rate_hz <= 0:
             raise ValueError(f"rate must be positive, got {rate_hz}")
         self.period = 1.0 / rate_hz
         self.spin_s = spin_s
+        self.realtime = realtime
+        self.realtime_active = False
         self.lateness: list[float] = []
         self.overruns = 0
         self._next: float | None = None
+        self._saved_policy: tuple[int, int] | None = None
 
     def start(self) -> None:
-        """Make now the deadline of tick 0."""
+        """Make now the deadline of tick 0 (and raise the scheduling class if asked)."""
+        if self.realtime and self._saved_policy is None:
+            self._enter_realtime()
         self._next = time.perf_counter()
+
+    def stop(self) -> None:
+        """Restore the scheduling class `start` changed."""
+        if self._saved_policy is not None:
+            policy, priority = self._saved_policy
+            with contextlib.suppress(OSError, AttributeError):
+                os.sched_setscheduler(0, policy, os.sched_param(priority))
+            self._saved_policy = None
+            self.realtime_active = False
+
+    def _enter_realtime(self) -> None:
+        try:
+            saved = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+        except (OSError, AttributeError):  # not permitted / not Linux
+            return
+        self._saved_policy = saved
+        self.realtime_active = True
 
     def wait(self) -> float:
         """Block until the next tick's deadline; returns the wake-up lateness (s)."""
@@ -176,7 +206,7 @@ class RawKeyboard:
         import tty
 
         self._saved = termios.tcgetattr(self.fd)
-        tty.setcbreak(self.fd)
+        tty.setcbreak(self.fd, termios.TCSADRAIN)  # keep keys typed while loading
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -255,7 +285,7 @@ class PlaybackRuntime:
 
 
 def status_text(player: Player, state: TickState | None, note: str = "") -> Text:
-    """The live status line: motion, frame/T, playing, delta heading, key help."""
+    """The live status line: motion, frame/T, playing, delta heading (deg), last warning."""
     motion = player.motion
     frame = state.frame if state is not None else player.frame
     playing = state.playing if state is not None else player.playing
@@ -264,8 +294,7 @@ def status_text(player: Player, state: TickState | None, note: str = "") -> Text
     text.append(f" [{player.motion_index + 1}/{len(player.motions)}]  ")
     text.append(f"frame {frame:>4}/{motion.frames}  ")
     text.append("▶ playing" if playing else "■ stopped", style="green" if playing else "yellow")
-    text.append(f"  Δheading {math.degrees(player.delta_heading):+6.1f}°  ")
-    text.append(HELP_KEYS, style="dim")
+    text.append(f"  Δheading {math.degrees(player.delta_heading):+6.1f}°")
     if note:
         text.append(f"  {note}", style="red")
     return text
@@ -285,7 +314,9 @@ def run_realtime(
     pacer.start()
     ticks = 0
     note = ""
-    with warnings.catch_warnings(record=True) as caught:
+    with contextlib.ExitStack() as stack:
+        stack.callback(pacer.stop)
+        caught = stack.enter_context(warnings.catch_warnings(record=True))
         warnings.simplefilter("always")
         while max_ticks is None or ticks < max_ticks:
             pacer.wait()
@@ -369,7 +400,8 @@ def play(
             raise ValueError(f"{dataset_path}: no motions to play")
         if rows is None and not sys.stdin.isatty():
             raise ValueError("interactive play needs a terminal on stdin (or use --playback-input FILE)")
-        log = ObservationLog(ObservationComputer(motions, names).dimensions) if log_observations else None
+        dimensions = ObservationComputer(motions, names).dimensions
+        log = ObservationLog(dimensions) if log_observations else None
     except (UnknownObservationError, SessionFormatError, ValueError, OSError) as exc:
         out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
         return EXIT_USAGE
@@ -431,6 +463,7 @@ def play(
 def _interactive(runtime: PlaybackRuntime, quat: fq.Quat, pacer: Pacer, max_ticks: int | None, out: Console) -> int:
     from rich.live import Live
 
+    out.print(f"keys: {HELP_KEYS}", style="dim", highlight=False)
     try:
         with RawKeyboard() as keyboard, Live(
             status_text(runtime.player, None), console=out, auto_refresh=False, transient=False

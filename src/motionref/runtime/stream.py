@@ -138,6 +138,8 @@ class DebugPublisher:
             False.
         topic: topic prefix bytes.
         context: a ZMQ context to use (default: the process-wide instance).
+        sndhwm: send high-water mark (messages); the stack uses 10 so a slow viewer gets fresh
+            states instead of a backlog. A PUB socket drops silently above it.
 
     Use as a context manager or call `close`.
     """
@@ -149,11 +151,12 @@ class DebugPublisher:
         topic: bytes = DEFAULT_TOPIC,
         bind: bool = True,
         context: zmq.Context | None = None,
+        sndhwm: int = 10,
     ) -> None:
         self.address = normalize_address(address)
         self.topic = topic
         self._socket = (context or zmq.Context.instance()).socket(zmq.PUB)
-        self._socket.setsockopt(zmq.SNDHWM, 10)
+        self._socket.setsockopt(zmq.SNDHWM, sndhwm)
         self._socket.setsockopt(zmq.LINGER, 0)
         try:
             if bind:
@@ -173,7 +176,11 @@ class DebugPublisher:
         return last.decode() if last else self.address
 
     def send(self, payload: dict[str, Any]) -> bool:
-        """Send one map without blocking; returns False (and counts a drop) if it was not queued."""
+        """Send one map without blocking; False (counted in ``dropped``) if it was refused.
+
+        A PUB socket at its high-water mark drops messages silently, so True means "handed to
+        ZMQ", not "delivered".
+        """
         try:
             self._socket.send(encode_message(payload, self.topic), flags=zmq.NOBLOCK)
         except zmq.Again:

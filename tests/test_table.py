@@ -1,0 +1,169 @@
+"""CSV cells, tables and value formatting: the C++ reader's view, the strict parser, the writer."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from motionref.io.cells import split_cells, stod_prefix, strict_number
+from motionref.io.table import _read_exact, _read_fast, format_rows, read_table
+
+# --- cells: std::stod semantics (READER_BEHAVIOR.md, "Cell parsing, exactly") -----------------
+
+
+@pytest.mark.parametrize(
+    ("cell", "value"),
+    [
+        ("1.5abc", 1.5), ("1e", 1.0), ("1_000", 1.0), ("0x1p3", 8.0), ("5.", 5.0), (".5", 0.5),
+        ("  -2.25", -2.25), ("+3", 3.0), ("inf", math.inf), ("-inf", -math.inf), ("infinity", math.inf),
+        ("5\"", 5.0), ("1e5x", 1e5), ("0x", 0.0), ("0e-400", 0.0), ("1.5\r", 1.5),
+    ],
+)
+def test_stod_prefix_values(cell, value):
+    assert stod_prefix(cell) == value
+
+
+@pytest.mark.parametrize("cell", ["nan", "NaN", "nan(123)", "-nan"])
+def test_stod_prefix_nan(cell):
+    assert math.isnan(stod_prefix(cell))
+
+
+@pytest.mark.parametrize("cell", ["abc", "", "1e999", "1e-320", "1e-400", "\u0661", '"1', "\r", "-", ".", "e5"])
+def test_stod_prefix_dropped(cell):
+    assert stod_prefix(cell) is None
+
+
+def test_split_cells_like_getline():
+    assert split_cells("a,b,") == ["a", "b"]
+    assert split_cells(",a") == ["", "a"]
+    assert split_cells("a,,b") == ["a", "", "b"]
+    assert split_cells(",") == [""]
+    assert split_cells("") == []
+    assert split_cells('"1,5"') == ['"1', '5"']
+
+
+@given(st.floats(allow_nan=False, allow_infinity=False))
+def test_strict_number_accepts_python_repr(value):
+    parsed, problem = strict_number(repr(value))
+    if value != 0 and abs(value) < 2.2250738585072014e-308:
+        assert problem == "out_of_range"
+    else:
+        assert problem is None and parsed == value
+    assert stod_prefix(repr(value)) == (parsed if problem is None else None)
+
+
+@given(st.text(alphabet="0123456789.eE+- x,abn", max_size=12))
+def test_strict_implies_reader_value(cell):
+    """Whatever the strict parser accepts, the C++ reader reads as the same value."""
+    parsed, problem = strict_number(cell)
+    if problem is None:
+        assert stod_prefix(cell) == parsed
+
+
+# --- formatting: byte-identical to f"{v:.{p}f}" -------------------------------------------------
+
+FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.lists(FLOATS, min_size=1, max_size=60),
+    st.integers(min_value=1, max_value=7),
+    st.integers(min_value=0, max_value=9),
+)
+def test_format_rows_matches_python(values, cols, precision):
+    rows = len(values) // cols
+    if rows == 0:
+        return
+    arr = np.array(values[: rows * cols]).reshape(rows, cols)
+    expected = "".join(",".join(f"{v:.{precision}f}" for v in r) + "\n" for r in arr.tolist()).encode()
+    assert format_rows(arr, precision) == expected
+
+
+def test_format_rows_ties_and_float32():
+    rng = np.random.default_rng(1)
+    special = np.array([0.0078125, -0.0078125, 0.5e-6, 2.5e-6, -0.0, 1e-7, -1e-7, 123456.5, 0.125, 1e15])
+    f32 = rng.normal(size=2000).astype(np.float32).astype(np.float64)
+    quarter = rng.integers(-4000, 4000, size=2000) / 128.0
+    arr = np.concatenate([special, f32, quarter]).reshape(-1, 2)
+    expected = "".join(",".join(f"{v:.6f}" for v in r) + "\n" for r in arr.tolist()).encode()
+    assert format_rows(arr, 6) == expected
+
+
+def test_format_rows_lossless_and_empty():
+    arr = np.array([[0.1, 1e-300, -2.5e12]])
+    text = format_rows(arr, 17).decode()
+    assert [float(c) for c in text.strip().split(",")] == arr[0].tolist()
+    assert format_rows(np.empty((3, 0)), 6) == b"\n\n\n"
+    assert format_rows(np.empty((0, 4)), 6) == b""
+
+
+# --- tables: the fast path agrees with the exact parser ---------------------------------------
+
+
+def _write(tmp_path: Path, data: bytes) -> Path:
+    path = tmp_path / "joint_pos.csv"
+    path.write_bytes(data)
+    return path
+
+
+@settings(max_examples=150, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    st.integers(min_value=1, max_value=30),
+    st.integers(min_value=1, max_value=12),
+    st.integers(min_value=0, max_value=2**32 - 1),
+    st.sampled_from(["\n", "\r\n"]),
+)
+def test_fast_and_exact_agree_on_clean_files(tmp_path, rows, cols, seed, newline):
+    rng = np.random.default_rng(seed)
+    arr = rng.normal(size=(rows, cols)) * 10.0 ** rng.integers(-3, 4)
+    body = format_rows(arr, 6).decode().replace("\n", newline).encode()
+    data = (",".join(f"joint_{i}" for i in range(cols)) + newline).encode() + body
+    path = _write(tmp_path, data)
+    fast, exact = _read_fast(path, data), _read_exact(path, data)
+    assert fast is not None
+    assert fast.reader == exact.reader
+    np.testing.assert_array_equal(fast.values, exact.values)
+    assert not [f for f in exact.findings if f.severity == "error"]
+
+
+MUTATIONS = ["", "abc", "nan", "inf", "1e999", "1e-320", "1e-400", "0x10", '"1', " 2 ", "1.5abc", ",", "\n", "\r"]
+
+
+@settings(max_examples=300, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.integers(min_value=0, max_value=2**32 - 1), st.sampled_from(MUTATIONS), st.integers(0, 10**6))
+def test_reader_view_is_exact_under_mutation(tmp_path, seed, insert, where):
+    """Any single mutation: if the fast path accepts the file, it agrees with the exact parser."""
+    rng = np.random.default_rng(seed)
+    arr = rng.normal(size=(int(rng.integers(1, 8)), int(rng.integers(1, 6))))
+    data = b"joint_0,joint_1\n" + format_rows(arr, 6)
+    pos = where % (len(data) + 1)
+    data = data[:pos] + insert.encode() + data[pos:]
+    path = _write(tmp_path, data)
+    fast, exact = _read_fast(path, data), _read_exact(path, data)
+    if fast is not None:
+        assert fast.reader == exact.reader
+        np.testing.assert_array_equal(fast.values, exact.values)
+    # the reader view counts lines after the header, blank ones included
+    n_lines = data.count(b"\n") + (0 if data.endswith(b"\n") or not data else 1)
+    assert exact.reader.frames == n_lines - 1
+
+
+def test_empty_file_is_minus_one_frame_like_cpp(tmp_path):
+    table = read_table(_write(tmp_path, b""))
+    assert table.reader.frames == -1 and table.findings[0].code == "empty_file"
+
+
+def test_positions_of_problems(tmp_path):
+    data = b"joint_0,joint_1,joint_2\n1,2,3\n4,x,6\n\n7,8\n"
+    table = read_table(_write(tmp_path, data))
+    codes = {(f.code, f.line, f.column) for f in table.findings}
+    assert ("unparsable_cell", 3, 2) in codes
+    assert ("blank_line", 4, None) in codes
+    assert ("ragged_row", 5, None) in codes
+    assert table.reader.frames == 4 and table.reader.values == 7

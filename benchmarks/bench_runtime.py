@@ -8,7 +8,7 @@
 
 Usage::
 
-    python benchmarks/bench_runtime.py [--seconds 10] [--zmq] [--dataset DIR --session CSV]
+    python benchmarks/bench_runtime.py [--seconds 10] [--zmq] [--realtime] [--dataset DIR --session CSV]
 """
 
 from __future__ import annotations
@@ -21,33 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from motionref import Motion
+from motionref.io import load_dataset
 from motionref.runtime import ObservationComputer, Player, read_session
 from motionref.runtime.play import Pacer, PlaybackRuntime, run_realtime
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 DATASET = SHARED / "fixtures" / "sonic_pkl" / "expected_output"
 FIXTURE = SHARED / "fixtures" / "runtime"
-
-
-def load_dataset(path: Path) -> list[Motion]:
-    """`motionref.io.load_dataset`, or a small numpy reader if that package is not importable."""
-    try:
-        from motionref.io import load_dataset as io_load
-    except ImportError:
-        io_load = None
-    if io_load is not None:
-        return io_load(path)
-    groups = {"joint_pos": 0, "joint_vel": 0, "body_pos": 3, "body_quat": 4, "body_lin_vel": 3, "body_ang_vel": 3}
-    motions = []
-    for folder in sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith(".")):
-        arrays = {}
-        for name, width in groups.items():
-            file = folder / f"{name}.csv"
-            if file.exists():
-                a = np.loadtxt(file, skiprows=1, delimiter=",", ndmin=2)
-                arrays[name] = a if width == 0 else a.reshape(len(a), -1, width)
-        motions.append(Motion(name=folder.name, **arrays))
-    return motions
 
 
 def _percentiles(values_s: list[float]) -> str:
@@ -79,7 +59,9 @@ def bench_observations(motions: list[Motion], rows, names: list[str], repeats: i
     print(f"  player.tick   {_percentiles(tick_times)}")
 
 
-def bench_realtime(motions: list[Motion], names: list[str], seconds: float, zmq: bool) -> None:
+def bench_realtime(
+    motions: list[Motion], names: list[str], seconds: float, zmq: bool, realtime: bool = False
+) -> None:
     publisher = None
     if zmq:
         from motionref.runtime.stream import DebugPublisher
@@ -88,7 +70,7 @@ def bench_realtime(motions: list[Motion], names: list[str], seconds: float, zmq:
     runtime = PlaybackRuntime(motions, names, publisher=publisher)
     # play everything in a loop: T at the start and after every completion (player stops)
     keys = itertools.cycle(["T"] + [""] * 24)
-    pacer = Pacer(50.0)
+    pacer = Pacer(50.0, realtime=realtime)
     ticks = int(round(seconds * 50))
     t0 = time.perf_counter()
     try:
@@ -98,7 +80,7 @@ def bench_realtime(motions: list[Motion], names: list[str], seconds: float, zmq:
             publisher.close()
     elapsed = time.perf_counter() - t0
     stats = pacer.stats()
-    extra = " + g1_debug publish" if zmq else ""
+    extra = (" + g1_debug publish" if zmq else "") + (", SCHED_FIFO" if pacer.realtime_granted else "")
     print(f"real-time 50 Hz loop ({len(names)} terms{extra}) for {elapsed:.2f} s:")
     print(f"  {stats}")
     print(f"  target p99 < 2 ms: {'met' if stats.p99_ms < 2.0 else 'NOT met'}")
@@ -113,6 +95,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--zmq", action="store_true", help="also publish g1_debug every tick")
+    parser.add_argument("--realtime", action="store_true", help="also run the loop with SCHED_FIFO")
     args = parser.parse_args()
 
     motions = load_dataset(args.dataset)
@@ -120,6 +103,8 @@ def main() -> None:
     names = [k for k in np.load(args.expected).files if k not in ("motion_index", "frame", "playing")]
     bench_observations(motions, rows, names, args.repeats)
     bench_realtime(motions, names, args.seconds, args.zmq)
+    if args.realtime:
+        bench_realtime(motions, names, args.seconds, args.zmq, realtime=True)
 
 
 if __name__ == "__main__":

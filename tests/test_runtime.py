@@ -14,6 +14,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from motionref import Motion
+from motionref.io import load_dataset
 from motionref.runtime import (
     HEADING_STEP,
     ObservationComputer,
@@ -46,29 +47,6 @@ needs_shared = pytest.mark.skipif(
 
 
 # ---- helpers -------------------------------------------------------------------------------------
-def _load_csv_dataset(path: Path) -> list[Motion]:
-    """Tiny local reader of a dataset of header+CSV motion folders (sorted by name)."""
-    groups = {"joint_pos": 0, "joint_vel": 0, "body_pos": 3, "body_quat": 4, "body_lin_vel": 3, "body_ang_vel": 3}
-    motions = []
-    for folder in sorted(p for p in path.iterdir() if p.is_dir() and not p.name.startswith(".")):
-        arrays = {}
-        for name, width in groups.items():
-            file = folder / f"{name}.csv"
-            if file.exists():
-                a = np.loadtxt(file, skiprows=1, delimiter=",", ndmin=2)
-                arrays[name] = a if width == 0 else a.reshape(len(a), -1, width)
-        motions.append(Motion(name=folder.name, **arrays))
-    return motions
-
-
-def load_dataset(path: Path) -> list[Motion]:
-    try:
-        from motionref.io import load_dataset as io_load
-    except ImportError:  # the folder I/O package not importable yet
-        return _load_csv_dataset(path)
-    return io_load(path)
-
-
 def make_motion(name: str, frames: int, *, seed: int = 0, quats: bool = True, bodies: int = 2) -> Motion:
     rng = np.random.default_rng(seed)
     body_quat = None
@@ -719,10 +697,15 @@ def test_play_usage_errors(tmp_path, motions):
     write_session(good, [SessionRow(0, "T", IDENT)])
     assert play(tmp_path, playback_input=good, observations="nope", motions=motions, console=console) == 2
     assert play(tmp_path, playback_input=good, base_quat="1,0,0", motions=motions, console=console) == 2
+    no_quat = [make_motion("a", 5), make_motion("flat_motion", 5, quats=False)]
+    assert play(tmp_path, playback_input=good, observations="motion_anchor_orientation", motions=no_quat,
+                console=console, record_input=tmp_path / "in.csv") == 2
+    assert not (tmp_path / "in.csv").exists()
     console.file.close()
     text = (tmp_path / "out.txt").read_text()
     assert "tick,keys,base_qw,base_qx,base_qy,base_qz" in text
     assert "unknown observation 'nope'" in text
+    assert "flat_motion" in text
 
 
 def test_play_stream_headless(tmp_path, motions):
@@ -756,6 +739,7 @@ _PTY_CHILD = """
 import sys, termios
 import numpy as np
 from motionref import Motion
+from motionref.io import load_dataset
 from motionref.runtime.play import play
 rng = np.random.default_rng(0)
 q = np.tile([1.0, 0.0, 0.0, 0.0], (30, 1, 1))
@@ -811,6 +795,7 @@ def test_play_interactive_in_a_pty(tmp_path, ending, code):
         os.write(master, ending)
         pump(b"CODE")
         assert child.wait(timeout=20) == 0
+        pump(seconds=0.5)  # the rest of the last line
     finally:
         if child.poll() is None:
             child.kill()
@@ -821,3 +806,20 @@ def test_play_interactive_in_a_pty(tmp_path, ending, code):
         assert "tick jitter" in text
         got = np.load(log)
         assert got["playing"].any() and (got["motion_index"] == 1).any()
+
+
+def test_pacer_realtime_is_best_effort_and_restored():
+    import os
+
+    from motionref.runtime.play import Pacer
+
+    if not hasattr(os, "sched_getscheduler"):
+        pytest.skip("no POSIX scheduling API")
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    pacer = Pacer(500.0, realtime=True)
+    pacer.start()
+    for _ in range(5):
+        pacer.wait()
+    pacer.stop()
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    assert not pacer.realtime_active and pacer.stats().ticks == 5

@@ -245,6 +245,88 @@ def convert(
     raise typer.Exit(1 if result.skipped else 0)
 
 
+# ---------------------------------------------------------------------------------------------
+# kinematics
+# ---------------------------------------------------------------------------------------------
+
+
+def load_tree(model: Path | None) -> Any:
+    """The kinematic tree of the bundled G1 model, or of a user MJCF (29 joint names checked)."""
+    from motionref.robot.model import KinematicTree, default_tree, load_model
+
+    if model is None:
+        return default_tree()
+    if not model.exists():
+        fail(f"{model}: no such model file")
+    return run_user(lambda: KinematicTree.from_model(load_model(model)))
+
+
+@app.command()
+def fk(
+    in_dir: Annotated[Path, typer.Argument(help="Input dataset folder (or one motion folder).")],
+    out_dir: Annotated[Path, typer.Argument(help="Output dataset folder.")],
+    bodies: Annotated[str | None, typer.Option("--bodies", help="tracking, all, root or IsaacLab indexes like 0,4,10 (default: each motion's metadata indexes, else tracking).")] = None,
+    velocities: Annotated[str, typer.Option("--velocities", help="filtered (the stack's), central, or keep.")] = "filtered",
+    model: Annotated[Path | None, typer.Option("--model", help="A G1 MJCF (e.g. your SONIC checkout's g1/g1_29dof.xml).")] = None,
+    precision: Annotated[int, typer.Option("--precision", min=0, max=17, help="Decimals per value.")] = 6,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing motion folders.")] = False,
+) -> None:
+    """Recompute body poses and velocities from joints and root with the deployment stack's FK."""
+    from motionref.io.folder import discover_motions, is_motion_folder, load_motion, save_motion
+    from motionref.io.layout import SUMMARY_FILE
+    from motionref.io.metadata import format_summary
+    from motionref.robot.g1 import parse_body_set
+    from motionref.robot.kinematics import KinematicsError, recompute_bodies
+
+    if velocities not in ("filtered", "central", "keep"):
+        fail(f"--velocities must be filtered, central or keep (got {velocities!r})")
+    body_set = run_user(lambda: parse_body_set(bodies)) if bodies is not None else None
+    require_dir(in_dir)
+    tree = load_tree(model)
+    folders = [in_dir] if is_motion_folder(in_dir) else run_user(lambda: discover_motions(in_dir))
+    if not force:
+        existing = [f.name for f in folders if (out_dir / f.name).exists()]
+        if existing:
+            fail(f"{out_dir}: {len(existing)} motion folder(s) already exist ({', '.join(existing[:3])}); use --force")
+    failures: dict[str, str] = {}
+    summary: list[tuple[str, int, int, int]] = []
+    with progress_bar(len(folders), "fk") as advance:
+        for folder in folders:
+            try:
+                motion = load_motion(folder)
+                result = recompute_bodies(motion, body_set, velocities=velocities, tree=tree)  # type: ignore[arg-type]
+                save_motion(result, out_dir / folder.name, precision, force=force)
+                summary.append((result.name, result.frames, result.num_joints, result.num_bodies))
+            except (MotionFormatError, KinematicsError, ValueError) as exc:
+                failures[folder.name] = str(exc)
+            advance(folder.name)
+    if summary:
+        from motionref.io.folder import write_file_atomically
+
+        write_file_atomically(out_dir / SUMMARY_FILE, format_summary(summary).encode())
+    for name, why in failures.items():
+        err.print(f"[red]failed[/] {name}: {why}", highlight=False)
+    err.print(f"wrote {len(summary)} motion(s) to {out_dir}" + (f", {len(failures)} failed" if failures else ""))
+    raise typer.Exit(1 if failures else 0)
+
+
+# ---------------------------------------------------------------------------------------------
+# demo
+# ---------------------------------------------------------------------------------------------
+
+
+@app.command()
+def demo(
+    out_dir: Annotated[Path, typer.Argument(help="Where to copy the demo dataset.")] = Path("motionref_demo"),
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing copy.")] = False,
+) -> None:
+    """Copy the bundled demo dataset, validate it, recompute its kinematics and show it."""
+    from motionref.demo import copy_demo, run_demo
+
+    dataset = run_user(lambda: copy_demo(out_dir, force=force))
+    raise typer.Exit(run_demo(dataset, out, err))
+
+
 def main() -> None:
     """Console-script entry point."""
     app()

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from motionref.findings import Finding
 from motionref.io.layout import CSV_SPECS, INFO_FILE, METADATA_FILE, SUMMARY_FILE, CsvSpec
 from motionref.io.metadata import (
     Metadata,
@@ -24,7 +25,6 @@ from motionref.io.metadata import (
 )
 from motionref.io.table import Table, format_table, read_table
 from motionref.motion import Motion
-from motionref.findings import Finding
 
 
 class MotionIOError(OSError):

@@ -25,8 +25,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from motionref.io.cells import DBL_MIN, CellProblem, split_cells, stod_prefix, strict_number
 from motionref.findings import Finding
+from motionref.io.cells import DBL_MIN, CellProblem, split_cells, stod_prefix, strict_number
 
 # ---------------------------------------------------------------------------------------------
 # reading
@@ -241,7 +241,7 @@ def _read_exact(path: Path, data: bytes) -> Table:
         common = max(widths.items(), key=lambda kv: (kv[1], kv[0]))[0]
         reference = expected_width if expected_width in widths else common
         if len(widths) > 1:
-            for lineno, row in zip(row_lines, rows):
+            for lineno, row in zip(row_lines, rows, strict=True):
                 if len(row) != reference:
                     findings.append(
                         Finding(

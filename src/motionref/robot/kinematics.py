@@ -38,8 +38,9 @@ FILTER_RADIUS = int(4.0 * FILTER_SIGMA + 0.5)
 _AXIS_EPS = float(np.float32(1e-9))
 """The stack's ``normalize_vector`` floor for the rotation axis length (a float 1e-9)."""
 
-_CHUNK_FRAMES = 4096
-"""Frames per FK block (keeps the working set in cache)."""
+_CHUNK_FRAMES = 2000
+"""Frames per FK block: keeps the working set in cache (not a power of two, which would make the
+rows of the (component, frame) buffers alias in the cache)."""
 
 
 class KinematicsError(ValueError):
@@ -47,18 +48,33 @@ class KinematicsError(ValueError):
 
 
 # ---- forward kinematics ------------------------------------------------------------------------
+# Layout: per block of n frames, body orientations Q (slots, 4, n) and positions P (slots, 3, n),
+# components first so that every elementwise operation runs over n contiguous frames. Slots are
+# the bodies sorted by depth and parent, so each tree level (and each parent's children) is a
+# contiguous slice. Per child c of parent p (angle a, c_h = cos(a/2), s_h = sin(a/2)):
+#   quat[c] = quat[p] * rest[c] * (c_h, s_h axis[c]) = c_h (quat[p] * A_c) + s_h (quat[p] * B_c)
+#     with A_c = rest[c], B_c = rest[c] * (0, axis[c]): a matrix product with quat[p], then a blend;
+#   pos[c] = pos[p] + rotate(quat[p], offset[c]), and the stack's rotate is quadratic in quat[p]:
+#     pos[c] = W_c @ [10 monomials q_i q_j of quat[p], 1, pos[p]]   (one matrix product).
+_QUAD_I = np.array([0, 0, 0, 0, 1, 1, 1, 2, 2, 3])
+_QUAD_J = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])
+"""The 10 quadratic monomials q_i q_j (i <= j) of a quaternion: ww wx wy wz xx xy xz yy yz zz."""
+
+_FEATURES = 14
+"""Rows of a parent's position features: 10 monomials, a constant 1, the 3 position components."""
+
+
 def _right_mul_matrix(a: np.ndarray) -> np.ndarray:
     """(4, 4) M with ``quat.mul(p, a) == p @ M`` for every quaternion p."""
     return np.stack([quat.mul(e, a) for e in np.eye(4)])
 
 
-_QUAD_I = np.array([0, 0, 0, 0, 1, 1, 1, 2, 2, 3])
-_QUAD_J = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])
-"""The 10 quadratic monomials q_i q_j (i <= j) of a quaternion: ww wx wy wz xx xy xz yy yz zz."""
-
-
 def _stack_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The stack's ``quat_rotate``: ``v (2w^2 - 1) + 2w (u x v) + 2u (u . v)`` (q not normalized)."""
+    """The stack's ``quat_rotate``: ``v (2w^2 - 1) + 2w (u x v) + 2u (u . v)`` (q not normalized).
+
+    For unit quaternions this is the rotation of v; the FK uses this exact form so that a root
+    quaternion off unit length (rounded CSV values) gives the stack's numbers.
+    """
     w = q[..., :1]
     u = q[..., 1:]
     return (
@@ -68,62 +84,97 @@ def _stack_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     )
 
 
-def _rotation_coefficients(offset: np.ndarray) -> np.ndarray:
-    """(10, 3) K with ``_stack_rotate(q, t) == -t + monomials(q) @ K`` for the fixed vector t."""
+def _position_weights(offset: np.ndarray) -> np.ndarray:
+    """(3, 14) W with ``pos[p] + _stack_rotate(q, offset) == W @ features(q, pos[p])``."""
     const = _stack_rotate(np.zeros(4), offset)
-    coeff = np.zeros((10, 3))
     eye = np.eye(4)
     square = {i: _stack_rotate(eye[i], offset) - const for i in range(4)}
+    weights = np.zeros((3, _FEATURES))
     for row, (i, j) in enumerate(zip(_QUAD_I, _QUAD_J, strict=True)):
         if i == j:
-            coeff[row] = square[i]
+            weights[:, row] = square[i]
         else:
-            coeff[row] = _stack_rotate(eye[i] + eye[j], offset) - const - square[i] - square[j]
-    return coeff
+            weights[:, row] = _stack_rotate(eye[i] + eye[j], offset) - const - square[i] - square[j]
+    weights[:, 10] = const
+    weights[:, 11:14] = np.eye(3)
+    return weights
 
 
 @dataclass(frozen=True)
-class _ParentStep:
-    """Children of one parent body, computed together from the parent's world pose."""
+class _Family:
+    """The children of one parent: slots [first, stop) computed from slot ``parent``."""
 
     parent: int
-    children: np.ndarray  # (k,) body indexes
-    joint_columns: np.ndarray  # (k,) IsaacLab joint columns
-    quat_matrix: np.ndarray  # (4, 8k): parent quat -> [parent*rest, parent*rest*(0,axis)] per child
-    pos_matrix: np.ndarray  # (10, 3k): parent monomials -> rotate(parent, offset) + offset
-    offsets: np.ndarray  # (3k,) the children's offsets, flattened
+    first: int
+    stop: int
+    quat_weights: np.ndarray  # (8k, 4): rows 8j..8j+3 -> quat[p] * A_j, 8j+4..8j+7 -> quat[p] * B_j
+    pos_weights: np.ndarray  # (3k, 14)
 
 
-@lru_cache(maxsize=8)
-def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> tuple[_ParentStep, ...]:
-    """Steps (parents in topological order) computing every body in ``needed`` and its ancestors."""
+@dataclass(frozen=True)
+class _Level:
+    """One tree depth: slots [first, stop), their families, whether their features are needed."""
+
+    first: int
+    stop: int
+    families: tuple[_Family, ...]
+    has_children: bool
+
+
+@dataclass(frozen=True)
+class _FKPlan:
+    slot_of_body: np.ndarray  # (num_bodies,) slot of each body index, -1 if not computed
+    joint_columns: np.ndarray  # (slots - 1,) IsaacLab joint column of slots 1..
+    levels: tuple[_Level, ...]
+    num_slots: int
+
+
+@lru_cache(maxsize=16)
+def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
+    """The computation order for the bodies ``needed`` (and their ancestors) of ``tree``."""
     required = np.zeros(tree.num_bodies, dtype=bool)
     for b in needed:
         while b >= 0 and not required[b]:
             required[b] = True
             b = int(tree.parent[b])
-    steps = []
-    for p in tree.topological_order():
-        children = [c for c in range(tree.num_bodies) if tree.parent[c] == p and required[c]]
-        if not children:
-            continue
-        blocks_q, blocks_p = [], []
-        for c in children:
-            rest = tree.rest_quat[c]
-            blocks_q.append(_right_mul_matrix(rest))
-            blocks_q.append(_right_mul_matrix(quat.mul(rest, np.r_[0.0, tree.joint_axis[c]])))
-            blocks_p.append(_rotation_coefficients(tree.offset_pos[c]))
-        steps.append(
-            _ParentStep(
-                parent=p,
-                children=np.array(children, dtype=np.intp),
-                joint_columns=tree.joint_index_isaaclab[children],
-                quat_matrix=np.concatenate(blocks_q, axis=1),
-                pos_matrix=np.concatenate(blocks_p, axis=1),
-                offsets=tree.offset_pos[children].reshape(-1),
-            )
-        )
-    return tuple(steps)
+    depth = np.zeros(tree.num_bodies, dtype=np.intp)
+    for b in tree.topological_order():
+        if tree.parent[b] >= 0:
+            depth[b] = depth[tree.parent[b]] + 1
+    slots = [0]  # body index of each slot; the root first
+    slot_of_body = np.full(tree.num_bodies, -1, dtype=np.intp)
+    slot_of_body[0] = 0
+    levels = []
+    for d in range(1, int(depth.max(initial=0)) + 1):
+        first = len(slots)
+        families = []
+        parents = sorted({int(tree.parent[b]) for b in range(tree.num_bodies) if required[b] and depth[b] == d},
+                         key=lambda p: slot_of_body[p])  # fmt: skip
+        for p in parents:
+            children = [c for c in range(tree.num_bodies) if required[c] and tree.parent[c] == p]
+            family_first = len(slots)
+            quat_rows, pos_rows = [], []
+            for c in children:
+                slot_of_body[c] = len(slots)
+                slots.append(c)
+                rest = tree.rest_quat[c]
+                quat_rows.append(_right_mul_matrix(rest).T)
+                quat_rows.append(_right_mul_matrix(quat.mul(rest, np.r_[0.0, tree.joint_axis[c]])).T)
+                pos_rows.append(_position_weights(tree.offset_pos[c]))
+            families.append(
+                _Family(int(slot_of_body[p]), family_first, len(slots),
+                        np.concatenate(quat_rows), np.concatenate(pos_rows))
+            )  # fmt: skip
+        if families:
+            levels.append(_Level(first, len(slots), tuple(families), False))
+    # features (monomials, position) are needed for the levels holding parents
+    parent_slots = {f.parent for level in levels for f in level.families}
+    levels = [
+        _Level(lv.first, lv.stop, lv.families, any(s in parent_slots for s in range(lv.first, lv.stop)))
+        for lv in levels
+    ]
+    joint_columns = tree.joint_index_isaaclab[np.array(slots[1:], dtype=np.intp)]
+    return _FKPlan(slot_of_body, joint_columns, tuple(levels), len(slots))
 
 
 def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
@@ -135,6 +186,15 @@ def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
             raise KinematicsError(f"unknown body index {b}: IsaacLab body indexes are 0..{num_bodies - 1}")
         out.append(int(b))
     return out
+
+
+def _write_features(features: np.ndarray, q: np.ndarray, p: np.ndarray) -> None:
+    """features (k, 14, n) <- [monomials of q (k, 4, n), 1 (preset), p (k, 3, n)]."""
+    np.multiply(q[:, 0:1], q[:, 0:4], out=features[:, 0:4])
+    np.multiply(q[:, 1:2], q[:, 1:4], out=features[:, 4:7])
+    np.multiply(q[:, 2:3], q[:, 2:4], out=features[:, 7:9])
+    np.multiply(q[:, 3:4], q[:, 3:4], out=features[:, 9:10])
+    features[:, 11:14] = p
 
 
 def forward_kinematics(
@@ -174,36 +234,55 @@ def forward_kinematics(
             f"joint_pos_isaaclab must be ({frames}, {num_joints}), got {joint_pos_isaaclab.shape}"
         )
 
-    steps = _fk_plan(tree, tuple(sorted(set(bodies))))
+    plan = _fk_plan(tree, tuple(sorted(set(bodies))))
+    out_slots = plan.slot_of_body[bodies]
     out_pos = np.empty((frames, len(bodies), 3))
     out_quat = np.empty((frames, len(bodies), 4))
-    for start in range(0, frames, _CHUNK_FRAMES):
-        stop = min(start + _CHUNK_FRAMES, frames)
-        half = 0.5 * joint_pos_isaaclab[start:stop]
-        cos_half = np.cos(half)
-        sin_half = np.sin(half)
-        world_pos: dict[int, np.ndarray] = {0: root_pos[start:stop]}
-        world_quat: dict[int, np.ndarray] = {0: root_quat[start:stop]}
+    if frames == 0:
+        return out_pos, out_quat
+    chunk = min(_CHUNK_FRAMES, frames)
+    slots = plan.num_slots
+    q_world = np.empty((slots, 4, chunk))
+    p_world = np.empty((slots, 3, chunk))
+    features = np.empty((slots, _FEATURES, chunk))
+    features[:, 10] = 1.0
+    blend = np.empty((slots, 8, chunk))
+    half_cos = np.empty((slots - 1, chunk))
+    half_sin = np.empty((slots - 1, chunk))
+    angles = joint_pos_isaaclab[:, plan.joint_columns].T  # (slots - 1, T), rows of the slots
+    for start in range(0, frames, chunk):
+        stop = min(start + chunk, frames)
         n = stop - start
-        for step in steps:
-            q_parent = world_quat[step.parent]
-            k = len(step.children)
-            # quaternions: parent * rest * (cos, sin * axis) = cos * (parent*rest) + sin * (parent*rest*axis)
-            products = (q_parent @ step.quat_matrix).reshape(n, k, 2, 4)
-            q_children = products[:, :, 0, :] * cos_half[:, step.joint_columns, None]
-            q_children += products[:, :, 1, :] * sin_half[:, step.joint_columns, None]
-            # positions: parent_pos + rotate(parent_quat, offset), rotate quadratic in the quaternion
-            monomials = q_parent[:, _QUAD_I] * q_parent[:, _QUAD_J]
-            p_children = monomials @ step.pos_matrix
-            p_children -= step.offsets
-            p_children = p_children.reshape(n, k, 3)
-            p_children += world_pos[step.parent][:, None, :]
-            for j, c in enumerate(step.children):
-                world_quat[int(c)] = q_children[:, j]
-                world_pos[int(c)] = p_children[:, j]
-        for column, b in enumerate(bodies):
-            out_pos[start:stop, column] = world_pos[b]
-            out_quat[start:stop, column] = world_quat[b]
+        q, p, f, y = q_world[..., :n], p_world[..., :n], features[..., :n], blend[..., :n]
+        hc, hs = half_cos[:, :n], half_sin[:, :n]
+        # cos / sin of half the angles from t = tan(angle / 4) (numpy's tan is much faster):
+        # cos = (1 - t^2) / (1 + t^2) = 2 / (1 + t^2) - 1, sin = 2t / (1 + t^2)
+        np.multiply(angles[:, start:stop], 0.25, out=hs)
+        np.tan(hs, out=hs)
+        np.multiply(hs, hs, out=hc)
+        hc += 1.0
+        np.divide(2.0, hc, out=hc)
+        hs *= hc
+        hc -= 1.0
+        q[0] = root_quat[start:stop].T
+        p[0] = root_pos[start:stop].T
+        if plan.levels and plan.levels[0].families:
+            _write_features(f[0:1], q[0:1], p[0:1])
+        for level in plan.levels:
+            a, b = level.first, level.stop
+            for family in level.families:
+                k = family.stop - family.first
+                lo, hi = family.first - a, family.stop - a
+                np.matmul(family.quat_weights, q[family.parent], out=y[a + lo : a + hi].reshape(8 * k, n))
+                np.matmul(family.pos_weights, f[family.parent], out=p[family.first : family.stop].reshape(3 * k, n))
+            yb = y[a:b]
+            np.multiply(yb[:, 0:4], hc[a - 1 : b - 1, None], out=q[a:b])
+            yb[:, 4:8] *= hs[a - 1 : b - 1, None]
+            q[a:b] += yb[:, 4:8]
+            if level.has_children:
+                _write_features(f[a:b], q[a:b], p[a:b])
+        out_pos[start:stop] = p[out_slots].transpose(2, 0, 1)
+        out_quat[start:stop] = q[out_slots].transpose(2, 0, 1)
     return out_pos, out_quat
 
 

@@ -114,7 +114,7 @@ class Pacer:
         spin_s: how long before each deadline to stop sleeping and spin (s).
         realtime: between `start` and `stop`, ask the OS for ``SCHED_FIFO`` scheduling (Linux;
             needs the privilege, silently skipped without it). It removes most scheduler
-            latency on a loaded machine; `realtime_active` tells whether it was granted.
+            latency on a loaded machine; `realtime_granted` tells whether it was granted.
     """
 
     def __init__(self, rate_hz: float = RATE_HZ, *, spin_s: float = 0.001, realtime: bool = False) -> None:
@@ -124,6 +124,7 @@ class Pacer:
         self.spin_s = spin_s
         self.realtime = realtime
         self.realtime_active = False
+        self.realtime_granted = False
         self.lateness: list[float] = []
         self.overruns = 0
         self._next: float | None = None
@@ -151,14 +152,12 @@ class Pacer:
         except (OSError, AttributeError):  # not permitted / not Linux
             return
         self._saved_policy = saved
-        self.realtime_active = True
+        self.realtime_active = self.realtime_granted = True
 
     def wait(self) -> float:
         """Block until the next tick's deadline; returns the wake-up lateness (s)."""
-        if self._next is None:
+        if self._next is None:  # not started: this call is tick 0
             self.start()
-            assert self._next is not None
-            self.lateness.append(0.0)
             return 0.0
         self._next += self.period
         remaining = self._next - time.perf_counter()
@@ -175,8 +174,8 @@ class Pacer:
         return late
 
     def stats(self) -> JitterStats:
-        """Percentiles of the lateness of every tick after the first."""
-        late = np.asarray(self.lateness[1:], dtype=np.float64) * 1e3
+        """Percentiles of the lateness of every tick that waited for its deadline."""
+        late = np.asarray(self.lateness, dtype=np.float64) * 1e3
         if late.size == 0:
             return JitterStats(0, 0.0, 0.0, 0.0, self.overruns)
         return JitterStats(
@@ -335,12 +334,9 @@ def run_realtime(
 
 
 def _load(dataset_path: str | os.PathLike[str]) -> list[Motion]:
-    from motionref import io as mio
+    from motionref.io import load_dataset
 
-    loader = getattr(mio, "load_dataset", None)
-    if loader is None:  # the package's public name not exported yet
-        from motionref.io.folder import load_dataset as loader  # type: ignore[no-redef]
-    return list(loader(dataset_path))
+    return load_dataset(dataset_path)
 
 
 @contextlib.contextmanager
@@ -364,6 +360,7 @@ def play(
     record: bool = False,
     record_dir: str | os.PathLike[str] = "reference",
     rate_hz: float = RATE_HZ,
+    realtime: bool = False,
     max_ticks: int | None = None,
     motions: Sequence[Motion] | None = None,
     console: Console | None = None,
@@ -383,6 +380,8 @@ def play(
         record: record the played takes under ``<record_dir>/recorded_motion/YYYYMMDD/``.
         record_dir: base folder of ``--record`` (the stack's is ``reference``).
         rate_hz: real-time rate (interactive mode).
+        realtime: ask for ``SCHED_FIFO`` scheduling during the loop (Linux, needs privilege;
+            skipped without it) for lower tick jitter on a loaded machine.
         max_ticks: stop after this many ticks (interactive mode; None = until O / Ctrl-C).
         motions: already loaded motions (skips loading ``dataset_path``).
         console: rich console for the status line and messages (default: stderr).
@@ -400,9 +399,10 @@ def play(
             raise ValueError(f"{dataset_path}: no motions to play")
         if rows is None and not sys.stdin.isatty():
             raise ValueError("interactive play needs a terminal on stdin (or use --playback-input FILE)")
-        dimensions = ObservationComputer(motions, names).dimensions
-        log = ObservationLog(dimensions) if log_observations else None
-    except (UnknownObservationError, SessionFormatError, ValueError, OSError) as exc:
+        computer = ObservationComputer(motions, names)
+        computer.check()  # every motion has the data the terms need
+        log = ObservationLog(computer.dimensions) if log_observations else None
+    except (UnknownObservationError, ObservationDataError, SessionFormatError, ValueError, OSError) as exc:
         out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
         return EXIT_USAGE
 
@@ -425,19 +425,15 @@ def play(
             out.print(f"publishing g1_debug on {publisher.endpoint}", highlight=False)
         with _maybe_open(record_input) as fh:
             writer = SessionWriter(fh) if fh is not None else None
-            try:
-                runtime = PlaybackRuntime(
-                    motions, names, publisher=publisher, recorder=recorder, input_writer=writer, log=log
-                )
-            except ObservationDataError as exc:
-                out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
-                return EXIT_USAGE
+            runtime = PlaybackRuntime(
+                motions, names, publisher=publisher, recorder=recorder, input_writer=writer, log=log
+            )
             if rows is not None:
                 for row in rows:
                     if runtime.step(row.keys, row.base_quat) is None:
                         break
             else:
-                pacer = Pacer(rate_hz)
+                pacer = Pacer(rate_hz, realtime=realtime)
                 code = _interactive(runtime, quat, pacer, max_ticks, out)
     finally:
         if publisher is not None:
@@ -449,7 +445,8 @@ def play(
         per_tick = 1e6 * elapsed / ticks if ticks else 0.0
         out.print(f"replayed {ticks} ticks in {elapsed:.3f} s ({per_tick:.1f} µs/tick)", highlight=False)
     elif pacer is not None:
-        out.print(str(pacer.stats()), highlight=False)
+        sched = " (SCHED_FIFO)" if pacer.realtime_granted else ""
+        out.print(f"{pacer.stats()}{sched}", highlight=False)
     if log is not None and log_observations is not None:
         log.save(log_observations)
         out.print(f"observations logged to {log_observations}", highlight=False)

@@ -16,8 +16,6 @@ parent, then renamed into place, so a reader never sees a partial take.
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import datetime
@@ -163,55 +161,7 @@ def _unique(folder: Path) -> Path:
 
 
 def save_recorded_motion(motion: Motion, folder: Path, *, precision: int = PRECISION) -> Path:
-    """Write a recorded take atomically (via `motionref.io.save_motion` when available)."""
-    try:
-        from motionref.io import save_motion  # type: ignore[attr-defined]
-    except ImportError:
-        save_motion = None
-    if save_motion is not None:
-        return save_motion(motion, folder, precision=precision)
-    return _save_minimal(motion, folder, precision)
+    """Write a recorded take atomically with `motionref.io.save_motion` (fixed notation)."""
+    from motionref.io import save_motion
 
-
-# ---- minimal writer (until motionref.io.save_motion is exported) --------------------------------
-_HEADERS = {
-    "joint_pos": lambda n: [f"joint_{i}" for i in range(n)],
-    "joint_vel": lambda n: [f"joint_vel_{i}" for i in range(n)],
-    "body_pos": lambda n: [f"body_{b}_{a}" for b in range(n) for a in "xyz"],
-    "body_quat": lambda n: [f"body_{b}_{a}" for b in range(n) for a in "wxyz"],
-    "body_lin_vel": lambda n: [f"body_{b}_vel_{a}" for b in range(n) for a in "xyz"],
-    "body_ang_vel": lambda n: [f"body_{b}_angvel_{a}" for b in range(n) for a in "xyz"],
-    "smpl_joint": lambda n: [f"smpl_joint_{b}_{a}" for b in range(n) for a in "xyz"],
-    "smpl_pose": lambda n: [f"smpl_pose_{b}_{a}" for b in range(n) for a in "xyz"],
-}
-
-
-def _csv_text(header: list[str], values: np.ndarray, precision: int) -> str:
-    rows = [",".join(header)]
-    fmt = f"{{:.{precision}f}}"
-    for row in values.reshape(values.shape[0], -1):
-        rows.append(",".join(fmt.format(float(v)) for v in row))
-    return "\n".join(rows) + "\n"
-
-
-def _save_minimal(motion: Motion, folder: Path, precision: int) -> Path:
-    folder = Path(folder)
-    if folder.exists():
-        raise FileExistsError(f"{folder}: already exists")
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name[:40]}.tmp-", dir=folder.parent))
-    try:
-        for name, values in motion.arrays().items():
-            header = _HEADERS[name](values.shape[1])
-            (tmp / f"{name}.csv").write_text(_csv_text(header, values, precision), encoding="utf-8")
-        indexes = " ".join(str(i) for i in (motion.body_indexes or []))
-        meta = (
-            f"Metadata for: {motion.name}\n{'=' * 30}\n\nBody part indexes:\n[{indexes}]\n\n"
-            f"Total timesteps: {motion.frames}\n"
-        )
-        (tmp / "metadata.txt").write_text(meta, encoding="utf-8")
-        os.rename(tmp, folder)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return folder
+    return save_motion(motion, folder, precision=precision)

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from motionref.findings import Finding
 from motionref.io.folder import FolderScan
 from motionref.io.table import ReaderView
-from motionref.findings import Finding
 
 
 @dataclass

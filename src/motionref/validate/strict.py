@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from motionref.findings import Finding
 from motionref.io.folder import FolderScan, discover_motions, is_motion_folder, scan_folder
 from motionref.io.layout import CSV_SPECS, METADATA_FILE, ROBOT_FILES, SPEC_BY_FILE
 from motionref.validate.compat import ReaderVerdict, reader_verdict
-from motionref.findings import Finding
 
 NUM_JOINTS = 29
 NUM_BODIES = 30  # IsaacLab bodies of the G1: pelvis + one per joint

@@ -823,3 +823,19 @@ def test_pacer_realtime_is_best_effort_and_restored():
     pacer.stop()
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
     assert not pacer.realtime_active and pacer.stats().ticks == 5
+
+
+def test_scalar_quaternion_helpers_match_quat_module():
+    from motionref import quat
+    from motionref.runtime import _fastquat as fq
+
+    rng = np.random.default_rng(21)
+    for _ in range(50):
+        a, b = random_quat(rng), random_quat(rng)
+        np.testing.assert_allclose(fq.mul(a, b), quat.mul(np.array(a), np.array(b)), atol=1e-15)
+        assert fq.heading(a) == pytest.approx(float(quat.heading(np.array(a))), abs=1e-12)
+        assert fq.heading(tuple(3.0 * v for v in a)) == pytest.approx(fq.heading(a), abs=1e-12)
+        np.testing.assert_allclose(fq.heading_quat(a), quat.heading_quat(np.array(a)), atol=1e-12)
+        np.testing.assert_allclose(fq.to_matrix(a), quat.to_matrix(np.array(a)), atol=1e-15)
+        v = rng.normal(size=3)
+        np.testing.assert_allclose(fq.rotate(a, v), quat.rotate(np.array(a), v), atol=1e-12)

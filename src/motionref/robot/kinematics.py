@@ -60,6 +60,9 @@ _QUAD_I = np.array([0, 0, 0, 0, 1, 1, 1, 2, 2, 3])
 _QUAD_J = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])
 """The 10 quadratic monomials q_i q_j (i <= j) of a quaternion: ww wx wy wz xx xy xz yy yz zz."""
 
+_TRANSPOSE_FRAMES = 250
+"""Frames per sub-block of the final transposition to (frames, bodies, xyz)."""
+
 _FEATURES = 14
 """Rows of a parent's position features: 10 monomials, a constant 1, the 3 position components."""
 
@@ -108,7 +111,7 @@ class _Family:
     first: int
     stop: int
     quat_weights: np.ndarray  # (8k, 4): rows 8j..8j+3 -> quat[p] * A_j, 8j+4..8j+7 -> quat[p] * B_j
-    pos_weights: np.ndarray  # (3k, 14)
+    pos_weights: np.ndarray  # (k, 3, 14)
 
 
 @dataclass(frozen=True)
@@ -163,7 +166,7 @@ def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
                 pos_rows.append(_position_weights(tree.offset_pos[c]))
             families.append(
                 _Family(int(slot_of_body[p]), family_first, len(slots),
-                        np.concatenate(quat_rows), np.concatenate(pos_rows))
+                        np.concatenate(quat_rows), np.stack(pos_rows))
             )  # fmt: skip
         if families:
             levels.append(_Level(first, len(slots), tuple(families), False))
@@ -188,13 +191,12 @@ def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
     return out
 
 
-def _write_features(features: np.ndarray, q: np.ndarray, p: np.ndarray) -> None:
-    """features (k, 14, n) <- [monomials of q (k, 4, n), 1 (preset), p (k, 3, n)]."""
+def _write_monomials(features: np.ndarray, q: np.ndarray) -> None:
+    """features[:, 0:10] (k, 10, n) <- the monomials ww wx wy wz xx xy xz yy yz zz of q (k, 4, n)."""
     np.multiply(q[:, 0:1], q[:, 0:4], out=features[:, 0:4])
     np.multiply(q[:, 1:2], q[:, 1:4], out=features[:, 4:7])
     np.multiply(q[:, 2:3], q[:, 2:4], out=features[:, 7:9])
     np.multiply(q[:, 3:4], q[:, 3:4], out=features[:, 9:10])
-    features[:, 11:14] = p
 
 
 def forward_kinematics(
@@ -243,17 +245,20 @@ def forward_kinematics(
     chunk = min(_CHUNK_FRAMES, frames)
     slots = plan.num_slots
     q_world = np.empty((slots, 4, chunk))
-    p_world = np.empty((slots, 3, chunk))
+    # features of every slot: 10 monomials of its quaternion, 1, its position (rows 11..13)
     features = np.empty((slots, _FEATURES, chunk))
     features[:, 10] = 1.0
     blend = np.empty((slots, 8, chunk))
     half_cos = np.empty((slots - 1, chunk))
     half_sin = np.empty((slots - 1, chunk))
-    angles = joint_pos_isaaclab[:, plan.joint_columns].T  # (slots - 1, T), rows of the slots
+    if np.array_equal(plan.joint_columns, np.arange(slots - 1)):
+        angles = joint_pos_isaaclab.T  # the G1 tree: slot order is IsaacLab order
+    else:
+        angles = joint_pos_isaaclab[:, plan.joint_columns].T  # (slots - 1, T)
     for start in range(0, frames, chunk):
         stop = min(start + chunk, frames)
         n = stop - start
-        q, p, f, y = q_world[..., :n], p_world[..., :n], features[..., :n], blend[..., :n]
+        q, f, y = q_world[..., :n], features[..., :n], blend[..., :n]
         hc, hs = half_cos[:, :n], half_sin[:, :n]
         # cos / sin of half the angles from t = tan(angle / 4) (numpy's tan is much faster):
         # cos = (1 - t^2) / (1 + t^2) = 2 / (1 + t^2) - 1, sin = 2t / (1 + t^2)
@@ -265,24 +270,27 @@ def forward_kinematics(
         hs *= hc
         hc -= 1.0
         q[0] = root_quat[start:stop].T
-        p[0] = root_pos[start:stop].T
-        if plan.levels and plan.levels[0].families:
-            _write_features(f[0:1], q[0:1], p[0:1])
+        f[0, 11:14] = root_pos[start:stop].T
+        if plan.levels:
+            _write_monomials(f[0:1], q[0:1])
         for level in plan.levels:
             a, b = level.first, level.stop
             for family in level.families:
                 k = family.stop - family.first
-                lo, hi = family.first - a, family.stop - a
-                np.matmul(family.quat_weights, q[family.parent], out=y[a + lo : a + hi].reshape(8 * k, n))
-                np.matmul(family.pos_weights, f[family.parent], out=p[family.first : family.stop].reshape(3 * k, n))
+                c0, c1 = family.first, family.stop
+                np.matmul(family.quat_weights, q[family.parent], out=y[c0:c1].reshape(8 * k, n))
+                np.matmul(family.pos_weights, f[family.parent], out=f[c0:c1, 11:14])
             yb = y[a:b]
             np.multiply(yb[:, 0:4], hc[a - 1 : b - 1, None], out=q[a:b])
             yb[:, 4:8] *= hs[a - 1 : b - 1, None]
             q[a:b] += yb[:, 4:8]
             if level.has_children:
-                _write_features(f[a:b], q[a:b], p[a:b])
-        out_pos[start:stop] = p[out_slots].transpose(2, 0, 1)
-        out_quat[start:stop] = q[out_slots].transpose(2, 0, 1)
+                _write_monomials(f[a:b], q[a:b])
+        # transpose to (frames, bodies, xyz) in sub-blocks that stay in cache
+        for s0 in range(0, n, _TRANSPOSE_FRAMES):
+            s1 = min(s0 + _TRANSPOSE_FRAMES, n)
+            out_pos[start + s0 : start + s1] = f[out_slots, 11:14, s0:s1].transpose(2, 0, 1)
+            out_quat[start + s0 : start + s1] = q[out_slots, :, s0:s1].transpose(2, 0, 1)
     return out_pos, out_quat
 
 

@@ -167,3 +167,15 @@ def test_positions_of_problems(tmp_path):
     assert ("blank_line", 4, None) in codes
     assert ("ragged_row", 5, None) in codes
     assert table.reader.frames == 4 and table.reader.values == 7
+
+
+def test_resource_limits_give_clear_errors(tmp_path):
+    from motionref.io.limits import Limits
+
+    wide = _write(tmp_path, b"h\n" + b",".join([b"1"] * 20001) + b"\n")
+    table = read_table(wide)
+    assert table.values is None and table.findings[0].code == "resource_limit"
+    small = Limits(max_file_bytes=10, max_row_values=10_000, max_frames=10)
+    big = _write(tmp_path, b"joint_0\n" + b"1\n" * 20)
+    assert read_table(big, limits=small).findings[0].code == "resource_limit"
+    assert "limit" in read_table(big, limits=small).findings[0].message

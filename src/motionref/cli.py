@@ -311,6 +311,36 @@ def fk(
 
 
 # ---------------------------------------------------------------------------------------------
+# playback runtime
+# ---------------------------------------------------------------------------------------------
+
+
+@app.command()
+def play(
+    dataset: Annotated[Path, typer.Argument(help="The dataset folder to play (motions sorted by name).")],
+    base_quat: Annotated[str, typer.Option("--base-quat", help="Robot base orientation w,x,y,z (until a simulator provides it).")] = "1,0,0,0",
+    record_input: Annotated[Path | None, typer.Option("--record-input", help="Write the session (keys per tick) as CSV.")] = None,
+    playback_input: Annotated[Path | None, typer.Option("--playback-input", help="Replay a session CSV headless, as fast as possible.")] = None,
+    observations: Annotated[str | None, typer.Option("--observations", help="Observation names, comma separated.")] = None,
+    log_observations: Annotated[Path | None, typer.Option("--log-observations", help="Write per-tick state and observations (.npz).")] = None,
+    zmq_out: Annotated[str | None, typer.Option("--zmq-out", help="Publish each tick on topic g1_debug, e.g. tcp://127.0.0.1:5557.")] = None,
+    record: Annotated[bool, typer.Option("--record", help="Record what was played into the stack's recorder layout.")] = False,
+    record_dir: Annotated[Path, typer.Option("--record-dir", help="Base folder of --record (recorded_motion/YYYYMMDD/... inside).")] = Path("reference"),
+    realtime: Annotated[bool, typer.Option("--realtime", help="Ask for SCHED_FIFO scheduling for a steadier 50 Hz (skipped if not permitted).")] = False,
+) -> None:
+    """Play a dataset at 50 Hz with the stack's keys: T play, N/P next/previous, R restart, Q/E heading, I re-init, O quit."""
+    from motionref.runtime.play import play as run_play
+
+    require_dir(dataset)
+    code = run_user(lambda: run_play(
+        dataset, base_quat=base_quat, record_input=record_input, playback_input=playback_input,
+        observations=observations, log_observations=log_observations, zmq_out=zmq_out, record=record,
+        record_dir=record_dir, realtime=realtime, console=err,
+    ))
+    raise typer.Exit(code)
+
+
+# ---------------------------------------------------------------------------------------------
 # demo
 # ---------------------------------------------------------------------------------------------
 

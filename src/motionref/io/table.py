@@ -27,6 +27,7 @@ import pyarrow.compute as pc
 
 from motionref.findings import Finding
 from motionref.io.cells import DBL_MIN, CellProblem, split_cells, stod_prefix, strict_number
+from motionref.io.limits import DEFAULT_LIMITS, Limits, ResourceLimitError, check_file_size
 
 # ---------------------------------------------------------------------------------------------
 # reading
@@ -80,13 +81,32 @@ def _looks_like_data(header_cells: list[str]) -> bool:
     return bool(cells) and all(strict_number(c)[1] is None for c in cells)
 
 
-def read_table(path: str | os.PathLike[str], data: bytes | None = None) -> Table:
-    """Read one CSV file of the format (header + rows), strictly and as the C++ reader would."""
+def read_table(path: str | os.PathLike[str], data: bytes | None = None, limits: Limits = DEFAULT_LIMITS) -> Table:
+    """Read one CSV file of the format (header + rows), strictly and as the C++ reader would.
+
+    A file beyond ``limits`` (size, values per row, rows) is not parsed: the table has no values
+    and one ``resource_limit`` error.
+    """
     path = Path(path)
-    if data is None:
-        data = path.read_bytes()
+    try:
+        if data is None:
+            check_file_size(path, limits)
+            data = path.read_bytes()
+        elif len(data) > limits.max_file_bytes:
+            raise ResourceLimitError(f"{path}: {len(data)} bytes is over the {limits.max_file_bytes}-byte limit")
+        lines = data.count(b"\n")
+        if lines > limits.max_frames + 1:
+            raise ResourceLimitError(f"{path}: {lines} lines is over the limit of {limits.max_frames} frames")
+        widest = max((len(x) for x in data.split(b"\n", 2)[:2]), default=0)
+        if data.count(b",") > (limits.max_row_values + 1) * (lines + 1) or widest > 40 * limits.max_row_values:
+            raise ResourceLimitError(f"{path}: rows wider than {limits.max_row_values} values")
+    except ResourceLimitError as exc:
+        return Table(path, [], None, ReaderView(0, 0), [Finding("resource_limit", path.name, None, None, str(exc))])
     fast = _read_fast(path, data)
-    return fast if fast is not None else _read_exact(path, data)
+    if fast is not None and fast.values is not None and fast.values.shape[1] > limits.max_row_values:
+        return Table(path, [], None, ReaderView(0, 0),
+                     [Finding("resource_limit", path.name, None, None, f"rows wider than {limits.max_row_values} values")])
+    return fast if fast is not None else _read_exact(path, data, limits)
 
 
 def _read_fast(path: Path, data: bytes) -> Table | None:
@@ -159,7 +179,7 @@ def _read_fast(path: Path, data: bytes) -> Table | None:
     return Table(path, header, np.ascontiguousarray(values), ReaderView(rows, int(values.size)), findings)
 
 
-def _read_exact(path: Path, data: bytes) -> Table:
+def _read_exact(path: Path, data: bytes, limits: Limits = DEFAULT_LIMITS) -> Table:
     """Line-by-line parser: the C++ reader's view and strict findings with positions."""
     fname = path.name
     text = data.decode("utf-8", errors="surrogateescape")
@@ -195,6 +215,10 @@ def _read_exact(path: Path, data: bytes) -> Table:
     max_cell_findings = 50
     for i, line in enumerate(data_lines):
         lineno = i + 2
+        if line.count(",") >= limits.max_row_values:
+            findings.append(Finding("resource_limit", fname, lineno, None,
+                                    f"row wider than {limits.max_row_values} values: not parsed"))
+            return Table(path, header, None, ReaderView(len(lines) - 1, reader_values), findings)
         cells = split_cells(line)
         for cell in cells:
             if stod_prefix(cell) is not None:

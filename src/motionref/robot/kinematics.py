@@ -15,6 +15,7 @@ order; bodies by IsaacLab body index (0 = pelvis). Everything is vectorized over
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Literal
@@ -295,6 +296,10 @@ def forward_kinematics(
 
 
 # ---- velocities --------------------------------------------------------------------------------
+# Computed in blocks of frames (plus the filter's halo) so every temporary stays in cache.
+_VELOCITY_CHUNK_FRAMES = 1000
+
+
 def gaussian_kernel(sigma: float = FILTER_SIGMA) -> np.ndarray:
     """Normalized Gaussian weights at offsets -r..r, r = int(4 sigma + 0.5) (sigma in frames)."""
     radius = int(4.0 * sigma + 0.5)
@@ -303,33 +308,124 @@ def gaussian_kernel(sigma: float = FILTER_SIGMA) -> np.ndarray:
     return weights / weights.sum()
 
 
-def gaussian_smooth(values: np.ndarray, sigma: float = FILTER_SIGMA) -> np.ndarray:
-    """Smooth along axis 0 (frames) with a Gaussian, edges by index clamping.
+_KERNEL = gaussian_kernel(FILTER_SIGMA)
 
-    Equal (to rounding) to ``scipy.ndimage.gaussian_filter1d(values, sigma, axis=0,
-    mode="nearest", truncate=4.0)`` and to the stack's filter loop.
+RawFn = Callable[[int, int], np.ndarray]
+"""raw(lo, hi) -> the unfiltered values of frames lo..hi-1, shape (hi - lo, ...)."""
+
+
+def _filtered_blocks(raw: RawFn, frames: int, out: np.ndarray, smooth: bool, weights: np.ndarray) -> np.ndarray:
+    """Fill ``out`` (frames, ...) with raw values, Gaussian-smoothed along frames when ``smooth``.
+
+    The smoothing clamps frame indexes at both ends (``mode="nearest"``).
+    """
+    radius = (len(weights) - 1) // 2
+    step = max(_VELOCITY_CHUNK_FRAMES, radius)
+    flat_out = out.reshape(frames, -1)
+    pair = None
+    for start in range(0, frames, step):
+        stop = min(start + step, frames)
+        if not smooth:
+            out[start:stop] = raw(start, stop)
+            continue
+        n = stop - start
+        lo, hi = max(start - radius, 0), min(stop + radius, frames)
+        block = raw(lo, hi).reshape(hi - lo, -1)
+        before, after = lo - (start - radius), (stop + radius) - hi
+        if before or after:  # clamp at the ends of the motion
+            index = np.clip(np.arange(start - radius, stop + radius), lo, hi - 1) - lo
+            block = block[index]
+        if pair is None or pair.shape[0] < n:
+            pair = np.empty((step, block.shape[1]))
+        target = flat_out[start:stop]
+        tmp = pair[:n]
+        np.multiply(block[radius : radius + n], weights[radius], out=target)
+        for k in range(1, radius + 1):
+            np.add(block[radius + k : radius + k + n], block[radius - k : radius - k + n], out=tmp)
+            tmp *= weights[radius + k]
+            target += tmp
+    return out
+
+
+def gaussian_smooth(values: np.ndarray, sigma: float = FILTER_SIGMA) -> np.ndarray:
+    """Smooth along axis 0 (frames) with a Gaussian, frame indexes clamped at the ends.
+
+    Radius int(4 sigma + 0.5), weights exp(-x^2 / (2 sigma^2)) normalized: the stack's filter
+    loop, and (to rounding) ``scipy.ndimage.gaussian_filter1d(values, sigma, axis=0,
+    mode="nearest", truncate=4.0)``.
     """
     values = np.asarray(values, dtype=np.float64)
-    frames = values.shape[0]
-    if frames == 0:
-        return values.copy()
-    weights = gaussian_kernel(sigma)
-    radius = (len(weights) - 1) // 2
-    flat = values.reshape(frames, -1)
-    index = np.clip(np.arange(-radius, frames + radius), 0, frames - 1)
-    padded = flat[index]
-    out = padded[radius : radius + frames] * weights[radius]
-    pair = np.empty_like(out)
-    for k in range(1, radius + 1):
-        np.add(padded[radius + k : radius + k + frames], padded[radius - k : radius - k + frames], out=pair)
-        pair *= weights[radius + k]
-        out += pair
-    return out.reshape(values.shape)
+    weights = _KERNEL if sigma == FILTER_SIGMA else gaussian_kernel(sigma)
+    out = np.empty_like(values)
+    if values.shape[0] == 0:
+        return out
+    return _filtered_blocks(lambda lo, hi: values[lo:hi], values.shape[0], out, True, weights)
 
 
 def _check_method(method: str) -> None:
     if method not in VELOCITY_METHODS:
         raise KinematicsError(f"unknown velocity method {method!r}; use one of {VELOCITY_METHODS}")
+
+
+def _difference_fn(values: np.ndarray, fps: float) -> RawFn:
+    """raw(lo, hi): ``(x[f1] - x[f0]) * fps / max(1, f1 - f0)``, f0 = max(f-1, 0), f1 = min(f+1, T-1)."""
+    frames = values.shape[0]
+    tail = (1,) * (values.ndim - 1)
+
+    def raw(lo: int, hi: int) -> np.ndarray:
+        f = np.arange(lo, hi)
+        f0 = np.maximum(f - 1, 0)
+        f1 = np.minimum(f + 1, frames - 1)
+        steps = np.maximum(f1 - f0, 1).astype(np.float64).reshape((-1,) + tail)
+        return (values[f1] - values[f0]) * fps / steps
+
+    return raw
+
+
+def _rotation_difference_fn(body_quat: np.ndarray, fps: float) -> RawFn:
+    """raw(lo, hi): the stack's per-frame angular velocity (see `angular_velocity`)."""
+    frames = body_quat.shape[0]
+
+    def raw(lo: int, hi: int) -> np.ndarray:
+        if frames < 2:
+            return np.zeros((hi - lo,) + body_quat.shape[1:-1] + (3,))
+        # frame f uses the pair (d, d + 1) with d = min(f, T - 2)
+        first, last = min(lo, frames - 2), min(hi - 1, frames - 2)
+        comps = np.moveaxis(body_quat[first : last + 2], -1, 0).copy()  # (4, pairs + 1, ...)
+        w1, x1, y1, z1 = comps[:, 1:]
+        w0, x0, y0, z0 = comps[:, :-1]
+        # vector part of q1 * conj(q0) = w0 v1 - w1 v0 - v1 x v0
+        vx = w0 * x1
+        vx -= w1 * x0
+        vx -= y1 * z0
+        vx += z1 * y0
+        vy = w0 * y1
+        vy -= w1 * y0
+        vy -= z1 * x0
+        vy += x1 * z0
+        vz = w0 * z1
+        vz -= w1 * z0
+        vz -= x1 * y0
+        vz += y1 * x0
+        sin_half = vx * vx
+        sin_half += vy * vy
+        sin_half += vz * vz
+        np.sqrt(sin_half, out=sin_half)
+        # quat_to_angle_axis: angle = 2 asin(|v|), axis = v / max(|v|, 1e-9); ang = axis * angle * fps
+        scale = np.minimum(sin_half, 1.0)
+        np.arcsin(scale, out=scale)
+        scale *= 2.0 * fps
+        np.maximum(sin_half, _AXIS_EPS, out=sin_half)
+        scale /= sin_half
+        pairs = np.empty(vx.shape + (3,))
+        np.multiply(vx, scale, out=pairs[..., 0])
+        np.multiply(vy, scale, out=pairs[..., 1])
+        np.multiply(vz, scale, out=pairs[..., 2])
+        if first == lo and last == hi - 1:
+            return pairs
+        return pairs[np.minimum(np.arange(lo, hi), frames - 2) - first]
+
+    return raw
 
 
 def finite_difference(values: np.ndarray, fps: float = FPS) -> np.ndarray:
@@ -339,23 +435,28 @@ def finite_difference(values: np.ndarray, fps: float = FPS) -> np.ndarray:
     f1 = min(f+1, T-1): central differences inside, one-frame differences at the ends.
     """
     values = np.asarray(values, dtype=np.float64)
-    frames = values.shape[0]
-    out = np.zeros_like(values)
-    if frames < 2:
+    out = np.empty_like(values)
+    if values.shape[0] == 0:
         return out
-    out[1:-1] = (values[2:] - values[:-2]) * fps / 2
-    out[0] = (values[1] - values[0]) * fps
-    out[-1] = (values[-1] - values[-2]) * fps
-    return out
+    return _filtered_blocks(_difference_fn(values, fps), values.shape[0], out, False, _KERNEL)
 
 
 def linear_velocity(
     body_pos: np.ndarray, method: VelocityMethod = "filtered", fps: float = FPS
 ) -> np.ndarray:
-    """(T, B, 3) world linear velocities (m/s) from (T, B, 3) world positions (m)."""
+    """(T, B, 3) world linear velocities (m/s) from (T, B, 3) world positions (m).
+
+    Central differences inside, one-frame differences at the ends (`finite_difference`), then
+    for ``method="filtered"`` the stack's Gaussian (sigma 2 frames, radius 8, ends clamped).
+    """
     _check_method(method)
-    lin = finite_difference(body_pos, fps)
-    return gaussian_smooth(lin) if method == "filtered" else lin
+    body_pos = np.asarray(body_pos, dtype=np.float64)
+    out = np.empty_like(body_pos)
+    if body_pos.shape[0] == 0:
+        return out
+    return _filtered_blocks(
+        _difference_fn(body_pos, fps), body_pos.shape[0], out, method == "filtered", _KERNEL
+    )
 
 
 def angular_velocity(
@@ -367,25 +468,17 @@ def angular_velocity(
     the first difference), converted as the stack's ``quat_to_angle_axis`` does:
     angle = 2 asin(|v|), axis = v / max(|v|, 1e-9) for dq = (w, v), without a sign check on w;
     ``ang = axis * angle * fps``. Consecutive quaternions are therefore expected to be
-    sign-continuous (FK output of a sign-continuous root is).
+    sign-continuous (FK output of a sign-continuous root is). ``method="filtered"`` then applies
+    the stack's Gaussian.
     """
     _check_method(method)
     body_quat = np.asarray(body_quat, dtype=np.float64)
-    frames = body_quat.shape[0]
-    ang = np.zeros(body_quat.shape[:-1] + (3,))
-    if frames >= 2:
-        q1 = body_quat[1:]
-        q0 = body_quat[:-1]
-        # vector part of q1 * conj(q0)
-        w1, v1 = q1[..., :1], q1[..., 1:]
-        w0, v0 = q0[..., :1], q0[..., 1:]
-        vec = w0 * v1 - w1 * v0 - np.cross(v1, v0)
-        sin_half = np.sqrt(np.sum(vec * vec, axis=-1, keepdims=True))
-        angle = 2.0 * np.arcsin(np.minimum(sin_half, 1.0))
-        diff = vec / np.maximum(sin_half, _AXIS_EPS) * angle * fps
-        ang[:-1] = diff
-        ang[-1] = diff[-1]
-    return gaussian_smooth(ang) if method == "filtered" else ang
+    out = np.empty(body_quat.shape[:-1] + (3,))
+    if body_quat.shape[0] == 0:
+        return out
+    return _filtered_blocks(
+        _rotation_difference_fn(body_quat, fps), body_quat.shape[0], out, method == "filtered", _KERNEL
+    )
 
 
 def body_velocities(
@@ -398,7 +491,8 @@ def body_velocities(
 
     ``method="filtered"`` is what the stack's ``ComputeGlobalVelocities`` produces (differences,
     then a Gaussian of sigma 2 frames); ``"central"`` skips the Gaussian. ``body_pos`` (T, B, 3)
-    and ``body_quat`` (T, B', 4) are world poses; the two body counts may differ.
+    and ``body_quat`` (T, B', 4) are world poses; the two body counts may differ. ``fps`` is the
+    frame rate (the stack assumes 50).
     """
     return linear_velocity(body_pos, method, fps), angular_velocity(body_quat, method, fps)
 
@@ -406,10 +500,15 @@ def body_velocities(
 def joint_velocities(
     joint_pos: np.ndarray, method: VelocityMethod = "filtered", fps: float = FPS
 ) -> np.ndarray:
-    """(T, J) joint velocities (rad/s) from (T, J) joint angles (rad), like linear velocities."""
+    """(T, J) joint velocities (rad/s) from (T, J) joint angles (rad), as `linear_velocity`."""
     _check_method(method)
-    vel = finite_difference(joint_pos, fps)
-    return gaussian_smooth(vel) if method == "filtered" else vel
+    joint_pos = np.asarray(joint_pos, dtype=np.float64)
+    out = np.empty_like(joint_pos)
+    if joint_pos.shape[0] == 0:
+        return out
+    return _filtered_blocks(
+        _difference_fn(joint_pos, fps), joint_pos.shape[0], out, method == "filtered", _KERNEL
+    )
 
 
 # ---- resampling --------------------------------------------------------------------------------

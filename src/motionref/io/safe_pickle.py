@@ -101,7 +101,7 @@ def load_pickle(path: str | os.PathLike[str], *, allow_unsafe: bool = False) -> 
         warnings.warn(f"{path}: loading with --allow-unsafe-pickle: code in the file can run", stacklevel=2)
         try:
             return joblib.load(path)
-        except (pickle.UnpicklingError, EOFError, ValueError, TypeError, KeyError, IndexError) as exc:
+        except Exception as exc:  # noqa: BLE001
             raise PickleLoadError(f"{path}: not a readable pickle ({exc})") from exc
     with open(path, "rb") as fh:
         try:
@@ -109,10 +109,7 @@ def load_pickle(path: str | os.PathLike[str], *, allow_unsafe: bool = False) -> 
                 if isinstance(fobj, str):
                     raise PickleLoadError(f"{path}: joblib < 0.10 format is not supported")
                 return _RestrictedUnpickler(str(path), fobj, True).load()
-        except UnsafePickleError:
+        except (UnsafePickleError, PickleLoadError):
             raise
-        except PickleLoadError:
-            raise
-        except (pickle.UnpicklingError, EOFError, ValueError, TypeError, KeyError, IndexError,
-                AttributeError, OSError, MemoryError, OverflowError, UnicodeDecodeError) as exc:
+        except Exception as exc:  # noqa: BLE001 - any failure inside unpickling means a bad file
             raise PickleLoadError(f"{path}: not a readable pickle ({type(exc).__name__}: {exc})") from exc

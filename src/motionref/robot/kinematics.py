@@ -39,7 +39,7 @@ FILTER_RADIUS = int(4.0 * FILTER_SIGMA + 0.5)
 _AXIS_EPS = float(np.float32(1e-9))
 """The stack's ``normalize_vector`` floor for the rotation axis length (a float 1e-9)."""
 
-_CHUNK_FRAMES = 2000
+_CHUNK_FRAMES = 2500
 """Frames per FK block: keeps the working set in cache (not a power of two, which would make the
 rows of the (component, frame) buffers alias in the cache)."""
 
@@ -49,14 +49,16 @@ class KinematicsError(ValueError):
 
 
 # ---- forward kinematics ------------------------------------------------------------------------
-# Layout: per block of n frames, body orientations Q (slots, 4, n) and positions P (slots, 3, n),
-# components first so that every elementwise operation runs over n contiguous frames. Slots are
-# the bodies sorted by depth and parent, so each tree level (and each parent's children) is a
-# contiguous slice. Per child c of parent p (angle a, c_h = cos(a/2), s_h = sin(a/2)):
-#   quat[c] = quat[p] * rest[c] * (c_h, s_h axis[c]) = c_h (quat[p] * A_c) + s_h (quat[p] * B_c)
+# Layout: per block of n frames, body orientations q (slots, 4, n) and position features
+# f (slots, 14, n), components first so that every elementwise operation runs over n contiguous
+# frames. Slots are the bodies sorted by depth and parent, so each tree level and each parent's
+# children are contiguous slices (for the G1 tree the slot order is the IsaacLab body order).
+# Per child c of parent p (joint angle a, ch = cos(a/2), sh = sin(a/2)):
+#   quat[c] = quat[p] * rest[c] * (ch, sh axis[c]) = ch (quat[p] * A_c) + sh (quat[p] * B_c)
 #     with A_c = rest[c], B_c = rest[c] * (0, axis[c]): a matrix product with quat[p], then a blend;
-#   pos[c] = pos[p] + rotate(quat[p], offset[c]), and the stack's rotate is quadratic in quat[p]:
-#     pos[c] = W_c @ [10 monomials q_i q_j of quat[p], 1, pos[p]]   (one matrix product).
+#   pos[c] = pos[p] + rotate(quat[p], offset[c]); the stack's rotate is quadratic in quat[p], so
+#     pos[c] = W_c @ f[p] with f[p] = [10 monomials q_i q_j of quat[p], 1, pos[p]] (rows 11..13
+#     of f hold the positions).
 _QUAD_I = np.array([0, 0, 0, 0, 1, 1, 1, 2, 2, 3])
 _QUAD_J = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])
 """The 10 quadratic monomials q_i q_j (i <= j) of a quaternion: ww wx wy wz xx xy xz yy yz zz."""
@@ -152,9 +154,8 @@ def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
     for d in range(1, int(depth.max(initial=0)) + 1):
         first = len(slots)
         families = []
-        parents = sorted({int(tree.parent[b]) for b in range(tree.num_bodies) if required[b] and depth[b] == d},
-                         key=lambda p: slot_of_body[p])  # fmt: skip
-        for p in parents:
+        parents = {int(tree.parent[b]) for b in range(tree.num_bodies) if required[b] and depth[b] == d}
+        for p in sorted(parents, key=slot_of_body.__getitem__):
             children = [c for c in range(tree.num_bodies) if required[c] and tree.parent[c] == p]
             family_first = len(slots)
             quat_rows, pos_rows = [], []
@@ -239,6 +240,8 @@ def forward_kinematics(
 
     plan = _fk_plan(tree, tuple(sorted(set(bodies))))
     out_slots = plan.slot_of_body[bodies]
+    contiguous = len(bodies) > 0 and np.array_equal(out_slots, np.arange(out_slots[0], out_slots[0] + len(bodies)))
+    out_index: slice | np.ndarray = slice(out_slots[0], out_slots[0] + len(bodies)) if contiguous else out_slots
     out_pos = np.empty((frames, len(bodies), 3))
     out_quat = np.empty((frames, len(bodies), 4))
     if frames == 0:
@@ -249,17 +252,17 @@ def forward_kinematics(
     # features of every slot: 10 monomials of its quaternion, 1, its position (rows 11..13)
     features = np.empty((slots, _FEATURES, chunk))
     features[:, 10] = 1.0
-    blend = np.empty((slots, 8, chunk))
+    blend = np.empty((slots * 8, chunk))  # per slot: rows 8s..8s+3 quat[p] * A, 8s+4..8s+7 quat[p] * B
     half_cos = np.empty((slots - 1, chunk))
     half_sin = np.empty((slots - 1, chunk))
-    if np.array_equal(plan.joint_columns, np.arange(slots - 1)):
-        angles = joint_pos_isaaclab.T  # the G1 tree: slot order is IsaacLab order
+    if np.array_equal(plan.joint_columns, np.arange(num_joints)):
+        angles = joint_pos_isaaclab.T  # the whole G1 tree: slot order is IsaacLab order
     else:
         angles = joint_pos_isaaclab[:, plan.joint_columns].T  # (slots - 1, T)
     for start in range(0, frames, chunk):
         stop = min(start + chunk, frames)
         n = stop - start
-        q, f, y = q_world[..., :n], features[..., :n], blend[..., :n]
+        q, f, y = q_world[..., :n], features[..., :n], blend[:, :n]
         hc, hs = half_cos[:, :n], half_sin[:, :n]
         # cos / sin of half the angles from t = tan(angle / 4) (numpy's tan is much faster):
         # cos = (1 - t^2) / (1 + t^2) = 2 / (1 + t^2) - 1, sin = 2t / (1 + t^2)
@@ -277,11 +280,10 @@ def forward_kinematics(
         for level in plan.levels:
             a, b = level.first, level.stop
             for family in level.families:
-                k = family.stop - family.first
                 c0, c1 = family.first, family.stop
-                np.matmul(family.quat_weights, q[family.parent], out=y[c0:c1].reshape(8 * k, n))
+                np.matmul(family.quat_weights, q[family.parent], out=y[8 * c0 : 8 * c1])
                 np.matmul(family.pos_weights, f[family.parent], out=f[c0:c1, 11:14])
-            yb = y[a:b]
+            yb = y[8 * a : 8 * b].reshape(b - a, 8, n)
             np.multiply(yb[:, 0:4], hc[a - 1 : b - 1, None], out=q[a:b])
             yb[:, 4:8] *= hs[a - 1 : b - 1, None]
             q[a:b] += yb[:, 4:8]
@@ -290,8 +292,9 @@ def forward_kinematics(
         # transpose to (frames, bodies, xyz) in sub-blocks that stay in cache
         for s0 in range(0, n, _TRANSPOSE_FRAMES):
             s1 = min(s0 + _TRANSPOSE_FRAMES, n)
-            out_pos[start + s0 : start + s1] = f[out_slots, 11:14, s0:s1].transpose(2, 0, 1)
-            out_quat[start + s0 : start + s1] = q[out_slots, :, s0:s1].transpose(2, 0, 1)
+            frames_out = slice(start + s0, start + s1)
+            out_pos[frames_out] = f[out_index, 11:14, s0:s1].transpose(2, 0, 1)
+            out_quat[frames_out] = q[out_index, :, s0:s1].transpose(2, 0, 1)
     return out_pos, out_quat
 
 
@@ -548,6 +551,9 @@ def resample(
     if target_fps <= 0 or motion.fps <= 0:
         raise KinematicsError(f"frame rates must be positive (source {motion.fps}, target {target_fps})")
     frames = motion.frames
+    counts = {name: a.shape[0] for name, a in motion.arrays().items()}
+    if len(set(counts.values())) > 1:
+        raise KinematicsError(f"motion {motion.name!r}: arrays disagree on the frame count {counts}")
     times = resample_times(frames, motion.fps, target_fps)
     if frames == 0:
         return motion.copy(fps=float(target_fps))
@@ -589,8 +595,9 @@ def resample(
     body_lin_vel = (
         linear_velocity(body_pos, velocities, target_fps) if body_pos is not None else lin(motion.body_lin_vel)
     )
-    num_vel_bodies = motion.body_ang_vel.shape[1] if motion.body_ang_vel is not None else motion.num_bodies
-    if body_quat is not None and body_quat.shape[1] == num_vel_bodies:
+    # body_ang_vel has one column group per body_pos group (the reader's rule)
+    vel_bodies = motion.num_bodies if body_pos is not None else motion.num_body_quats
+    if body_quat is not None and body_quat.shape[1] == vel_bodies:
         body_ang_vel = angular_velocity(body_quat, velocities, target_fps)
     else:
         body_ang_vel = lin(motion.body_ang_vel)

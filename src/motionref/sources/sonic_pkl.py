@@ -20,6 +20,7 @@ import numpy as np
 
 from motionref.io.folder import MotionIOError, write_file_atomically, write_files_atomically
 from motionref.io.layout import SPEC_BY_FIELD
+from motionref.io.limits import check_array_shape, check_file_size
 from motionref.io.metadata import format_summary
 from motionref.io.names import UnsafeNameError, check_motion_name
 from motionref.io.safe_pickle import load_pickle
@@ -73,10 +74,14 @@ def check_motion_entry(name: str, entry: dict[str, Any]) -> str | None:
     shapes = {}
     for key in REQUIRED_KEYS:
         value = entry[key]
-        if not hasattr(value, "shape") or not hasattr(value, "dtype"):
-            return f"{key} is a {type(value).__name__}, not an array"
+        if not isinstance(value, np.ndarray):
+            return f"{key} is a {type(value).__name__}, not a numpy array"
         if value.dtype.kind not in "fiub":
             return f"{key} has dtype {value.dtype}, not numbers"
+        try:
+            check_array_shape(key, value.shape)
+        except ValueError as exc:
+            return str(exc)
         shapes[key] = value.shape
     if len(shapes["joint_pos"]) != 2 or len(shapes["joint_vel"]) != 2:
         return f"joint_pos/joint_vel must be (T, joints), got {shapes['joint_pos']} and {shapes['joint_vel']}"
@@ -167,6 +172,7 @@ def convert_sonic_pickle(
         raise MotionIOError(f"{pkl}: no such file")
     if pkl.is_dir():
         raise MotionIOError(f"{pkl}: is a directory, expected a .pkl file")
+    check_file_size(pkl)
     data = read_sonic_pickle(pkl, allow_unsafe=allow_unsafe)
     out = Path(output) if output is not None else default_output_dir(pkl)
     result = ConversionResult(out)

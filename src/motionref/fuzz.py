@@ -1,0 +1,320 @@
+"""Mutation fuzzing of every parser that reads untrusted files.
+
+    python -m motionref.fuzz --minutes 10        # a long run
+    python -m motionref.fuzz --inputs 10000      # the CI budget
+
+Each target starts from valid seed files and feeds random mutations (bit flips, byte insertions,
+interesting tokens, truncations, duplicated chunks) to one parser. Every input must end in a
+result or a *clear* error (the exception types the target documents) — never another exception
+(a traceback for the user), a hang (per-input time limit) or a file written outside the target's
+output folder. The run prints the count of each outcome and exits 1 if any input misbehaved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import os
+import pickle
+import random
+import shutil
+import signal
+import tempfile
+import time
+import traceback
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import joblib
+import numpy as np
+
+from motionref.io.folder import MotionFormatError, MotionIOError
+from motionref.io.limits import ResourceLimitError
+from motionref.io.metadata import parse_metadata
+from motionref.io.names import UnsafeNameError
+from motionref.io.safe_pickle import PickleLoadError, UnsafePickleError
+from motionref.io.table import format_rows, read_table
+
+TOKENS = [b"nan", b"inf", b"-", b"1e999", b"1e-320", b"0x1p3", b'"', b",", b"\n", b"\r\n", b"\x00", b"abc",
+          b"\xff\xfe", b"[", b"]", b"Body part indexes:", b"99999999999", b"..", b"/", b"\t", b" "]
+
+
+class FuzzTimeout(Exception):
+    """An input took longer than the per-input limit."""
+
+
+@dataclass
+class Target:
+    """One parser under test: seed inputs and a runner that raises only ``clear`` exceptions."""
+
+    name: str
+    seeds: list[bytes]
+    run: Callable[[bytes, Path], object]
+    clear: tuple[type[BaseException], ...] = ()
+
+
+@dataclass
+class Report:
+    counts: dict[str, Counter[str]] = field(default_factory=dict)
+    failures: list[str] = field(default_factory=list)
+
+    def add(self, target: str, outcome: str, detail: str | None = None) -> None:
+        self.counts.setdefault(target, Counter())[outcome] += 1
+        if detail is not None and len(self.failures) < 20:
+            self.failures.append(f"[{target}] {outcome}: {detail}")
+
+    @property
+    def bad(self) -> int:
+        return sum(c[o] for c in self.counts.values() for o in ("traceback", "hang", "escape"))
+
+    def total(self) -> int:
+        return sum(sum(c.values()) for c in self.counts.values())
+
+
+def mutate(data: bytes, rng: random.Random) -> bytes:
+    """A random mutation of ``data`` (one to four edits)."""
+    buf = bytearray(data)
+    for _ in range(rng.randint(1, 4)):
+        op = rng.randrange(6)
+        pos = rng.randrange(len(buf) + 1)
+        if op == 0 and buf:  # flip a bit
+            i = rng.randrange(len(buf))
+            buf[i] ^= 1 << rng.randrange(8)
+        elif op == 1:  # insert a token
+            buf[pos:pos] = rng.choice(TOKENS)
+        elif op == 2 and buf:  # delete a span
+            buf[pos : pos + rng.randint(1, 16)] = b""
+        elif op == 3:  # truncate
+            del buf[pos:]
+        elif op == 4 and buf:  # duplicate a chunk
+            start = rng.randrange(len(buf))
+            chunk = buf[start : start + rng.randint(1, 64)]
+            buf[pos:pos] = chunk * rng.randint(1, 3)
+        else:  # random bytes
+            buf[pos:pos] = bytes(rng.randrange(256) for _ in range(rng.randint(1, 8)))
+    return bytes(buf)
+
+
+# ---------------------------------------------------------------------------------------------
+# targets
+# ---------------------------------------------------------------------------------------------
+
+
+def _csv_seeds() -> list[bytes]:
+    rng = np.random.default_rng(0)
+    seeds = []
+    for rows, cols in ((5, 29), (3, 12), (4, 3)):
+        header = ",".join(f"c{i}" for i in range(cols)).encode() + b"\n"
+        seeds.append(header + format_rows(rng.normal(size=(rows, cols)), 6))
+    seeds.append(seeds[0].replace(b"\n", b"\r\n"))
+    return seeds
+
+
+def _run_csv(data: bytes, tmp: Path) -> object:
+    path = tmp / "joint_pos.csv"
+    path.write_bytes(data)
+    table = read_table(path)
+    assert table.reader.frames >= -1
+    return table
+
+
+def _metadata_seeds() -> list[bytes]:
+    return [b"Metadata for: m\n" + b"=" * 30 + b"\n\nBody part indexes:\n[ 0  4 10 18]\n\nTotal timesteps: 40\n",
+            b"Body part indexes:\n[0]\n"]
+
+
+def _run_metadata(data: bytes, tmp: Path) -> object:
+    return parse_metadata(data.decode("utf-8", errors="replace"))
+
+
+def _folder_seed() -> bytes:
+    """A motion folder packed as one blob: files separated by a marker line."""
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(6, 2, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    parts = {
+        "joint_pos.csv": b"h\n" + format_rows(rng.normal(size=(6, 29)), 6),
+        "body_pos.csv": b"h\n" + format_rows(rng.normal(size=(6, 6)), 6),
+        "body_quat.csv": b"h\n" + format_rows(q.reshape(6, 8), 6),
+        "metadata.txt": b"Body part indexes:\n[0 4]\n",
+    }
+    return b"".join(b"@@" + name.encode() + b"\n" + body for name, body in parts.items())
+
+
+def _run_folder(data: bytes, tmp: Path) -> object:
+    from motionref.validate import validate_folder
+
+    folder = tmp / "motion"
+    folder.mkdir()
+    for chunk in data.split(b"@@")[1:]:
+        name, _, body = chunk.partition(b"\n")
+        safe = name.decode("ascii", errors="replace")
+        if safe in ("joint_pos.csv", "joint_vel.csv", "body_pos.csv", "body_quat.csv", "metadata.txt"):
+            (folder / safe).write_bytes(body)
+    report = validate_folder(folder)
+    try:
+        from motionref.io.folder import load_motion
+
+        load_motion(folder)
+    except MotionFormatError:
+        pass
+    return report
+
+
+def _pickle_seeds() -> list[bytes]:
+    rng = np.random.default_rng(2)
+    entry = {
+        "joint_pos": rng.normal(size=(3, 29)).astype(np.float32),
+        "joint_vel": rng.normal(size=(3, 29)).astype(np.float32),
+        "body_pos_w": rng.normal(size=(3, 1, 3)).astype(np.float32),
+        "body_quat_w": np.tile(np.array([1, 0, 0, 0], np.float32), (3, 1, 1)),
+        "body_lin_vel_w": np.zeros((3, 1, 3), np.float32),
+        "body_ang_vel_w": np.zeros((3, 1, 3), np.float32),
+        "_body_indexes": np.array([0]),
+        "time_step_total": np.int64(3),
+    }
+    seeds = []
+    for protocol in (2, 4):
+        seeds.append(pickle.dumps({"m": entry, "../x": entry}, protocol=protocol))
+    buf = io.BytesIO()
+    joblib.dump({"m": entry}, buf)
+    seeds.append(buf.getvalue())
+    return seeds
+
+
+def _run_pickle(data: bytes, tmp: Path) -> object:
+    from motionref.sources.sonic_pkl import SourceError, convert_sonic_pickle
+
+    path = tmp / "in.pkl"
+    path.write_bytes(data)
+    try:
+        return convert_sonic_pickle(path, tmp / "out", force=True)
+    except SourceError:
+        raise
+    except (UnsafePickleError, PickleLoadError):
+        raise
+
+
+def default_targets() -> list[Target]:
+    from motionref.sources.sonic_pkl import SourceError
+
+    clear_pickle = (UnsafePickleError, PickleLoadError, SourceError, MotionIOError, UnsafeNameError,
+                    ResourceLimitError)
+    targets = [
+        Target("csv", _csv_seeds(), _run_csv),
+        Target("metadata", _metadata_seeds(), _run_metadata),
+        Target("folder", [_folder_seed()], _run_folder),
+        Target("sonic-pkl", _pickle_seeds(), _run_pickle, clear_pickle),
+    ]
+    targets.extend(_importer_targets())
+    return targets
+
+
+def _importer_targets() -> list[Target]:
+    """Targets registered by the other importers (``sources.FUZZ_TARGETS``), when present."""
+    try:
+        from motionref.sources import FUZZ_TARGETS  # type: ignore[attr-defined]
+    except ImportError:
+        return []
+    return [Target(*t) for t in FUZZ_TARGETS()]
+
+
+# ---------------------------------------------------------------------------------------------
+# the loop
+# ---------------------------------------------------------------------------------------------
+
+
+def _alarm(_signum: int, _frame: object) -> None:
+    raise FuzzTimeout
+
+
+def _snapshot(root: Path) -> set[str]:
+    return {str(p.relative_to(root)) for p in root.rglob("*")}
+
+
+def run_fuzz(
+    inputs: int | None = None,
+    seconds: float | None = None,
+    seed: int = 0,
+    time_limit: float = 2.0,
+    targets: list[Target] | None = None,
+) -> Report:
+    """Fuzz ``targets`` round-robin for ``inputs`` inputs or ``seconds`` of wall time."""
+    rng = random.Random(seed)
+    targets = targets or default_targets()
+    report = Report()
+    sandbox = Path(tempfile.mkdtemp(prefix="motionref_fuzz_"))
+    outside = sandbox / "outside"
+    outside.mkdir()
+    use_alarm = hasattr(signal, "setitimer")
+    old_handler = signal.signal(signal.SIGALRM, _alarm) if use_alarm else None
+    deadline = time.monotonic() + seconds if seconds else None
+    count = 0
+    try:
+        while True:
+            if inputs is not None and count >= inputs:
+                break
+            if deadline is not None and time.monotonic() > deadline:
+                break
+            target = targets[count % len(targets)]
+            count += 1
+            data = mutate(rng.choice(target.seeds), rng)
+            work = outside / "work"
+            work.mkdir()
+            before = _snapshot(sandbox)
+            outcome, detail = "ok", None
+            try:
+                if use_alarm:
+                    signal.setitimer(signal.ITIMER_REAL, time_limit)
+                target.run(data, work)
+            except FuzzTimeout:
+                outcome, detail = "hang", repr(data[:80])
+            except target.clear:
+                outcome = "clear_error"
+            except Exception:  # noqa: BLE001 - anything else is a finding of the fuzzer
+                outcome, detail = "traceback", traceback.format_exc(limit=3).strip().splitlines()[-1] + f" <- {data[:80]!r}"
+            finally:
+                if use_alarm:
+                    signal.setitimer(signal.ITIMER_REAL, 0)
+            after = _snapshot(sandbox)
+            escaped = {p for p in after - before if not p.startswith("outside/work")}
+            if escaped:
+                outcome, detail = "escape", f"wrote {sorted(escaped)[:3]}"
+            report.add(target.name, outcome, detail)
+            shutil.rmtree(work, ignore_errors=True)
+            for stray in escaped:
+                p = sandbox / stray
+                if p.is_dir():
+                    shutil.rmtree(p, ignore_errors=True)
+                elif p.exists():
+                    p.unlink()
+    finally:
+        if use_alarm and old_handler is not None:
+            signal.signal(signal.SIGALRM, old_handler)
+        shutil.rmtree(sandbox, ignore_errors=True)
+    return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m motionref.fuzz", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--minutes", type=float, default=None, help="run for this long")
+    parser.add_argument("--inputs", type=int, default=None, help="run this many inputs (default 10000)")
+    parser.add_argument("--seed", type=int, default=int(os.environ.get("MOTIONREF_FUZZ_SEED", "0")))
+    parser.add_argument("--time-limit", type=float, default=2.0, help="seconds per input before it counts as a hang")
+    args = parser.parse_args(argv)
+    inputs = args.inputs if args.inputs is not None or args.minutes else 10_000
+    report = run_fuzz(inputs=inputs, seconds=None if args.minutes is None else args.minutes * 60,
+                      seed=args.seed, time_limit=args.time_limit)
+    for name, counter in report.counts.items():
+        print(f"{name:<14} " + "  ".join(f"{k}={v}" for k, v in sorted(counter.items())))
+    print(f"total inputs: {report.total()}, misbehaving: {report.bad}")
+    for line in report.failures:
+        print("  " + line)
+    return 1 if report.bad else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,83 @@
+"""GMR (General Motion Retargeting) robot-motion pickle (``gmr-pkl``): one motion per file.
+
+Layout: a dict with ``fps`` (Hz), ``root_pos`` (T, 3) world position (m, Z up), ``root_rot``
+(T, 4) world orientation **x, y, z, w** (scalar last), ``dof_pos`` (T, 29) joint angles (rad) in
+**MuJoCo order**. Other keys (``local_body_pos``, ``link_body_list``...) are ignored. Loaded
+with the restricted unpickler (no code from the file runs).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import joblib
+import numpy as np
+
+from motionref import quat
+from motionref.io.safe_pickle import load_pickle
+from motionref.motion import Motion
+from motionref.robot import g1
+from motionref.sources.common import (
+    ImportOptions,
+    ImportResult,
+    SourceError,
+    joints_to_isaaclab,
+    motion_from_root_joints,
+    scalar_fps,
+)
+
+FORMAT = "gmr-pkl"
+EXTENSIONS = (".pkl", ".pickle")
+KEYS = ("fps", "root_pos", "root_rot", "dof_pos")
+DESCRIPTION = "pickle dict: fps, root_pos (m), root_rot x y z w, dof_pos 29 joints MuJoCo order (rad)"
+
+
+def matches(data: Any) -> bool:
+    """True when unpickled ``data`` has the GMR layout."""
+    return isinstance(data, dict) and all(k in data for k in KEYS)
+
+
+def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None = None,
+         data: Any = None) -> ImportResult:
+    """Read one GMR pickle into a 50 Hz `Motion` (``data``: the already unpickled content)."""
+    path = Path(path)
+    name = name or path.stem
+    what = path.name
+    if data is None:
+        data = load_pickle(path, allow_unsafe=options.allow_unsafe_pickle)
+    if not isinstance(data, dict):
+        raise SourceError(f"{what}: expected a dict (fps, root_pos, root_rot, dof_pos), got {type(data).__name__}")
+    missing = [k for k in KEYS if k not in data]
+    if missing:
+        raise SourceError(f"{what}: not a GMR motion: missing key(s) {', '.join(missing)}")
+    result = ImportResult(FORMAT)
+    fps, note = options.fps(scalar_fps(data["fps"], what), None, what)
+    result.notes.append(note)
+    result.notes.append("joints: MuJoCo order; root_rot x y z w; units m, rad")
+    joints = joints_to_isaaclab(data["dof_pos"], f"{what}: dof_pos", names=options.joint_names,
+                                warnings=result.warnings)
+    root_rot = np.asarray(data["root_rot"], dtype=np.float64)
+    if root_rot.ndim != 2 or root_rot.shape[1] != 4:
+        raise SourceError(f"{what}: root_rot must be (T, 4) x y z w, got shape {root_rot.shape}")
+    motion = motion_from_root_joints(
+        name, fps, data["root_pos"], quat.from_xyzw(root_rot), joints, options, what=what,
+        info={"source": path.name, "source_format": FORMAT},
+    )
+    result.motions.append(motion)
+    return result
+
+
+def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
+    """Write ``motion`` as a GMR pickle (float64 arrays, its own frame rate)."""
+    path = Path(path)
+    if motion.root_pos is None or motion.root_quat is None or motion.joint_pos is None:
+        raise SourceError(f"motion {motion.name!r}: gmr-pkl needs the root pose and joint_pos")
+    joblib.dump({
+        "fps": float(motion.fps),
+        "root_pos": motion.root_pos.copy(),
+        "root_rot": quat.to_xyzw(motion.root_quat).copy(),
+        "dof_pos": g1.isaaclab_to_mujoco(motion.joint_pos).copy(),
+    }, path)
+    return path

@@ -1,0 +1,28 @@
+"""SONIC / PHC ``motion_lib`` pickle (``motion-lib``): the PHC layout under the name SONIC
+users know it by.
+
+Same layout as `motionref.sources.phc_pkl` (``{name: {root_trans_offset, root_rot (x y z w),
+dof (MuJoCo order), fps, smpl_joints?, pose_aa?}}``). All-zero ``smpl_joints`` are the
+placeholders such libraries carry for robot-only clips: no ``smpl_joint.csv`` is written for
+them.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from motionref.sources import phc_pkl
+from motionref.sources.common import ImportOptions, ImportResult
+
+FORMAT = "motion-lib"
+EXTENSIONS = phc_pkl.EXTENSIONS
+DESCRIPTION = "SONIC/PHC motion_lib pickle (PHC layout); all-zero smpl_joints are placeholders"
+matches = phc_pkl.matches
+write = phc_pkl.write
+
+
+def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None = None,
+         data: Any = None, *, rename_unsafe: bool = False) -> ImportResult:
+    """Read every motion of a motion_lib pickle (see `motionref.sources.phc_pkl.read`)."""
+    return phc_pkl.read(path, options, name, data, format_name=FORMAT, rename_unsafe=rename_unsafe)

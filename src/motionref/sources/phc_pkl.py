@@ -1,0 +1,149 @@
+"""PHC motion-library pickle (``phc-pkl``): ``{motion name: {...}}``, many motions per file.
+
+Each entry: ``root_trans_offset`` (T, 3) world root position (m, Z up), ``root_rot`` (T, 4) world
+root orientation **x, y, z, w**, ``dof`` (T, N) joint angles (rad) in **MuJoCo order**, ``fps``
+(Hz); optional ``smpl_joints`` (T, 24, 3) SMPL joint positions (m, same world frame) written as
+``smpl_joint.csv`` — unless they are all zero, the placeholder motion libraries carry —, and
+``pose_aa`` (robot-body axis-angles, not SMPL poses: ignored).
+
+``dof`` widths: 29 is the G1 29-DoF order; 23 the G1 23-DoF layout (mapped by joint name,
+waist roll/pitch and wrist pitch/yaw set to 0, with a warning); anything else needs
+``--joint-names FILE``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import joblib
+import numpy as np
+
+from motionref import quat
+from motionref.io.names import UnsafeNameError, check_motion_name
+from motionref.io.safe_pickle import load_pickle
+from motionref.motion import Motion
+from motionref.robot import g1
+from motionref.sources.common import (
+    ImportOptions,
+    ImportResult,
+    SourceError,
+    joints_to_isaaclab,
+    motion_from_root_joints,
+    scalar_fps,
+)
+
+FORMAT = "phc-pkl"
+EXTENSIONS = (".pkl", ".pickle")
+KEYS = ("root_trans_offset", "root_rot", "dof")
+DESCRIPTION = ("pickle {name: {root_trans_offset (m), root_rot x y z w, dof MuJoCo order (rad), fps, "
+               "smpl_joints?}}")
+
+
+def matches(data: Any) -> bool:
+    """True when unpickled ``data`` is a dict of PHC motion entries."""
+    if not isinstance(data, dict) or not data:
+        return False
+    entries = list(data.values())
+    return all(isinstance(e, dict) for e in entries) and all(k in entries[0] for k in KEYS)
+
+
+def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None = None,
+         data: Any = None, *, format_name: str = FORMAT, rename_unsafe: bool = False) -> ImportResult:
+    """Read every motion of a PHC-layout pickle into 50 Hz `Motion` s.
+
+    A motion that cannot be converted is left out (``result.skipped`` says why); a file that is
+    not this layout raises `SourceError`. ``name`` is unused (entries carry their names).
+    """
+    path = Path(path)
+    if data is None:
+        data = load_pickle(path, allow_unsafe=options.allow_unsafe_pickle)
+    if not isinstance(data, dict):
+        raise SourceError(f"{path.name}: expected a dict of motions (name -> dict), got {type(data).__name__}")
+    if not matches(data):
+        raise SourceError(f"{path.name}: not a PHC motion library: entries need {', '.join(KEYS)} and fps")
+    result = ImportResult(format_name)
+    result.notes.append("joints: MuJoCo order (dof); root_rot x y z w; units m, rad")
+    taken: set[str] = set()
+    fps_seen: set[str] = set()
+    placeholders = 0
+    for key, entry in data.items():
+        label = str(key)
+        what = f"{path.name}: motion {label!r}"
+        try:
+            folder = check_motion_name(label, rename=rename_unsafe, taken=taken)
+        except UnsafeNameError as exc:
+            result.skipped[label] = str(exc)
+            continue
+        taken.add(folder)
+        try:
+            motion, placeholder, fps_note = _entry_motion(folder, entry, options, what, result.warnings)
+        except SourceError as exc:
+            result.skipped[label] = str(exc).removeprefix(what + ": ")
+            continue
+        motion.info["source"] = f"{path.name} [{label}]"
+        motion.info["source_format"] = format_name
+        placeholders += placeholder
+        fps_seen.add(fps_note)
+        result.motions.append(motion)
+    result.notes.extend(sorted(fps_seen))
+    if placeholders:
+        result.notes.append(f"{placeholders} motion(s) carry all-zero smpl_joints (placeholders): "
+                            "no smpl_joint.csv written for them")
+    return result
+
+
+def _entry_motion(name: str, entry: Any, options: ImportOptions, what: str,
+                  warnings: list[str]) -> tuple[Motion, bool, str]:
+    if not isinstance(entry, dict):
+        raise SourceError(f"{what}: entry is a {type(entry).__name__}, not a dict")
+    missing = [k for k in KEYS if k not in entry]
+    if missing:
+        raise SourceError(f"{what}: missing key(s) {', '.join(missing)}")
+    fps, note = options.fps(scalar_fps(entry["fps"], what) if "fps" in entry else None, None, what)
+    dof = np.asarray(entry["dof"])
+    if dof.ndim == 3 and dof.shape[2] == 1:
+        dof = dof[..., 0]
+    joints = joints_to_isaaclab(dof, f"{what}: dof", names=options.joint_names, warnings=warnings)
+    root_rot = np.asarray(entry["root_rot"], dtype=np.float64)
+    if root_rot.ndim != 2 or root_rot.shape[1] != 4:
+        raise SourceError(f"{what}: root_rot must be (T, 4) x y z w, got shape {root_rot.shape}")
+    smpl = entry.get("smpl_joints")
+    placeholder = False
+    if smpl is not None:
+        smpl = np.asarray(smpl, dtype=np.float64)
+        if smpl.ndim == 2 and smpl.shape[1] % 3 == 0:
+            smpl = smpl.reshape(smpl.shape[0], -1, 3)
+        if smpl.size == 0 or not np.any(smpl):
+            smpl, placeholder = None, True
+    info: dict[str, Any] = {}
+    if "pose_aa" in entry:
+        info["pose_aa"] = "ignored (robot-body axis-angles, not SMPL poses)"
+    motion = motion_from_root_joints(
+        name, fps, entry["root_trans_offset"], quat.from_xyzw(root_rot), joints, options, what=what,
+        smpl_joint=smpl, info=info,
+    )
+    return motion, placeholder, note
+
+
+def entry_for(motion: Motion) -> dict[str, Any]:
+    """One PHC entry (float64 arrays, the motion's frame rate) for ``motion``."""
+    if motion.root_pos is None or motion.root_quat is None or motion.joint_pos is None:
+        raise SourceError(f"motion {motion.name!r}: phc-pkl needs the root pose and joint_pos")
+    entry: dict[str, Any] = {
+        "root_trans_offset": motion.root_pos.copy(),
+        "root_rot": quat.to_xyzw(motion.root_quat).copy(),
+        "dof": g1.isaaclab_to_mujoco(motion.joint_pos).copy(),
+        "fps": float(motion.fps),
+    }
+    if motion.smpl_joint is not None:
+        entry["smpl_joints"] = motion.smpl_joint.copy()
+    return entry
+
+
+def write(motions: list[Motion], path: str | os.PathLike[str]) -> Path:
+    """Write motions as one PHC-layout pickle."""
+    path = Path(path)
+    joblib.dump({m.name: entry_for(m) for m in motions}, path)
+    return path

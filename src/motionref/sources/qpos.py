@@ -1,0 +1,94 @@
+"""MuJoCo ``qpos`` trajectories (``qpos``): one motion per file.
+
+Layout of a row (36 values): root position x, y, z (m, world, Z up), root quaternion **w, x, y,
+z** (MuJoCo's free joint), then the 29 joint angles (rad) in **MuJoCo order** — exactly
+``MjData.qpos`` of the G1 model.
+
+- ``.npz``: arrays ``qpos`` (T, 36) and ``fps`` (Hz, a number or a one-element array).
+- ``.csv``: a header line, then one row per frame; no frame rate in the file (50 fps unless
+  ``--input-fps``). When the 29 joint headers are G1 joint names, columns map by name.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from motionref.motion import FPS, Motion
+from motionref.robot import g1
+from motionref.sources.common import (
+    ImportOptions,
+    ImportResult,
+    SourceError,
+    canonical_joint_name,
+    format_csv,
+    joints_to_isaaclab,
+    load_npz,
+    motion_from_root_joints,
+    numeric_array,
+    read_csv_numbers,
+    scalar_fps,
+)
+
+FORMAT = "qpos"
+EXTENSIONS = (".npz", ".csv")
+WIDTH = 7 + g1.NUM_JOINTS
+DESCRIPTION = "MuJoCo qpos rows: root xyz (m), root quat w x y z, 29 joints MuJoCo order (rad)"
+CSV_HEADER = ["root_x", "root_y", "root_z", "root_qw", "root_qx", "root_qy", "root_qz",
+              *g1.MJCF_JOINT_NAMES_MUJOCO]
+
+
+def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None = None,
+         arrays: dict[str, np.ndarray] | None = None) -> ImportResult:
+    """Read one qpos file (``.npz`` or ``.csv``) into a 50 Hz `Motion`."""
+    path = Path(path)
+    name = name or path.stem
+    what = path.name
+    result = ImportResult(FORMAT)
+    names = options.joint_names
+    if path.suffix.lower() == ".csv":
+        header, qpos = read_csv_numbers(path, header=True, what=what)
+        fps, note = options.fps(None, FPS, what)
+        assert header is not None
+        if names is None and len(header) == WIDTH:
+            canonical = [canonical_joint_name(h) for h in header[7:]]
+            if sorted(canonical) == sorted(g1.JOINT_NAMES_MUJOCO):
+                names = tuple(canonical)
+                if canonical != list(g1.JOINT_NAMES_MUJOCO):
+                    result.notes.append("joint columns mapped by their header names")
+    else:
+        arrays = load_npz(path) if arrays is None else arrays
+        if "qpos" not in arrays:
+            raise SourceError(f"{what}: no 'qpos' array (keys: {', '.join(sorted(arrays))})")
+        qpos = numeric_array(arrays["qpos"], f"{what}: qpos", ndim=2)
+        fps, note = options.fps(scalar_fps(arrays["fps"], what) if "fps" in arrays else None, None, what)
+    result.notes.append(note)
+    result.notes.append("joints: MuJoCo order; root quaternion w x y z; units m, rad")
+    if qpos.shape[1] < 8:
+        raise SourceError(f"{what}: qpos rows have {qpos.shape[1]} values; expected 36 (7 root + 29 joints)")
+    joints = joints_to_isaaclab(qpos[:, 7:], f"{what}: qpos joints", names=names, warnings=result.warnings)
+    motion = motion_from_root_joints(name, fps, qpos[:, 0:3], qpos[:, 3:7], joints, options, what=what,
+                                     info={"source": path.name, "source_format": FORMAT})
+    result.motions.append(motion)
+    return result
+
+
+def qpos_of(motion: Motion) -> np.ndarray:
+    """(T, 36) qpos rows of ``motion`` (root pose from body column group 0)."""
+    if motion.root_pos is None or motion.root_quat is None or motion.joint_pos is None:
+        raise SourceError(f"motion {motion.name!r}: qpos needs the root pose and joint_pos")
+    return np.concatenate([motion.root_pos, motion.root_quat, g1.isaaclab_to_mujoco(motion.joint_pos)], axis=1)
+
+
+def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
+    """Write ``motion`` as qpos: ``.npz`` (qpos, fps) or, for a ``.csv`` path, a CSV with header."""
+    path = Path(path)
+    rows = qpos_of(motion)
+    if path.suffix.lower() == ".csv":
+        path.write_bytes(format_csv(CSV_HEADER, rows))
+    else:
+        with open(path, "wb") as fh:
+            np.savez(fh, qpos=rows, fps=np.array([float(motion.fps)]))
+    return path

@@ -203,46 +203,52 @@ def info(
 
 @app.command()
 def convert(
-    input: Annotated[Path, typer.Argument(help="The input file (an upstream joblib .pkl).")],
+    input: Annotated[Path, typer.Argument(help="An input file, or a folder (tree) of them: one dataset.")],
     output: Annotated[Path | None, typer.Argument(help="Output dataset folder (default: next to the input, named after it).")] = None,
-    source_format: Annotated[str, typer.Option("--from", help="Input format: auto or sonic-pkl.")] = "auto",
+    source_format: Annotated[str, typer.Option("--from", help="Input format: auto, sonic-pkl, beyondmimic-npz, lafan-csv, gmr-pkl, phc-pkl, motion-lib, qpos, bones-csv.")] = "auto",
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing motion folders.")] = False,
     precision: Annotated[int, typer.Option("--precision", min=0, max=17, help="Decimals per value (6 = upstream; 17 = exact).")] = 6,
     allow_unsafe_pickle: Annotated[bool, typer.Option("--allow-unsafe-pickle", help="Load pickles with joblib (runs any code in the file). Only for files you trust.")] = False,
     rename_unsafe: Annotated[bool, typer.Option("--rename-unsafe", help="Map unsafe motion names to safe folder names instead of skipping them.")] = False,
+    input_fps: Annotated[float | None, typer.Option("--input-fps", help="Source frame rate (Hz), overriding the file's or the format's default; resampled to 50 Hz.")] = None,
+    bodies: Annotated[str | None, typer.Option("--bodies", help="IsaacLab bodies to store: tracking (default), all, root, or indexes like 0,4,10.")] = None,
+    body_indexes: Annotated[str | None, typer.Option("--body-indexes", help="npz files with B != 30 bodies: the IsaacLab body of each column, e.g. 0,4,10.")] = None,
+    joint_names: Annotated[Path | None, typer.Option("--joint-names", help="File naming the joint columns (one G1 joint name per line, in column order).")] = None,
+    joint_order: Annotated[str, typer.Option("--joint-order", help="npz joint (and body) order: auto (FK check), isaaclab, mujoco.")] = "auto",
+    up_axis: Annotated[str, typer.Option("--up-axis", help="The source's up axis: z, or y (rotated onto +Z).")] = "z",
+    length_unit: Annotated[str | None, typer.Option("--length-unit", help="Source length unit: m, cm or mm (default: the format's).")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Worker processes for a folder of inputs.")] = 1,
+    executor: Annotated[str, typer.Option("--executor", help="process (default) or ray.")] = "process",
+    ray_address: Annotated[str | None, typer.Option("--ray-address", help="Ray cluster address for --executor ray (default: a local Ray).")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Keep motions already complete in OUTPUT; convert the rest.")] = False,
 ) -> None:
-    """Convert motions into the format (byte-identical to the upstream converter for its pickles)."""
-    from motionref.sources.sonic_pkl import SourceError, convert_sonic_pickle
+    """Convert motions into the format: resampled to 50 Hz, IsaacLab order, FK bodies, velocities.
 
-    if not input.exists():
-        fail(f"{input}: no such file")
-    if source_format not in ("auto", "sonic-pkl"):
-        fail(f"unknown --from {source_format!r} (known: auto, sonic-pkl)")
-    err.print(f"format: sonic-pkl (upstream joblib pickle){' (detected)' if source_format == 'auto' else ''}")
-    if allow_unsafe_pickle:
-        err.print("[yellow]warning:[/] --allow-unsafe-pickle: code inside the pickle can run")
+    `--from auto` detects each input's format and prints what it picked. A folder of inputs
+    becomes one dataset (`--jobs N` processes or `--executor ray`); a bad input does not stop the
+    rest; `OUTPUT/manifest.csv` lists every motion. A single upstream pickle is converted
+    byte-identically to the upstream converter.
+    """
+    from motionref.cli_convert import run_convert
 
-    def run() -> Any:
-        import warnings
+    run_convert(input, output, source_format=source_format, force=force, precision=precision,
+                allow_unsafe_pickle=allow_unsafe_pickle, rename_unsafe=rename_unsafe, input_fps=input_fps,
+                bodies=bodies, body_indexes=body_indexes, joint_names=joint_names, joint_order=joint_order,
+                up_axis=up_axis, length_unit=length_unit, jobs=jobs, executor=executor,
+                ray_address=ray_address, resume=resume)
 
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return convert_sonic_pickle(input, output, precision=precision, force=force,
-                                        allow_unsafe=allow_unsafe_pickle, rename_unsafe=rename_unsafe)
 
-    try:
-        result = run()
-    except SourceError as exc:
-        fail(str(exc))
-    except USER_ERRORS as exc:
-        fail(str(exc))
-    for w in result.warnings:
-        err.print(f"[yellow]warning:[/] {w}", highlight=False)
-    for name, why in result.skipped.items():
-        err.print(f"[red]skipped[/] {name!r}: {why}", highlight=False)
-    err.print(f"wrote {len(result.written)} motion(s) to {result.output}"
-              + (f", skipped {len(result.skipped)}" if result.skipped else ""))
-    raise typer.Exit(1 if result.skipped else 0)
+@app.command()
+def export(
+    source: Annotated[Path, typer.Argument(help="A dataset folder or one motion folder.")],
+    output: Annotated[Path, typer.Argument(help="Output folder (one file per motion), or file for sonic-pkl / phc-pkl.")],
+    to: Annotated[str, typer.Option("--to", help="beyondmimic-npz, sonic-pkl, qpos, lafan-csv, gmr-pkl, bones-csv, phc-pkl, motion-lib.")] = "beyondmimic-npz",
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing output files.")] = False,
+) -> None:
+    """Export motions to another format (`convert` reads every one of them back)."""
+    from motionref.cli_convert import run_export
+
+    run_export(source, output, to, force)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -327,11 +333,24 @@ def play(
     record: Annotated[bool, typer.Option("--record", help="Record what was played into the stack's recorder layout.")] = False,
     record_dir: Annotated[Path, typer.Option("--record-dir", help="Base folder of --record (recorded_motion/YYYYMMDD/... inside).")] = Path("reference"),
     realtime: Annotated[bool, typer.Option("--realtime", help="Ask for SCHED_FIFO scheduling for a steadier 50 Hz (skipped if not permitted).")] = False,
+    sim: Annotated[bool, typer.Option("--sim", help="Simulate the robot (MuJoCo, the stack's PD) in real time; its pelvis orientation feeds the player.")] = False,
+    viewer: Annotated[bool, typer.Option("--viewer", help="With --sim: show the MuJoCo viewer when a display exists (else headless).")] = False,
+    harness: Annotated[str, typer.Option("--harness", help="With --sim: reference, band (key 9 drops it) or none.")] = "reference",
+    feedforward: Annotated[str, typer.Option("--feedforward", help="With --sim: bias (gravity/Coriolis feedforward) or none.")] = "bias",
+    model: Annotated[Path | None, typer.Option("--model", help="With --sim: a G1 MJCF instead of the bundled model.")] = None,
 ) -> None:
     """Play a dataset at 50 Hz with the stack's keys: T play, N/P next/previous, R restart, Q/E heading, I re-init, O quit."""
     from motionref.runtime.play import play as run_play
 
     require_dir(dataset)
+    if sim:
+        from motionref.cli_sim import play_sim_command
+
+        raise typer.Exit(play_sim_command(
+            dataset, harness=harness, feedforward=feedforward, model=model, viewer=viewer,
+            playback_input=playback_input, record_input=record_input, zmq_out=zmq_out, record=record,
+            record_dir=record_dir, realtime=realtime, observations=observations, log_observations=log_observations,
+        ))
     code = run_user(lambda: run_play(
         dataset, base_quat=base_quat, record_input=record_input, playback_input=playback_input,
         observations=observations, log_observations=log_observations, zmq_out=zmq_out, record=record,
@@ -355,6 +374,22 @@ def demo(
 
     dataset = run_user(lambda: copy_demo(out_dir, force=force))
     raise typer.Exit(run_demo(dataset, out, err))
+
+
+# ---------------------------------------------------------------------------------------------
+# generate / edit (the commands live in motionref.cli_edit)
+# ---------------------------------------------------------------------------------------------
+
+from motionref.cli_edit import edit_app, generate_command  # noqa: E402
+
+app.command("generate")(generate_command)
+app.add_typer(edit_app, name="edit")
+
+# simulate / deploy (the commands live in motionref.cli_sim)
+from motionref.cli_sim import deploy_command, simulate_command  # noqa: E402
+
+app.command("simulate")(simulate_command)
+app.command("deploy")(deploy_command)
 
 
 def main() -> None:

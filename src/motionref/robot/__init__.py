@@ -1,0 +1,9 @@
+"""The Unitree G1 (29 DoF) model and kinematics.
+
+- `motionref.robot.g1`: joint orders and index arrays, limits, bodies and body sets, gains,
+  default pose (no MuJoCo import).
+- `motionref.robot.model`: `load_model` (bundled MJCF or a user file), `KinematicTree`.
+- `motionref.robot.kinematics`: forward kinematics, the stack's velocities, resampling,
+  `recompute_bodies`, `motion_from_root_and_joints`.
+- `motionref.robot.build_model`: development tool that writes ``assets/g1_29dof.xml``.
+"""

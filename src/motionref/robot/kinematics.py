@@ -188,13 +188,15 @@ def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
         if isinstance(b, bool) or not isinstance(b, (int, np.integer)):
             raise KinematicsError(f"body index {b!r} is not an integer")
         if not 0 <= int(b) < num_bodies:
-            raise KinematicsError(f"unknown body index {b}: IsaacLab body indexes are 0..{num_bodies - 1}")
+            raise KinematicsError(
+                f"unknown body index {b}: IsaacLab body indexes are 0..{num_bodies - 1}"
+            )
         out.append(int(b))
     return out
 
 
 def _write_monomials(features: np.ndarray, q: np.ndarray) -> None:
-    """features[:, 0:10] (k, 10, n) <- the monomials ww wx wy wz xx xy xz yy yz zz of q (k, 4, n)."""
+    """features[:, 0:10] (k, 10, n) <- monomials ww wx wy wz xx xy xz yy yz zz of q (k, 4, n)."""
     np.multiply(q[:, 0:1], q[:, 0:4], out=features[:, 0:4])
     np.multiply(q[:, 1:2], q[:, 1:4], out=features[:, 4:7])
     np.multiply(q[:, 2:3], q[:, 2:4], out=features[:, 7:9])
@@ -223,7 +225,10 @@ def forward_kinematics(
         (w, x, y, z) of ``bodies``, in that order. The root entry is the input root pose.
     """
     tree = default_tree() if tree is None else tree
-    bodies = list(range(tree.num_bodies)) if bodies is None else _check_bodies(bodies, tree.num_bodies)
+    if bodies is None:
+        bodies = list(range(tree.num_bodies))
+    else:
+        bodies = _check_bodies(bodies, tree.num_bodies)
     root_pos = np.asarray(root_pos, dtype=np.float64)
     root_quat = np.asarray(root_quat, dtype=np.float64)
     joint_pos_isaaclab = np.asarray(joint_pos_isaaclab, dtype=np.float64)
@@ -240,8 +245,10 @@ def forward_kinematics(
 
     plan = _fk_plan(tree, tuple(sorted(set(bodies))))
     out_slots = plan.slot_of_body[bodies]
-    contiguous = len(bodies) > 0 and np.array_equal(out_slots, np.arange(out_slots[0], out_slots[0] + len(bodies)))
-    out_index: slice | np.ndarray = slice(out_slots[0], out_slots[0] + len(bodies)) if contiguous else out_slots
+    # a run of consecutive slots (e.g. all 30 bodies in index order) is read by slicing, not gathering
+    out_index: slice | np.ndarray = out_slots
+    if len(bodies) and np.array_equal(out_slots, np.arange(out_slots[0], out_slots[0] + len(bodies))):
+        out_index = slice(int(out_slots[0]), int(out_slots[0]) + len(bodies))
     out_pos = np.empty((frames, len(bodies), 3))
     out_quat = np.empty((frames, len(bodies), 4))
     if frames == 0:
@@ -252,7 +259,7 @@ def forward_kinematics(
     # features of every slot: 10 monomials of its quaternion, 1, its position (rows 11..13)
     features = np.empty((slots, _FEATURES, chunk))
     features[:, 10] = 1.0
-    blend = np.empty((slots * 8, chunk))  # per slot: rows 8s..8s+3 quat[p] * A, 8s+4..8s+7 quat[p] * B
+    blend = np.empty((slots * 8, chunk))  # slot s: rows 8s..8s+3 quat[p] A, 8s+4..8s+7 quat[p] B
     half_cos = np.empty((slots - 1, chunk))
     half_sin = np.empty((slots - 1, chunk))
     if np.array_equal(plan.joint_columns, np.arange(num_joints)):
@@ -317,7 +324,9 @@ RawFn = Callable[[int, int], np.ndarray]
 """raw(lo, hi) -> the unfiltered values of frames lo..hi-1, shape (hi - lo, ...)."""
 
 
-def _filtered_blocks(raw: RawFn, frames: int, out: np.ndarray, smooth: bool, weights: np.ndarray) -> np.ndarray:
+def _filtered_blocks(
+    raw: RawFn, frames: int, out: np.ndarray, smooth: bool, weights: np.ndarray
+) -> np.ndarray:
     """Fill ``out`` (frames, ...) with raw values, Gaussian-smoothed along frames when ``smooth``.
 
     The smoothing clamps frame indexes at both ends (``mode="nearest"``).
@@ -592,9 +601,10 @@ def resample(
         joint_vel = joint_velocities(joint_pos, velocities, target_fps)
     else:
         joint_vel = lin(motion.joint_vel)
-    body_lin_vel = (
-        linear_velocity(body_pos, velocities, target_fps) if body_pos is not None else lin(motion.body_lin_vel)
-    )
+    if body_pos is not None:
+        body_lin_vel = linear_velocity(body_pos, velocities, target_fps)
+    else:
+        body_lin_vel = lin(motion.body_lin_vel)
     # body_ang_vel has one column group per body_pos group (the reader's rule)
     vel_bodies = motion.num_bodies if body_pos is not None else motion.num_body_quats
     if body_quat is not None and body_quat.shape[1] == vel_bodies:
@@ -669,7 +679,8 @@ def recompute_bodies(
         )
     root_pos, root_quat = motion.root_pos, motion.root_quat
     if root_pos is None or root_quat is None:
-        missing = " and ".join(n for n, a in (("body_pos", root_pos), ("body_quat", root_quat)) if a is None)
+        pairs = (("body_pos", root_pos), ("body_quat", root_quat))
+        missing = " and ".join(name for name, array in pairs if array is None)
         raise KinematicsError(f"motion {motion.name!r} has no root pose ({missing} missing)")
     if motion.body_indexes is not None and motion.body_indexes and motion.body_indexes[0] != 0:
         raise KinematicsError(
@@ -727,7 +738,8 @@ def motion_from_root_and_joints(
     """
     _check_method(velocities)
     tree = default_tree() if tree is None else tree
-    bodies = _check_body_set(list(g1.TRACKING_BODIES if bodies is None else bodies), tree.num_bodies)
+    bodies = list(g1.TRACKING_BODIES if bodies is None else bodies)
+    bodies = _check_body_set(bodies, tree.num_bodies)
     joint_pos_isaaclab = np.asarray(joint_pos_isaaclab, dtype=np.float64)
     body_pos, body_quat = forward_kinematics(root_pos, root_quat, joint_pos_isaaclab, bodies, tree)
     lin, ang = body_velocities(body_pos, body_quat, velocities, fps)

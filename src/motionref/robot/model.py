@@ -27,7 +27,16 @@ class ModelError(ValueError):
 
 
 # ---- loading -----------------------------------------------------------------------------------
-def _missing_mesh_files(spec: mujoco.MjSpec) -> list[str]:
+def _mesh_keys(mesh: mujoco.MjsMesh) -> set[str]:
+    """Names a geom may use for this mesh: its name, else (MuJoCo's default) the file's stem."""
+    keys = {mesh.name} if mesh.name else set()
+    if mesh.file:
+        keys.add(Path(mesh.file).stem)
+    return keys
+
+
+def _missing_mesh_files(spec: mujoco.MjSpec) -> list[mujoco.MjsMesh]:
+    """The meshes whose files do not exist (relative to the model file and its meshdir)."""
     base = Path(spec.modelfiledir or ".")
     mesh_dir = Path(spec.meshdir or "")
     if not mesh_dir.is_absolute():
@@ -40,18 +49,18 @@ def _missing_mesh_files(spec: mujoco.MjSpec) -> list[str]:
         if not path.is_absolute():
             path = mesh_dir / path
         if not path.exists():
-            missing.append(mesh.name or mesh.file)
+            missing.append(mesh)
     return missing
 
 
-def _strip_meshes(spec: mujoco.MjSpec, mesh_names: set[str]) -> None:
-    """Delete the named meshes and every geom that uses one of them."""
+def _strip_meshes(spec: mujoco.MjSpec, meshes: list[mujoco.MjsMesh]) -> None:
+    """Delete these meshes and every geom that uses one of them."""
+    keys = set().union(*(_mesh_keys(m) for m in meshes))
     for geom in list(spec.geoms):
-        if geom.type == mujoco.mjtGeom.mjGEOM_MESH and geom.meshname in mesh_names:
+        if geom.type == mujoco.mjtGeom.mjGEOM_MESH and geom.meshname in keys:
             spec.delete(geom)
-    for mesh in list(spec.meshes):
-        if (mesh.name or mesh.file) in mesh_names:
-            spec.delete(mesh)
+    for mesh in meshes:
+        spec.delete(mesh)
 
 
 def check_joints(model: mujoco.MjModel) -> None:
@@ -76,9 +85,10 @@ def check_joints(model: mujoco.MjModel) -> None:
 def load_model(path: str | Path | None = None) -> mujoco.MjModel:
     """Compile an MJCF: the bundled G1 model by default, else the user file at ``path``.
 
-    For a user file whose mesh files are missing, the geoms using those meshes (and the meshes)
-    are removed before compiling; kinematics do not depend on them. Raises `ModelError` when the
-    file does not exist, does not compile, or lacks one of the 29 G1 joints.
+    A user file is compiled as it is; only when that fails and some of its mesh files are
+    missing are the geoms using those meshes (and the meshes) removed and the file compiled again
+    (kinematics do not depend on meshes). Raises `ModelError` when the file does not exist, does
+    not compile, or lacks one of the 29 G1 joints.
     """
     if path is None:
         model = mujoco.MjModel.from_xml_path(str(BUNDLED_MODEL_PATH))
@@ -89,14 +99,20 @@ def load_model(path: str | Path | None = None) -> mujoco.MjModel:
         raise ModelError(f"model file not found: {path}")
     try:
         spec = mujoco.MjSpec.from_file(str(path))
-        missing = _missing_mesh_files(spec)
-        if missing:
-            _strip_meshes(spec, set(missing))
-        model = spec.compile()
-    except ModelError:
-        raise
-    except Exception as error:  # mujoco raises ValueError with the parser's / compiler's message
+    except Exception as error:  # mujoco raises ValueError with the parser's message
         raise ModelError(f"cannot load model {path}: {error}") from error
+    try:
+        model = spec.compile()
+    except Exception as error:
+        missing = _missing_mesh_files(spec)
+        if not missing:
+            raise ModelError(f"cannot load model {path}: {error}") from error
+        spec = mujoco.MjSpec.from_file(str(path))
+        _strip_meshes(spec, _missing_mesh_files(spec))
+        try:
+            model = spec.compile()
+        except Exception as second:
+            raise ModelError(f"cannot load model {path} (mesh geoms removed): {second}") from second
     check_joints(model)
     return model
 

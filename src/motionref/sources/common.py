@@ -437,9 +437,9 @@ def motion_from_root_joints(
     base = Motion(
         name=name,
         fps=float(fps),
-        joint_pos=joints,
-        body_pos=root_pos[:, None, :],
-        body_quat=root_quat[:, None, :],
+        joint_pos=np.ascontiguousarray(joints),
+        body_pos=np.ascontiguousarray(root_pos[:, None, :]),
+        body_quat=np.ascontiguousarray(root_quat[:, None, :]),
         smpl_joint=extra["smpl_joint"],
         smpl_pose=extra["smpl_pose"],
         body_indexes=[0],
@@ -542,6 +542,11 @@ def motion_from_bodies(
         lin, _ = convert_up_axis(lin, None, options.up_axis)
         ang, _ = convert_up_axis(ang, None, options.up_axis)
     check_frame_and_units(body_pos[:, 0], body_quat[:, 0], what, options.length_unit or "m")
+    # C-contiguous copies: the velocity kernels expect them
+    body_pos, body_quat = np.ascontiguousarray(body_pos), np.ascontiguousarray(body_quat)
+    lin = None if lin is None else np.ascontiguousarray(lin)
+    ang = None if ang is None else np.ascontiguousarray(ang)
+    joint_pos = np.ascontiguousarray(joint_pos)
 
     motion = Motion(name=name, fps=float(fps), joint_pos=joint_pos, joint_vel=optional.get("joint_vel"),
                     body_pos=body_pos, body_quat=body_quat, body_lin_vel=lin, body_ang_vel=ang,

@@ -130,7 +130,9 @@ class _Timeline:
     def sample(self, frames: int, fps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Joint angles (frames, 29), on-floor flags (frames, 2), support foot (frames,), key times.
 
-        The segment durations are scaled so that the last key falls on the last frame.
+        The segment durations are scaled so that the last key falls on the last frame, and every
+        key is moved to the nearest frame (keys stay at least one frame apart when there are
+        enough frames).
         """
         times = np.arange(frames) / fps
         poses = np.stack(self.poses)
@@ -139,6 +141,14 @@ class _Timeline:
                     np.zeros(frames, dtype=np.intp), np.zeros(1))  # fmt: skip
         nominal = np.concatenate([[0.0], np.cumsum(self.durations)])
         key_times = nominal * (times[-1] / nominal[-1]) if frames > 1 else nominal * 0.0
+        # every key on a frame (so key poses, e.g. the sweep's limits, are sampled exactly)
+        key_frames = np.round(key_times * fps)
+        if len(key_frames) <= frames:
+            for k in range(1, len(key_frames)):  # keep keys strictly increasing
+                key_frames[k] = max(key_frames[k], key_frames[k - 1] + 1)
+            for k in range(len(key_frames) - 2, -1, -1):
+                key_frames[k] = min(key_frames[k], key_frames[k + 1] - 1)
+            key_times = key_frames / fps
         segment = np.clip(np.searchsorted(key_times, times, side="left") - 1, 0, len(self.durations) - 1)
         span = np.maximum(key_times[segment + 1] - key_times[segment], 1e-12)
         blend = minimum_jerk((times - key_times[segment]) / span)[:, None]
@@ -239,8 +249,8 @@ def _wave(rng: np.random.Generator, seconds: float) -> tuple[_Timeline, dict[str
     line = _Timeline([default_pose()]).hold(REST_SECONDS).to(_wave_pose(), raise_s)
     line.hold(waving).to(default_pose(), raise_s).hold(REST_SECONDS)
     return line, {
-        "amplitude_rad": float(rng.uniform(0.3, 0.45)),  # elbow swing
-        "frequency_hz": float(rng.uniform(1.2, 1.8)),
+        "amplitude_rad": float(rng.uniform(0.3, 0.4)),  # elbow swing
+        "frequency_hz": float(rng.uniform(1.0, 1.5)),
     }
 
 
@@ -351,31 +361,18 @@ def _joint_sweep(seconds: float | None) -> tuple[_Timeline, dict[str, Any], floa
 
 
 # ---- entry point ---------------------------------------------------------------------------------
-def generate(
-    kind: str,
-    seconds: float | None = None,
-    seed: int = 0,
-    name: str | None = None,
-    bodies: list[int] | None = None,
-) -> Motion:
-    """A procedural G1 reference motion at 50 Hz (see the module docstring for the kinds).
+@dataclass(frozen=True)
+class _Plan:
+    """Sampled joint angles and the feet planned on the floor, before the root is placed."""
 
-    Args:
-        kind: one of `GENERATOR_KINDS`.
-        seconds: duration (s); the motion has ``round(seconds * 50)`` frames. Default:
-            `DEFAULT_SECONDS` of the kind.
-        seed: draws the free parameters of ``squat``, ``wave`` and ``step-in-place``.
-        name: motion name (default: the kind with ``-`` replaced by ``_``).
-        bodies: IsaacLab bodies stored in the body arrays, starting with 0 (default: the 14
-            tracking bodies).
+    joint_pos: np.ndarray  # (T, 29) rad, IsaacLab order
+    on_floor: np.ndarray  # (T, 2) bool, left / right
+    support: np.ndarray  # (T,) 0 left, 1 right
+    params: dict[str, Any]
 
-    Returns:
-        A `Motion` with joint_pos / joint_vel (IsaacLab order), FK body poses, the stack's
-        filtered velocities, ``body_indexes`` and ``info`` (generator, seed, parameters).
 
-    Raises:
-        GenerateError: unknown kind, or a duration too short for the kind.
-    """
+def _plan(kind: str, seconds: float | None, seed: int) -> _Plan:
+    """Check the request, build the kind's keyframes and sample them at 50 Hz."""
     if kind not in GENERATOR_KINDS:
         raise GenerateError(f"unknown motion kind {kind!r}; known: {', '.join(GENERATOR_KINDS)}")
     if seconds is not None and not np.isfinite(seconds):
@@ -403,11 +400,50 @@ def generate(
         joint_pos[:, _JOINT["right_elbow"]] += _wave_oscillation(
             times, key_times, params["amplitude_rad"], params["frequency_hz"]
         )
+    return _Plan(joint_pos, on_floor, support, params)
+
+
+def contact_schedule(kind: str, seconds: float | None = None, seed: int = 0) -> np.ndarray:
+    """(T, 2) bool: which feet (left, right) `generate` keeps on the floor in each frame.
+
+    Same arguments as `generate`; a foot marked True has its lowest contact point at z <= 0.01 m
+    (in double support) or exactly 0 (the support foot); False marks a lifted foot.
+    """
+    return _plan(kind, seconds, seed).on_floor.copy()
+
+
+def generate(
+    kind: str,
+    seconds: float | None = None,
+    seed: int = 0,
+    name: str | None = None,
+    bodies: list[int] | None = None,
+) -> Motion:
+    """A procedural G1 reference motion at 50 Hz (see the module docstring for the kinds).
+
+    Args:
+        kind: one of `GENERATOR_KINDS`.
+        seconds: duration (s); the motion has ``round(seconds * 50)`` frames. Default:
+            `DEFAULT_SECONDS` of the kind.
+        seed: draws the free parameters of ``squat``, ``wave`` and ``step-in-place``.
+        name: motion name (default: the kind with ``-`` replaced by ``_``).
+        bodies: IsaacLab bodies stored in the body arrays, starting with 0 (default: the 14
+            tracking bodies).
+
+    Returns:
+        A `Motion` with joint_pos / joint_vel (IsaacLab order), FK body poses, the stack's
+        filtered velocities, ``body_indexes`` and ``info`` (generator, seed, parameters).
+
+    Raises:
+        GenerateError: unknown kind, or a duration too short for the kind.
+    """
+    plan = _plan(kind, seconds, seed)
+    joint_pos, on_floor, support, params = plan.joint_pos, plan.on_floor, plan.support, plan.params
     root_pos, root_quat = place_root_on_floor(joint_pos, on_floor, support)
     info = {
         "source": "motionref generate",
         "generator": kind,
-        "seconds": round(frames / FPS, 6),
+        "seconds": round(joint_pos.shape[0] / FPS, 6),
         "seed": seed if kind in ("squat", "wave", "step-in-place") else "unused",
         "parameters": {k: (round(v, 6) if isinstance(v, float) else v) for k, v in params.items()},
     }

@@ -77,6 +77,25 @@ def frame_segments(mask: np.ndarray, merge_gap: int = 0) -> list[tuple[int, int]
     return segments
 
 
+def grow_segments(segments: list[tuple[int, int]], mask: np.ndarray) -> list[tuple[int, int]]:
+    """Each segment widened to the run of True frames of ``mask`` around it (overlaps merged).
+
+    Detect with a strict threshold, then report the whole stretch over a loose one.
+    """
+    mask = np.asarray(mask, dtype=bool).ravel()
+    grown: list[tuple[int, int]] = []
+    for start, end in segments:
+        while start > 0 and mask[start - 1]:
+            start -= 1
+        while end < len(mask) - 1 and mask[end + 1]:
+            end += 1
+        if grown and start <= grown[-1][1] + 1:
+            grown[-1] = (grown[-1][0], max(end, grown[-1][1]))
+        else:
+            grown.append((start, end))
+    return grown
+
+
 def long_segments(mask: np.ndarray, min_frames: int, merge_gap: int = 0) -> list[tuple[int, int]]:
     """`frame_segments` of at least ``min_frames`` frames."""
     return [(s, e) for s, e in frame_segments(mask, merge_gap) if e - s + 1 >= min_frames]

@@ -115,11 +115,14 @@ def check_fk(
         diagnosis = _diagnose_body_columns(body_pos, body_quat, joint_pos, indexes, tree, sample, position_limit)
     fraction = len(bad_frames) / frames
 
-    if diagnosis is not None or fraction > 0.5:
-        # one global finding over the disagreeing span
+    if diagnosis is not None:
+        # a mistake in the files, not in some frames: the finding covers the whole motion
+        return [_finding(errors, indexes, (0, frames - 1), len(bad_frames), frames,
+                         position_limit, orientation_limit, diagnosis)]
+    if fraction > 0.5:
         start, end = int(bad_frames[0]), int(bad_frames[-1])
         return [_finding(errors, indexes, (start, end), len(bad_frames), frames,
-                         position_limit, orientation_limit, diagnosis)]
+                         position_limit, orientation_limit, None)]
     findings = []
     segments = frame_segments(bad, merge_gap=5)
     for start, end in segments[:max_findings]:

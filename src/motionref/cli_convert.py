@@ -1,0 +1,332 @@
+"""The ``convert`` and ``export`` commands' work (the typer signatures live in `motionref.cli`).
+
+``convert``: one input file or a folder tree of them -> a dataset folder. A single upstream
+pickle (``sonic-pkl``) goes through the upstream-identical converter; everything else through
+`motionref.sources.batch` (parallel workers, ``--resume``, ``manifest.csv``).
+``export``: a dataset (or one motion folder) -> files of another format.
+
+Exit codes: 0 ok, 1 some motions failed or were skipped, 2 usage or I/O error.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from motionref.robot import g1
+from motionref.sources import registry
+from motionref.sources.common import ImportOptions, SourceError, read_joint_names_file
+
+EXECUTORS = ("process", "ray")
+MAX_LISTED = 30
+"""Failures / warnings printed one per line before the rest are only counted."""
+
+
+def _cli() -> Any:
+    from motionref import cli
+
+    return cli
+
+
+def _print(message: str) -> None:
+    _cli().err.print(message, highlight=False)
+
+
+# ---- convert -----------------------------------------------------------------------------------
+def run_convert(
+    input_path: Path,
+    output: Path | None,
+    *,
+    source_format: str = "auto",
+    force: bool = False,
+    precision: int = 6,
+    allow_unsafe_pickle: bool = False,
+    rename_unsafe: bool = False,
+    input_fps: float | None = None,
+    bodies: str | None = None,
+    body_indexes: str | None = None,
+    joint_names: Path | None = None,
+    joint_order: str = "auto",
+    up_axis: str = "z",
+    length_unit: str | None = None,
+    jobs: int = 1,
+    executor: str = "process",
+    ray_address: str | None = None,
+    resume: bool = False,
+) -> None:
+    """The ``convert`` command (raises ``typer.Exit`` with the exit code)."""
+    cli = _cli()
+    fail = cli.fail
+    if not input_path.exists():
+        fail(f"{input_path}: no such file")
+    if source_format != "auto" and source_format not in registry.FORMATS:
+        fail(f"unknown --from {source_format!r} (known: auto, {', '.join(registry.FORMATS)})")
+    if executor not in EXECUTORS:
+        fail(f"unknown --executor {executor!r} (known: {', '.join(EXECUTORS)})")
+    if resume and force:
+        fail("--resume keeps complete motions and --force overwrites them: pass one of them")
+    if ray_address and executor != "ray":
+        fail("--ray-address needs --executor ray")
+
+    if input_path.is_file() and not resume:
+        fmt = source_format
+        if fmt == "auto" and input_path.suffix.lower() not in (".csv", ".npz"):
+            fmt = registry.peek_pickle(input_path) or "sonic-pkl"
+        if fmt == "sonic-pkl":
+            ignored = [flag for flag, value in (("--input-fps", input_fps), ("--bodies", bodies),
+                                                ("--body-indexes", body_indexes), ("--joint-names", joint_names))
+                       if value is not None]
+            if ignored:
+                _print(f"[yellow]warning:[/] {', '.join(ignored)} ignored: upstream pickles are converted as stored")
+            _convert_sonic_legacy(input_path, output, source_format, force, precision,
+                                  allow_unsafe_pickle, rename_unsafe)
+            return
+
+    try:
+        options = ImportOptions(
+            input_fps=input_fps,
+            bodies=None if bodies is None else tuple(g1.parse_body_set(bodies)),
+            body_indexes=None if body_indexes is None else tuple(g1.parse_body_set(body_indexes)),
+            joint_names=None if joint_names is None else read_joint_names_file(joint_names),
+            joint_order=joint_order,
+            up_axis=up_axis,
+            length_unit=length_unit,
+            allow_unsafe_pickle=allow_unsafe_pickle,
+        )
+    except (SourceError, ValueError) as exc:
+        fail(str(exc))
+    if options.bodies is not None and options.bodies[0] != 0:
+        fail(f"--bodies {bodies}: the body set must start with 0 (the root)")
+    if allow_unsafe_pickle:
+        _print("[yellow]warning:[/] --allow-unsafe-pickle: code inside the pickles can run")
+    _convert_generic(input_path, output, source_format, options, force=force, precision=precision,
+                     rename_unsafe=rename_unsafe, jobs=jobs, executor=executor,
+                     ray_address=ray_address, resume=resume)
+
+
+def _convert_sonic_legacy(input_path: Path, output: Path | None, source_format: str, force: bool,
+                          precision: int, allow_unsafe_pickle: bool, rename_unsafe: bool) -> None:
+    """One upstream pickle, converted byte-identically to the upstream converter."""
+    from motionref.sources.sonic_pkl import convert_sonic_pickle
+
+    cli = _cli()
+    err = cli.err
+    err.print(f"format: sonic-pkl (upstream joblib pickle){' (detected)' if source_format == 'auto' else ''}")
+    if allow_unsafe_pickle:
+        err.print("[yellow]warning:[/] --allow-unsafe-pickle: code inside the pickle can run")
+
+    def run() -> Any:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return convert_sonic_pickle(input_path, output, precision=precision, force=force,
+                                        allow_unsafe=allow_unsafe_pickle, rename_unsafe=rename_unsafe)
+
+    try:
+        result = run()
+    except cli.USER_ERRORS as exc:
+        cli.fail(str(exc))
+    for w in result.warnings:
+        err.print(f"[yellow]warning:[/] {w}", highlight=False)
+    for name, why in result.skipped.items():
+        err.print(f"[red]skipped[/] {name!r}: {why}", highlight=False)
+    err.print(f"wrote {len(result.written)} motion(s) to {result.output}"
+              + (f", skipped {len(result.skipped)}" if result.skipped else ""))
+    raise typer.Exit(1 if result.skipped else 0)
+
+
+def default_output(input_path: Path) -> Path:
+    """Next to the input, named after it: ``clips.pkl`` -> ``clips``, ``clips/`` -> ``clips_motions``."""
+    if input_path.is_dir():
+        return input_path.with_name(input_path.resolve().name + "_motions")
+    return input_path.with_suffix("")
+
+
+def _convert_generic(input_path: Path, output: Path | None, source_format: str, options: ImportOptions, *,
+                     force: bool, precision: int, rename_unsafe: bool, jobs: int, executor: str,
+                     ray_address: str | None, resume: bool) -> None:
+    from motionref.sources import batch
+
+    cli = _cli()
+    out = output if output is not None else default_output(input_path)
+    if out.exists() and not out.is_dir():
+        cli.fail(f"{out}: exists and is not a folder")
+    single = input_path.is_file()
+    try:
+        tasks = batch.plan_inputs(input_path, source_format, out, rename_unsafe)
+    except (SourceError, OSError) as exc:
+        cli.fail(str(exc))
+    if not tasks:
+        kinds = ", ".join(registry.INPUT_EXTENSIONS if source_format == "auto" else registry.extensions(source_format))
+        cli.fail(f"{input_path}: no input files ({kinds}) found")
+    if single and tasks[0].format == "error":
+        cli.fail(tasks[0].reason)
+    _print_plan(tasks, source_format, single)
+    if not force and not resume:
+        existing = [t.name for t in tasks if t.name and t.format != "error" and (out / t.name).exists()]
+        if existing:
+            cli.fail(f"{out}: {len(existing)} motion folder(s) already exist ({', '.join(existing[:3])}); "
+                     "use --force to overwrite or --resume to keep them")
+
+    settings = batch.Settings(out, options, source_format, precision, force, resume, rename_unsafe)
+    with cli.progress_bar(len(tasks), "converting") as advance:
+        try:
+            results = batch.run_tasks(tasks, settings, jobs=jobs, executor=executor, ray_address=ray_address,
+                                      on_done=lambda r: advance(r.source))
+        except SourceError as exc:
+            cli.fail(str(exc))
+    if single and results[0].error is not None:
+        cli.fail(results[0].error)
+    rows = batch.collect_rows(results)
+    batch.finish_dataset(out, rows)
+    _print_results(results, rows, out, single)
+    raise typer.Exit(1 if any(r.status == "failed" for r in rows) else 0)
+
+
+def _print_plan(tasks: list[Any], source_format: str, single: bool) -> None:
+    if single:
+        task = tasks[0]
+        if task.format == registry.PICKLE:
+            _print("format: decided by the pickle's content")
+        else:
+            how = "detected: " + task.reason if source_format == "auto" else "--from"
+            _print(f"format: {task.format} ({how})")
+            _print(f"  layout: {registry.description(task.format)}")
+        return
+    counts = Counter(t.format for t in tasks)
+    parts = ", ".join(f"{n} {fmt if fmt != registry.PICKLE else 'pickle (by content)'}"
+                      for fmt, n in sorted(counts.items()) if fmt != "error")
+    bad = counts.get("error", 0)
+    _print(f"inputs: {len(tasks)} file(s): {parts or 'none readable'}"
+           + (f"; {bad} not recognized" if bad else "")
+           + (" (detected)" if source_format == "auto" else ""))
+    for fmt in sorted(counts):
+        if fmt not in ("error", registry.PICKLE):
+            _print(f"  {fmt}: {registry.description(fmt)}")
+
+
+def _print_results(results: list[Any], rows: list[Any], out: Path, single: bool) -> None:
+    notes = Counter(n for r in results for n in r.notes if not n.startswith("format "))
+    detected = Counter(n for r in results for n in r.notes if n.startswith("format ") and "(detected" in n)
+    if single:
+        for note in [n for r in results for n in r.notes]:
+            if not note.startswith("format ") or "pickle" in note:
+                _print(f"  {note}")
+    else:
+        for note, n in sorted(detected.items()):
+            if "pickle" in note:
+                _print(f"  {note} [{n} file(s)]")
+        for note, n in notes.most_common(12):
+            _print(f"  {note} [{n} file(s)]")
+    warned = [w for r in results for w in r.warnings]
+    for w in warned[:MAX_LISTED]:
+        _print(f"[yellow]warning:[/] {w}")
+    if len(warned) > MAX_LISTED:
+        _print(f"[yellow]warning:[/] ... and {len(warned) - MAX_LISTED} more warning(s)")
+    failed = [r for r in rows if r.status == "failed"]
+    for r in failed[:MAX_LISTED]:
+        _print(f"[red]failed[/] {r.source} [{r.name}]: {r.note.splitlines()[0] if r.note else ''}")
+    if len(failed) > MAX_LISTED:
+        _print(f"[red]failed[/] ... and {len(failed) - MAX_LISTED} more (see manifest.csv)")
+    converted = sum(r.status == "converted" for r in rows)
+    existing = sum(r.status == "existing" for r in rows)
+    frames = sum(r.frames or 0 for r in rows if r.status != "failed")
+    summary = f"wrote {converted} motion(s) to {out}"
+    if existing:
+        summary += f", kept {existing} complete from an earlier run"
+    if failed:
+        summary += f", [red]{len(failed)} failed[/]"
+    summary += f"; {frames / 50.0 / 60.0:.1f} min of motion; manifest: {out / 'manifest.csv'}"
+    _print(summary)
+
+
+# ---- export ------------------------------------------------------------------------------------
+def _exporters() -> dict[str, tuple[str, str, Callable[..., Any]]]:
+    """Format -> (kind, extension, writer): ``file`` = one file per motion, ``bundle`` = one file."""
+    from motionref.sources import beyondmimic_npz, bones_csv, gmr_pkl, lafan_csv, phc_pkl, qpos
+    from motionref.sources.export import write_sonic_pickle
+
+    return {
+        "beyondmimic-npz": ("file", ".npz", beyondmimic_npz.write),
+        "sonic-pkl": ("bundle", ".pkl", write_sonic_pickle),
+        "qpos": ("file", ".npz", qpos.write),
+        "lafan-csv": ("file", ".csv", lafan_csv.write),
+        "gmr-pkl": ("file", ".pkl", gmr_pkl.write),
+        "bones-csv": ("file", ".csv", bones_csv.write),
+        "phc-pkl": ("bundle", ".pkl", phc_pkl.write),
+        "motion-lib": ("bundle", ".pkl", phc_pkl.write),
+    }
+
+
+EXPORT_FORMATS = ("beyondmimic-npz", "sonic-pkl", "qpos", "lafan-csv", "gmr-pkl", "bones-csv", "phc-pkl",
+                  "motion-lib")
+
+
+def _replace_into(path: Path, write: Callable[[Path], Any]) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def run_export(source: Path, output: Path, to: str, force: bool = False) -> None:
+    """The ``export`` command (raises ``typer.Exit``)."""
+    from motionref.io.folder import discover_motions, is_motion_folder, load_motion
+
+    cli = _cli()
+    exporters = _exporters()
+    if to not in exporters:
+        cli.fail(f"unknown --to {to!r} (known: {', '.join(EXPORT_FORMATS)})")
+    cli.require_dir(source)
+    kind, ext, writer = exporters[to]
+    folders = [source] if is_motion_folder(source) else cli.run_user(lambda: discover_motions(source))
+    if not folders:
+        cli.fail(f"{source}: no motion folders")
+    one_file = kind == "bundle" or (len(folders) == 1 and is_motion_folder(source)
+                                    and output.suffix.lower() == ext)
+    if kind == "file" and not one_file:
+        targets = [output / (f.name + ext) for f in folders]
+        clash = [t for t in targets if t.exists()]
+        if output.exists() and not output.is_dir():
+            cli.fail(f"{output}: exists and is not a folder")
+    else:
+        targets = [output]
+        clash = [output] if output.exists() else []
+    if clash and not force:
+        cli.fail(f"{clash[0]}{f' (and {len(clash) - 1} more)' if len(clash) > 1 else ''} already exists; "
+                 "use --force to overwrite")
+    failed: list[tuple[str, str]] = []
+    motions = []
+    with cli.progress_bar(len(folders), "exporting") as advance:
+        for i, folder in enumerate(folders):
+            try:
+                motion = load_motion(folder)
+                if kind == "file" and not one_file:
+                    output.mkdir(parents=True, exist_ok=True)
+                    _replace_into(targets[i], lambda p, m=motion: writer(m, p))
+                elif kind == "file":
+                    output.parent.mkdir(parents=True, exist_ok=True)
+                    _replace_into(output, lambda p, m=motion: writer(m, p))
+                else:
+                    motions.append(motion)
+            except (ValueError, OSError) as exc:
+                failed.append((folder.name, str(exc)))
+            advance(folder.name)
+    if kind == "bundle" and motions:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            _replace_into(output, lambda p: writer(motions, p))
+        except (ValueError, OSError) as exc:
+            cli.fail(str(exc))
+    for name, why in failed[:MAX_LISTED]:
+        _print(f"[red]failed[/] {name}: {why}")
+    written = len(folders) - len(failed)
+    _print(f"exported {written} motion(s) to {output} as {to}" + (f", {len(failed)} failed" if failed else ""))
+    raise typer.Exit(1 if failed else 0)

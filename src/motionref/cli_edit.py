@@ -1,0 +1,258 @@
+"""``motionref generate`` and ``motionref edit ...``: thin command wrappers, registered by `motionref.cli`.
+
+``generate KIND OUT``: OUT is the motion folder to write (its name becomes the motion name);
+with ``--dataset`` OUT is a dataset folder and the motion goes to ``OUT/<name>`` (name: ``--name``,
+else the kind with ``-`` as ``_``).
+
+``edit OP SRC OUT``: SRC is a motion folder and OUT the new motion folder (named after OUT); with
+``--dataset`` SRC and OUT are dataset folders and every motion of SRC is edited into
+``OUT/<same name>``. ``edit concat SRC OUT SRC2 [SRC3 ...]`` plays SRC, SRC2, SRC3... in that order
+(with ``--dataset``: motions of the same name in each dataset). Exit 0 ok, 1 some motions of a
+dataset failed (the others are written), 2 usage or I/O error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from motionref.motion import Motion
+
+edit_app = typer.Typer(
+    name="edit",
+    help="Edit motions: trim, concat, mirror, ground, recenter, speed, pad. "
+    "SRC is a motion folder and OUT the new one (or, with --dataset, both are datasets). "
+    "Body poses and velocities are recomputed with the stack's FK after every edit.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+DatasetOpt = Annotated[bool, typer.Option("--dataset", help="SRC and OUT are datasets: edit every motion of SRC.")]
+ForceOpt = Annotated[bool, typer.Option("--force", help="Overwrite existing motion folders.")]
+PrecisionOpt = Annotated[int, typer.Option("--precision", min=0, max=17, help="Decimals per value.")]
+SrcArg = Annotated[Path, typer.Argument(help="Source motion folder (a dataset with --dataset).")]
+OutArg = Annotated[Path, typer.Argument(help="Output motion folder (a dataset with --dataset).")]
+
+
+# ---- generate ------------------------------------------------------------------------------------
+def generate_command(
+    kind: Annotated[str, typer.Argument(help="stand, squat, wave, joint-sweep or step-in-place.")],
+    out_dir: Annotated[Path, typer.Argument(help="The motion folder to write (a dataset folder with --dataset).")],
+    seconds: Annotated[float | None, typer.Option("--seconds", help="Duration in seconds (default: per kind).")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Draws the free parameters (squat, wave, step-in-place).")] = 0,
+    bodies: Annotated[str, typer.Option("--bodies", help="tracking, all, root or IsaacLab indexes like 0,4,10.")] = "tracking",
+    name: Annotated[str | None, typer.Option("--name", help="Motion name (default: the folder name; with --dataset the kind).")] = None,
+    dataset: Annotated[bool, typer.Option("--dataset", help="OUT is a dataset folder: write OUT/<name>.")] = False,
+    force: ForceOpt = False,
+    precision: PrecisionOpt = 6,
+) -> None:
+    """Write a procedural G1 motion (50 Hz, FK bodies, feet on the floor) as one motion folder."""
+    from motionref.cli import err, fail, run_user
+    from motionref.io.folder import discover_motions, save_dataset, save_motion
+    from motionref.io.names import check_motion_name
+    from motionref.robot.g1 import parse_body_set
+    from motionref.sources.generate import GENERATOR_KINDS, generate
+
+    if kind not in GENERATOR_KINDS:
+        fail(f"unknown motion kind {kind!r}; known: {', '.join(GENERATOR_KINDS)}")
+    body_set = run_user(lambda: parse_body_set(bodies))
+    if dataset:
+        motion_name = name or kind.replace("-", "_")
+        target = out_dir / motion_name
+    else:
+        motion_name = name or out_dir.name
+        target = out_dir
+    run_user(lambda: check_motion_name(motion_name))
+    if target.exists() and not force:
+        fail(f"{target}: already exists (use --force to overwrite)")
+    motion = run_user(lambda: generate(kind, seconds=seconds, seed=seed, name=motion_name, bodies=body_set))
+    if dataset:
+        others = [p.name for p in run_user(lambda: discover_motions(out_dir))] if out_dir.is_dir() else []
+        others = [n for n in others if n != motion_name]
+        run_user(lambda: save_dataset([motion], out_dir, precision, force=force, summary=not others))
+        if others:
+            err.print(f"note: {out_dir}/motion_summary.txt left as it was ({len(others)} other motion(s) in the dataset)")
+    else:
+        run_user(lambda: save_motion(motion, target, precision, force=force))
+    err.print(f"wrote {kind} ({motion.frames} frames, {motion.duration:.2f} s) to {target}")
+
+
+# ---- edit plumbing -------------------------------------------------------------------------------
+def _run_edit(
+    sources: list[Path], out_dir: Path, *, dataset: bool, force: bool, precision: int,
+    edit: Callable[[list[Motion]], Motion], label: str,
+) -> None:
+    """Load ``sources`` (motion folders, or datasets matched by motion name), edit, write ``out_dir``."""
+    from motionref.cli import err, fail, progress_bar, require_dir, run_user
+    from motionref.io.folder import (
+        MotionFormatError,
+        discover_motions,
+        is_motion_folder,
+        load_motion,
+        save_motion,
+        write_file_atomically,
+    )
+    from motionref.io.layout import SUMMARY_FILE
+    from motionref.io.metadata import format_summary
+
+    for src in sources:
+        require_dir(src)
+    if not dataset:
+        for src in sources:
+            if not is_motion_folder(src):
+                fail(f"{src}: not a motion folder (no motion CSV files); for a dataset folder use --dataset")
+        if out_dir.exists() and not force:
+            fail(f"{out_dir}: already exists (use --force to overwrite)")
+        motions = [run_user(lambda src=src: load_motion(src)) for src in sources]
+        result = run_user(lambda: edit(motions))
+        result.name = out_dir.name
+        run_user(lambda: save_motion(result, out_dir, precision, force=force))
+        err.print(f"{label}: wrote {out_dir} ({result.frames} frames, {result.duration:.2f} s)")
+        return
+
+    names = [f.name for f in run_user(lambda: discover_motions(sources[0]))]
+    if not force:
+        existing = [n for n in names if (out_dir / n).exists()]
+        if existing:
+            fail(f"{out_dir}: {len(existing)} motion folder(s) already exist ({', '.join(existing[:3])}); use --force")
+    failures: dict[str, str] = {}
+    summary: list[tuple[str, int, int, int]] = []
+    with progress_bar(len(names), label) as advance:
+        for name in names:
+            try:
+                missing = [str(src) for src in sources[1:] if not (src / name).is_dir()]
+                if missing:
+                    raise ValueError(f"no motion {name!r} in {', '.join(missing)}")
+                result = edit([load_motion(src / name) for src in sources])
+                result.name = name
+                save_motion(result, out_dir / name, precision, force=force)
+                summary.append((name, result.frames, result.num_joints, result.num_bodies))
+            except (MotionFormatError, OSError, ValueError) as exc:
+                failures[name] = str(exc)
+            advance(name)
+    if summary:
+        write_file_atomically(out_dir / SUMMARY_FILE, format_summary(summary).encode())
+    for name, why in failures.items():
+        err.print(f"[red]failed[/] {name}: {why}", highlight=False)
+    err.print(f"{label}: wrote {len(summary)} motion(s) to {out_dir}" + (f", {len(failures)} failed" if failures else ""))
+    raise typer.Exit(1 if failures else 0)
+
+
+# ---- edit commands -------------------------------------------------------------------------------
+@edit_app.command("trim")
+def trim_command(
+    src: SrcArg,
+    out_dir: OutArg,
+    start: Annotated[int | None, typer.Option("--start", help="First frame kept (0-based).")] = None,
+    end: Annotated[int | None, typer.Option("--end", help="Last frame kept (included).")] = None,
+    start_s: Annotated[float | None, typer.Option("--start-s", help="Start time (s) instead of --start.")] = None,
+    end_s: Annotated[float | None, typer.Option("--end-s", help="End time (s, included) instead of --end.")] = None,
+    dataset: DatasetOpt = False,
+    force: ForceOpt = False,
+    precision: PrecisionOpt = 6,
+) -> None:
+    """Keep frames START..END (both included), or the frames in START_S..END_S seconds."""
+    from motionref import edit
+    from motionref.cli import fail
+
+    if (start is not None or end is not None) and (start_s is not None or end_s is not None):
+        fail("give frames (--start/--end) or seconds (--start-s/--end-s), not both")
+    if start_s is not None or end_s is not None:
+        def run(ms: list[Motion]) -> Motion:
+            m = ms[0]
+            return edit.trim_seconds(m, 0.0 if start_s is None else start_s, m.duration if end_s is None else end_s)
+    else:
+        def run(ms: list[Motion]) -> Motion:
+            m = ms[0]
+            return edit.trim(m, 0 if start is None else start, m.frames - 1 if end is None else end)
+    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision, edit=run, label="trim")
+
+
+@edit_app.command("concat")
+def concat_command(
+    src: SrcArg,
+    out_dir: OutArg,
+    more: Annotated[list[Path], typer.Argument(help="SRC2 [SRC3 ...]: the motions played after SRC, in order.")],
+    blend: Annotated[float, typer.Option("--blend", min=0.0, help="Cross-fade at each seam (s).")] = 0.0,
+    dataset: DatasetOpt = False,
+    force: ForceOpt = False,
+    precision: PrecisionOpt = 6,
+) -> None:
+    """Play SRC, SRC2, SRC3... in a row, each re-based to continue where the previous ends."""
+    from motionref import edit
+
+    _run_edit([src, *more], out_dir, dataset=dataset, force=force, precision=precision,
+              edit=lambda ms: edit.concat(ms, blend), label="concat")  # fmt: skip
+
+
+@edit_app.command("mirror")
+def mirror_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, force: ForceOpt = False,
+                   precision: PrecisionOpt = 6) -> None:  # fmt: skip
+    """Swap left and right (reflection in the XZ plane)."""
+    from motionref import edit
+
+    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
+              edit=lambda ms: edit.mirror(ms[0]), label="mirror")  # fmt: skip
+
+
+@edit_app.command("ground")
+def ground_command(
+    src: SrcArg,
+    out_dir: OutArg,
+    per_frame: Annotated[bool, typer.Option("--per-frame", help="Put the lowest foot point on the floor in every frame.")] = False,
+    dataset: DatasetOpt = False,
+    force: ForceOpt = False,
+    precision: PrecisionOpt = 6,
+) -> None:
+    """Shift the root height so the lowest foot contact point touches z = 0."""
+    from motionref import edit
+
+    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
+              edit=lambda ms: edit.ground(ms[0], per_frame=per_frame), label="ground")  # fmt: skip
+
+
+@edit_app.command("recenter")
+def recenter_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, force: ForceOpt = False,
+                     precision: PrecisionOpt = 6) -> None:  # fmt: skip
+    """Move the motion rigidly: first root at x = y = 0, heading 0."""
+    from motionref import edit
+
+    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
+              edit=lambda ms: edit.recenter(ms[0]), label="recenter")  # fmt: skip
+
+
+@edit_app.command("speed")
+def speed_command(
+    src: SrcArg,
+    out_dir: OutArg,
+    factor: Annotated[float, typer.Option("--factor", help="Playback speed: 2 = twice as fast, 0.5 = twice as long.")] = 1.0,
+    dataset: DatasetOpt = False,
+    force: ForceOpt = False,
+    precision: PrecisionOpt = 6,
+) -> None:
+    """Re-time the motion by resampling (same 50 Hz, more or fewer frames)."""
+    from motionref import edit
+
+    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
+              edit=lambda ms: edit.speed(ms[0], factor), label="speed")  # fmt: skip
+
+
+@edit_app.command("pad")
+def pad_command(
+    src: SrcArg,
+    out_dir: OutArg,
+    before: Annotated[float, typer.Option("--before", min=0.0, help="Seconds blending in from the default pose.")] = 1.0,
+    after: Annotated[float, typer.Option("--after", min=0.0, help="Seconds blending out to the default pose.")] = 1.0,
+    dataset: DatasetOpt = False,
+    force: ForceOpt = False,
+    precision: PrecisionOpt = 6,
+) -> None:
+    """Start and end in the default standing pose, blended over BEFORE / AFTER seconds."""
+    from motionref import edit
+
+    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
+              edit=lambda ms: edit.pad(ms[0], before, after), label="pad")  # fmt: skip

@@ -1,0 +1,156 @@
+"""``motionref simulate``: every motion of a dataset through the PD simulation, as fast as possible.
+
+Each motion starts on its first frame (robot initialised to that pose and velocity) and runs to
+its end (one 50 Hz tick per frame); the result is a `MotionSimReport`. ``jobs > 1`` simulates
+motions in parallel processes (joblib), one simulator per process. ``record`` writes each
+simulated motion — measured joints, measured root, bodies by FK — into the stack's recorder
+layout ``<record_dir>/recorded_motion/YYYYMMDD/<name>_HHMMSS/``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from motionref.motion import FPS, Motion
+from motionref.robot import g1
+from motionref.runtime.recorder import save_recorded_motion, take_folder
+from motionref.runtime.sim import Feedforward, Harness, Simulator
+from motionref.runtime.sim_contacts import ContactMonitor
+from motionref.runtime.sim_report import MotionSimReport, analyze
+from motionref.runtime.sim_trace import SimTrace, simulate_motion
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Options of a simulation run.
+
+    Attributes:
+        harness: ``reference`` (default), ``band`` or ``none``.
+        feedforward: ``bias`` (gravity/Coriolis feedforward, default) or ``none``.
+        model_path: a G1 MJCF instead of the bundled model.
+        contacts: monitor contacts and self-collisions.
+    """
+
+    harness: Harness = "reference"
+    feedforward: Feedforward = "bias"
+    model_path: str | None = None
+    contacts: bool = True
+
+
+@lru_cache(maxsize=4)
+def _simulator(options: SimOptions) -> tuple[Simulator, ContactMonitor | None]:
+    """One simulator (and monitor) per process and option set, reused across motions."""
+    sim = Simulator(model_path=options.model_path, feedforward=options.feedforward, harness=options.harness)
+    monitor = ContactMonitor(sim.model, sim.root_body) if options.contacts else None
+    return sim, monitor
+
+
+def run_one(
+    motion: Motion, options: SimOptions, publisher: object | None = None
+) -> tuple[MotionSimReport, SimTrace]:
+    """Simulate one motion; returns its report and trace."""
+    sim, monitor = _simulator(options)
+    sim.set_harness(options.harness)
+    trace = simulate_motion(motion, sim, monitor=monitor, publisher=publisher)
+    notes = list(sim.notes) + [f"harness {options.harness}, feedforward {options.feedforward}"]
+    return analyze(trace, notes), trace
+
+
+def _run_for_pool(motion: Motion, options: SimOptions, keep_trace: bool) -> tuple[MotionSimReport, SimTrace | None]:
+    report, trace = run_one(motion, options)
+    return report, (trace if keep_trace else None)
+
+
+def simulate_dataset(
+    motions: Sequence[Motion],
+    options: SimOptions = SimOptions(),
+    *,
+    jobs: int = 1,
+    keep_traces: bool = False,
+    publisher: object | None = None,
+    on_done: Callable[[str], None] | None = None,
+) -> list[tuple[MotionSimReport, SimTrace | None]]:
+    """Simulate every motion (in order); ``jobs`` processes (``publisher`` forces one)."""
+    if jobs < 1:
+        raise ValueError(f"--jobs must be at least 1, got {jobs}")
+    results: list[tuple[MotionSimReport, SimTrace | None]] = []
+    if jobs == 1 or len(motions) < 2 or publisher is not None:
+        for motion in motions:
+            report, trace = run_one(motion, options, publisher)
+            results.append((report, trace if keep_traces else None))
+            if on_done is not None:
+                on_done(motion.name)
+        return results
+    from joblib import Parallel, delayed
+
+    parallel = Parallel(n_jobs=jobs, return_as="generator", batch_size=1)
+    for motion, result in zip(
+        motions, parallel(delayed(_run_for_pool)(m, options, keep_traces) for m in motions), strict=True
+    ):
+        results.append(result)
+        if on_done is not None:
+            on_done(motion.name)
+    return results
+
+
+# ---- recording ---------------------------------------------------------------------------------
+def recorded_bodies(motion: Motion) -> list[int]:
+    """The bodies a recorded simulation stores: the motion's body indexes when they start at
+    the root and cover all 30 or fewer bodies, else the 14 tracking bodies."""
+    indexes = motion.body_indexes
+    if indexes and indexes[0] == 0 and len(set(indexes)) == len(indexes):
+        return list(indexes)
+    return list(g1.TRACKING_BODIES)
+
+
+def trace_motion(trace: SimTrace, source: Motion, info: dict | None = None) -> Motion:
+    """The simulated motion of a trace: measured joints (angles, velocities) and root, FK bodies.
+
+    Frame k is the state after tick k (the pose reached for frame k of the source motion).
+    """
+    from motionref.robot.kinematics import motion_from_root_and_joints
+
+    a = trace.arrays()
+    quats = a["base_quat"] / np.linalg.norm(a["base_quat"], axis=1, keepdims=True)
+    motion = motion_from_root_and_joints(
+        source.name,
+        a["base_pos"],
+        quats,
+        g1.mujoco_to_isaaclab(a["q"]),
+        fps=FPS,
+        bodies=recorded_bodies(source),
+        info=info,
+    )
+    motion.joint_vel = np.ascontiguousarray(g1.mujoco_to_isaaclab(a["dq"]))
+    return motion
+
+
+def unique_folder(folder: Path) -> Path:
+    """``folder`` or ``folder_2``, ``folder_3``... (two takes in the same second)."""
+    if not folder.exists():
+        return folder
+    n = 2
+    while (candidate := folder.with_name(f"{folder.name}_{n}")).exists():
+        n += 1
+    return candidate
+
+
+def record_trace(
+    trace: SimTrace,
+    source: Motion,
+    record_dir: str | os.PathLike[str],
+    *,
+    started: datetime | None = None,
+    info: dict | None = None,
+) -> Path:
+    """Write the simulated motion of ``trace`` into the recorder layout; returns the folder."""
+    motion = trace_motion(trace, source, info)
+    folder = unique_folder(take_folder(record_dir, source.name, started or datetime.now()))
+    return save_recorded_motion(motion, folder)

@@ -1,0 +1,488 @@
+"""Physical plausibility of motions (``motionref check``): what a format validator cannot see.
+
+`check_motion` returns `CheckFinding` s for one `Motion`; `iter_check` / `check_path` run it on a
+dataset folder (or one motion folder), one `MotionCheck` per motion, a motion that cannot be
+loaded getting a single ``load_error`` finding.
+
+Codes (``severity``; thresholds are `CheckLimits` fields):
+
+- ``joint_limit`` (error): a joint beyond its MJCF range by more than ``joint_limit_tolerance``.
+- ``floor_penetration`` (error): the lowest foot contact point (sphere bottom) or a link origin
+  below z = 0 by more than ``floor_penetration``.
+- ``floating`` (warning): no foot contact point or link origin within ``floating_height`` of the
+  floor for more than ``floating_seconds``.
+- ``tilt`` (warning): the pelvis z axis tilted beyond ``tilt`` from vertical.
+- ``joint_jump`` / ``root_jump`` / ``root_rotation_jump`` (error): one-frame changes beyond the
+  limits (rad, m, rad).
+- ``fk_mismatch`` (error): body columns disagree with FK of the joints and root
+  (`motionref.validate.fk_consistency`).
+- ``fps_mismatch``, ``joint_vel_mismatch``, ``body_vel_mismatch``: velocities vs. the derivative
+  of the positions and the real frame rate (`motionref.validate.velocity_consistency`).
+- ``quat_sign_flip`` (warning): a quaternion column changes sign between frames.
+- ``self_collision`` (warning): non-adjacent links interpenetrate
+  (`motionref.validate.self_collision`).
+- ``non_finite``, ``joint_count``, ``body_indexes`` (error): data the checks cannot use.
+
+Frames are 0-based row indexes; a finding's ``frames = (start, end)`` is inclusive.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from motionref import quat
+from motionref.io.folder import (
+    MotionFormatError,
+    MotionIOError,
+    discover_motions,
+    is_motion_folder,
+    motion_from_scan,
+    scan_folder,
+)
+from motionref.motion import FPS, Motion
+from motionref.robot import g1
+from motionref.robot.contact import foot_heights
+from motionref.robot.kinematics import forward_kinematics
+from motionref.robot.model import KinematicTree, default_tree
+from motionref.validate.check_findings import (
+    CheckFinding,
+    frame_segments,
+    frames_phrase,
+    grow_segments,
+    long_segments,
+)
+from motionref.validate.fk_consistency import check_fk
+from motionref.validate.self_collision import SelfCollisionChecker
+from motionref.validate.velocity_consistency import check_velocities
+
+
+@dataclass(frozen=True)
+class CheckLimits:
+    """Thresholds of `check_motion` (m, rad, s)."""
+
+    joint_limit_tolerance: float = 0.01
+    """rad beyond the MJCF joint range before ``joint_limit`` (CSV rounding stays below)."""
+    floor_penetration: float = 0.01
+    """m below z = 0."""
+    floating_height: float = 0.05
+    """m above the floor."""
+    floating_seconds: float = 1.0
+    """s without floor contact."""
+    tilt: float = math.radians(60.0)
+    """rad between the pelvis z axis and vertical."""
+    joint_jump: float = 0.35
+    """rad in one frame."""
+    root_jump: float = 0.2
+    """m in one frame."""
+    root_rotation_jump: float = 0.5
+    """rad in one frame."""
+    fk_position: float = 0.02
+    """m between a body column and FK of the joints and root."""
+    fk_orientation: float = 0.1
+    """rad between a body quaternion column and FK."""
+    fps_tolerance: float = 0.1
+    """Relative deviation of the estimated frame rate from 50 Hz."""
+    self_collision_depth: float = 0.01
+    """m of interpenetration of two links."""
+    max_findings_per_code: int = 10
+    """Further findings of a code (per joint / body where it applies) are summarized."""
+
+
+@dataclass
+class MotionCheck:
+    """The findings of one motion. ``frames`` is the motion's length (0 if it did not load)."""
+
+    name: str
+    findings: list[CheckFinding] = field(default_factory=list)
+    frames: int = 0
+    path: Path | None = None
+
+    @property
+    def errors(self) -> list[CheckFinding]:
+        return [f for f in self.findings if f.severity == "error"]
+
+    @property
+    def warnings(self) -> list[CheckFinding]:
+        return [f for f in self.findings if f.severity == "warning"]
+
+    @property
+    def clean(self) -> bool:
+        return not self.findings
+
+    def codes(self) -> list[str]:
+        """Distinct finding codes in order of first appearance."""
+        return list(dict.fromkeys(f.code for f in self.findings))
+
+    def to_json(self) -> dict[str, Any]:
+        """``{"name", "findings": [...]}`` (the ``motionref check --json`` entry)."""
+        return {"name": self.name, "findings": [f.to_json() for f in self.findings]}
+
+
+# ---- series shared with plots -------------------------------------------------------------------
+def root_tilt(root_quat: np.ndarray) -> np.ndarray:
+    """(T,) angle (rad) between the pelvis z axis and the world z axis."""
+    q = quat.normalize(root_quat)
+    cos = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+def resolve_body_indexes(motion: Motion) -> list[int] | None:
+    """The IsaacLab body index of each body column: ``motion.body_indexes``, else the standard
+    set for 1 / 14 / 30 columns (root, tracking, all), else None."""
+    if motion.body_indexes is not None:
+        return list(motion.body_indexes)
+    count = motion.num_bodies
+    return {1: [0], len(g1.TRACKING_BODIES): list(g1.TRACKING_BODIES),
+            g1.NUM_BODIES: list(range(g1.NUM_BODIES))}.get(count)
+
+
+# ---- the checks --------------------------------------------------------------------------------
+class _Usable:
+    """The arrays of a motion the checks can use (finite, right shapes), with findings about the rest."""
+
+    def __init__(self, motion: Motion) -> None:
+        self.findings: list[CheckFinding] = []
+        self.frames = motion.frames
+        arrays = {}
+        for name, array in motion.arrays().items():
+            if array.size == 0 or array.shape[0] != self.frames:
+                continue
+            finite = np.isfinite(array).reshape(array.shape[0], -1).all(axis=1)
+            if not finite.all():
+                rows = np.flatnonzero(~finite)
+                self.findings.append(CheckFinding(
+                    "non_finite", "error", (int(rows[0]), int(rows[-1])),
+                    f"{name} has NaN or infinite values in {len(rows)} frame(s); checks that need "
+                    f"{name} are skipped", float(len(rows)), 0.0))
+                continue
+            arrays[name] = array
+        self.joint_pos = arrays.get("joint_pos")
+        self.joint_vel = arrays.get("joint_vel")
+        for name in ("joint_pos", "joint_vel"):
+            array = arrays.get(name)
+            if array is not None and (array.ndim != 2 or array.shape[1] != g1.NUM_JOINTS):
+                self.findings.append(CheckFinding(
+                    "joint_count", "error", None,
+                    f"{name} has {array.shape[1] if array.ndim == 2 else '?'} columns, not the "
+                    f"{g1.NUM_JOINTS} G1 joints; joint checks are skipped", None, None))
+                setattr(self, name, None)
+        self.body_pos = arrays.get("body_pos")
+        self.body_quat = arrays.get("body_quat")
+        self.body_lin_vel = arrays.get("body_lin_vel")
+        self.body_ang_vel = arrays.get("body_ang_vel")
+        self.indexes = resolve_body_indexes(motion)
+        if self.body_pos is not None and self.body_pos.shape[1] == 0:
+            self.body_pos = None
+        if self.body_quat is not None and self.body_quat.shape[1] == 0:
+            self.body_quat = None
+        if self.body_pos is not None and self.indexes is not None:
+            problem = None
+            if len(self.indexes) != self.body_pos.shape[1]:
+                problem = (f"metadata.txt lists {len(self.indexes)} body indexes for "
+                           f"{self.body_pos.shape[1]} body column groups")
+            elif any(not 0 <= i < g1.NUM_BODIES for i in self.indexes):
+                problem = f"body indexes {self.indexes} are not all IsaacLab bodies 0..{g1.NUM_BODIES - 1}"
+            elif self.indexes[0] != 0:
+                problem = f"body indexes start with {self.indexes[0]}, so column group 0 is not the root"
+            if problem:
+                self.findings.append(CheckFinding("body_indexes", "error", None,
+                                                  problem + "; the FK check is skipped", None, None))
+                self.indexes = None
+
+    @property
+    def root(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(T, 3) root position (m) and (T, 4) unit root quaternion, when both are present."""
+        if self.body_pos is None or self.body_quat is None:
+            return None
+        return self.body_pos[:, 0], quat.normalize(self.body_quat[:, 0])
+
+
+def _cap(findings: list[CheckFinding], limit: int, code: str, what: str) -> list[CheckFinding]:
+    if len(findings) <= limit:
+        return findings
+    findings = sorted(findings, key=lambda f: -(f.value or 0.0))
+    rest = findings[limit:]
+    kept = findings[:limit]
+    severity = rest[0].severity
+    summary = CheckFinding(code, severity,
+                           (min(f.frames[0] for f in rest if f.frames), max(f.frames[1] for f in rest if f.frames)),
+                           f"{len(rest)} more {what}", None, None)
+    return sorted(kept, key=lambda f: f.frames or (0, 0)) + [summary]
+
+
+def _joint_limit_findings(joint_pos: np.ndarray, limits: CheckLimits) -> list[CheckFinding]:
+    lower, upper = g1.JOINT_LIMITS_ISAACLAB[:, 0], g1.JOINT_LIMITS_ISAACLAB[:, 1]
+    below = lower - joint_pos
+    above = joint_pos - upper
+    findings = []
+    for j in range(g1.NUM_JOINTS):
+        for side, excess, bound in (("below its lower", below[:, j], lower[j]), ("above its upper", above[:, j], upper[j])):
+            detected = frame_segments(excess > limits.joint_limit_tolerance, merge_gap=5)
+            for start, end in grow_segments(detected, excess > 0.0):
+                seg = excess[start : end + 1]
+                peak = int(np.argmax(seg))
+                findings.append(CheckFinding(
+                    "joint_limit", "error", (start, end),
+                    f"{g1.JOINT_NAMES_ISAACLAB[j]} (IsaacLab column {j}) is up to {seg[peak]:.3f} rad "
+                    f"({math.degrees(seg[peak]):.1f} deg) {side} limit {bound:.4f} rad at "
+                    f"{frames_phrase(start, end)} (worst: {joint_pos[start + peak, j]:.3f} rad at frame "
+                    f"{start + peak})",
+                    float(seg[peak]), float(bound)))
+    if findings:
+        reordered = joint_pos[:, g1.MUJOCO_TO_ISAACLAB]
+        outside = (reordered < lower - limits.joint_limit_tolerance) | (reordered > upper + limits.joint_limit_tolerance)
+        if not outside.any():
+            hint = ("; read in MuJoCo order (q[:, MUJOCO_TO_ISAACLAB]) every joint is within its limits, "
+                    "so joint_pos.csv is probably MuJoCo-ordered")
+            findings = [CheckFinding(f.code, f.severity, f.frames, f.message + hint, f.value, f.limit)
+                        for f in findings]
+    return _cap(findings, limits.max_findings_per_code, "joint_limit", "joint-limit violations")
+
+
+def _jump_findings(joint_pos: np.ndarray, limits: CheckLimits) -> list[CheckFinding]:
+    step = np.abs(np.diff(joint_pos, axis=0))  # step[t] = |q[t+1] - q[t]|
+    findings = []
+    for j in np.flatnonzero((step > limits.joint_jump).any(axis=0)):
+        for start, end in frame_segments(step[:, j] > limits.joint_jump, merge_gap=2):
+            seg = step[start : end + 1, j]
+            peak = int(np.argmax(seg))
+            findings.append(CheckFinding(
+                "joint_jump", "error", (start, end + 1),
+                f"{g1.JOINT_NAMES_ISAACLAB[j]} jumps by {seg[peak]:.3f} rad in one frame (frame "
+                f"{start + peak} -> {start + peak + 1}; limit {limits.joint_jump:g} rad = "
+                f"{limits.joint_jump * FPS:.1f} rad/s at 50 Hz)",
+                float(seg[peak]), limits.joint_jump))
+    return _cap(findings, limits.max_findings_per_code, "joint_jump", "joint jumps")
+
+
+def _root_findings(root_pos: np.ndarray, root_quat: np.ndarray, limits: CheckLimits) -> list[CheckFinding]:
+    findings = []
+    step = np.linalg.norm(np.diff(root_pos, axis=0), axis=1)
+    for start, end in frame_segments(step > limits.root_jump, merge_gap=2):
+        seg = step[start : end + 1]
+        peak = int(np.argmax(seg))
+        findings.append(CheckFinding(
+            "root_jump", "error", (start, end + 1),
+            f"the root (pelvis) moves {seg[peak]:.3f} m in one frame (frame {start + peak} -> "
+            f"{start + peak + 1}; limit {limits.root_jump:g} m = {limits.root_jump * FPS:.0f} m/s)",
+            float(seg[peak]), limits.root_jump))
+    dot = np.abs(np.sum(root_quat[1:] * root_quat[:-1], axis=1))
+    angle = 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+    for start, end in frame_segments(angle > limits.root_rotation_jump, merge_gap=2):
+        seg = angle[start : end + 1]
+        peak = int(np.argmax(seg))
+        findings.append(CheckFinding(
+            "root_rotation_jump", "error", (start, end + 1),
+            f"the root (pelvis) turns {math.degrees(seg[peak]):.0f} deg in one frame (frame "
+            f"{start + peak} -> {start + peak + 1}; limit {math.degrees(limits.root_rotation_jump):.0f} deg)",
+            float(seg[peak]), limits.root_rotation_jump))
+    return findings
+
+
+def _tilt_findings(root_quat: np.ndarray, limits: CheckLimits) -> list[CheckFinding]:
+    tilt = root_tilt(root_quat)
+    findings = []
+    for start, end in frame_segments(tilt > limits.tilt, merge_gap=10):
+        peak = float(tilt[start : end + 1].max())
+        findings.append(CheckFinding(
+            "tilt", "warning", (start, end),
+            f"the pelvis is tilted up to {math.degrees(peak):.0f} deg from upright (limit "
+            f"{math.degrees(limits.tilt):.0f} deg) at {frames_phrase(start, end)}. Crawling, lying "
+            "down and falls are legitimate; otherwise check the root orientation (e.g. quaternions "
+            "stored x, y, z, w instead of w, x, y, z)",
+            peak, limits.tilt))
+    return _cap(findings, limits.max_findings_per_code, "tilt", "tilted stretches")
+
+
+def _floor_findings(
+    root_pos: np.ndarray, root_quat: np.ndarray, joint_pos: np.ndarray | None, tree: KinematicTree,
+    limits: CheckLimits, fps: float,
+) -> list[CheckFinding]:
+    """``floor_penetration`` and ``floating`` from foot contact points and link origins."""
+    frames = root_pos.shape[0]
+    if joint_pos is not None:
+        feet = foot_heights(root_pos, root_quat, joint_pos, tree)  # (T, 2) left, right
+        foot_low = feet.min(axis=1)
+        foot_which = np.argmin(feet, axis=1)
+        bodies, _ = forward_kinematics(root_pos, root_quat, joint_pos, None, tree)
+        body_z = bodies[..., 2]  # (T, 30)
+    else:
+        foot_low = None
+        foot_which = None
+        body_z = root_pos[:, None, 2]
+    findings: list[CheckFinding] = []
+    if foot_low is not None:
+        detected = frame_segments(foot_low < -limits.floor_penetration, merge_gap=5)
+        for start, end in grow_segments(detected, foot_low < -0.1 * limits.floor_penetration):
+            seg = foot_low[start : end + 1]
+            peak = int(np.argmin(seg))
+            side = ("left", "right")[int(foot_which[start + peak])]
+            findings.append(CheckFinding(
+                "floor_penetration", "error", (start, end),
+                f"the lowest foot contact point is {-seg[peak] * 100:.1f} cm below the floor (z = 0; "
+                f"limit {limits.floor_penetration * 100:.0f} cm) at {frames_phrase(start, end)} "
+                f"(worst: {side} foot, frame {start + peak}); the root height or the joints are off",
+                float(-seg[peak]), limits.floor_penetration))
+    body_low = body_z.min(axis=1)
+    body_which = np.argmin(body_z, axis=1)
+    detected = frame_segments(body_low < -limits.floor_penetration, merge_gap=5)
+    for start, end in grow_segments(detected, body_low < -0.1 * limits.floor_penetration):
+        seg = body_low[start : end + 1]
+        peak = int(np.argmin(seg))
+        name = g1.BODY_NAMES[int(body_which[start + peak])] if body_z.shape[1] == g1.NUM_BODIES else "pelvis"
+        if foot_low is not None and (foot_low[start : end + 1] < -limits.floor_penetration).all() \
+                and name in ("left_ankle_roll_link", "right_ankle_roll_link"):
+            continue  # the foot finding says it
+        findings.append(CheckFinding(
+            "floor_penetration", "error", (start, end),
+            f"the origin of {name} is {-seg[peak] * 100:.1f} cm below the floor at "
+            f"{frames_phrase(start, end)} (worst: frame {start + peak})",
+            float(-seg[peak]), limits.floor_penetration))
+    lowest = body_low if foot_low is None else np.minimum(foot_low, body_low)
+    min_frames = int(math.floor(limits.floating_seconds * fps)) + 1
+    for start, end in long_segments(lowest > limits.floating_height, min_frames):
+        low = float(lowest[start : end + 1].min())
+        findings.append(CheckFinding(
+            "floating", "warning", (start, end),
+            f"no foot or link is within {limits.floating_height * 100:.0f} cm of the floor for "
+            f"{(end - start + 1) / fps:.2f} s ({frames_phrase(start, end)}; lowest point "
+            f"{low * 100:.1f} cm above it): the motion floats, or its root height is offset",
+            low, limits.floating_height))
+    return _cap(findings, limits.max_findings_per_code, "floor_penetration", "floor findings")
+
+
+def _sign_flip_findings(body_quat: np.ndarray, indexes: list[int] | None, limits: CheckLimits) -> list[CheckFinding]:
+    dots = np.sum(body_quat[1:] * body_quat[:-1], axis=-1)  # (T-1, Bq)
+    norms = np.linalg.norm(body_quat[1:], axis=-1) * np.linalg.norm(body_quat[:-1], axis=-1)
+    flips = dots < -0.5 * norms  # the same rotation (nearly) with the opposite sign
+    findings = []
+    for column in np.flatnonzero(flips.any(axis=0)):
+        where = np.flatnonzero(flips[:, column])
+        label = (g1.BODY_NAMES[indexes[column]] if indexes is not None and column < len(indexes)
+                 else f"column group {column}")
+        findings.append(CheckFinding(
+            "quat_sign_flip", "warning", (int(where[0]), int(where[-1]) + 1),
+            f"body_quat column group {column} ({label}) changes sign {len(where)} time(s), first "
+            f"between frames {where[0]} and {where[0] + 1}: the same rotation, but the stack's "
+            "angular velocity (no sign check) reverses there; make the quaternions sign-continuous",
+            float(len(where)), 0.0))
+    return _cap(findings, limits.max_findings_per_code, "quat_sign_flip", "columns with sign flips")
+
+
+def check_motion(
+    motion: Motion,
+    *,
+    tree: KinematicTree | None = None,
+    limits: CheckLimits | None = None,
+    collisions: SelfCollisionChecker | None | bool = True,
+) -> list[CheckFinding]:
+    """Physical-plausibility findings of one motion, grouped by check (each by frame).
+
+    Args:
+        motion: the motion (arrays as in `Motion`; joints IsaacLab order).
+        tree: kinematic tree for FK (default: the bundled SONIC G1).
+        limits: thresholds (default `CheckLimits()`).
+        collisions: a `SelfCollisionChecker` to reuse, True to build one, False / None to skip
+            the self-collision check.
+    """
+    tree = default_tree() if tree is None else tree
+    limits = CheckLimits() if limits is None else limits
+    data = _Usable(motion)
+    findings = list(data.findings)
+    if data.frames == 0:
+        return findings
+    max_n = limits.max_findings_per_code
+    if data.joint_pos is not None:
+        findings += _joint_limit_findings(data.joint_pos, limits)
+        findings += _jump_findings(data.joint_pos, limits)
+    root = data.root
+    if root is not None:
+        root_pos, root_quat = root
+        findings += _root_findings(root_pos, root_quat, limits)
+        findings += _tilt_findings(root_quat, limits)
+        findings += _floor_findings(root_pos, root_quat, data.joint_pos, tree, limits, FPS)
+        if data.joint_pos is not None and data.indexes is not None:
+            findings += check_fk(data.body_pos, data.body_quat, data.joint_pos, data.indexes, tree,
+                                 limits.fk_position, limits.fk_orientation, max_n)
+    if data.body_quat is not None:
+        findings += _sign_flip_findings(data.body_quat, data.indexes, limits)
+    findings += check_velocities(
+        data.joint_pos, data.joint_vel, data.body_pos, data.body_lin_vel, data.body_quat,
+        data.body_ang_vel, data.indexes, FPS, limits.fps_tolerance, max_n)
+    if collisions and data.joint_pos is not None:
+        checker = collisions if isinstance(collisions, SelfCollisionChecker) else SelfCollisionChecker(
+            limits.self_collision_depth)
+        root_pos, root_quat = root if root is not None else (None, None)
+        findings += checker.findings(data.joint_pos, root_pos, root_quat, max_n)
+    return findings
+
+
+# ---- folders -----------------------------------------------------------------------------------
+def motion_folders(path: str | os.PathLike[str]) -> list[Path]:
+    """``path`` itself when it is a motion folder, else the motions of the dataset folder."""
+    path = Path(path)
+    if not path.exists():
+        raise MotionIOError(f"{path}: no such directory")
+    if not path.is_dir():
+        raise MotionIOError(f"{path}: not a directory")
+    return [path] if is_motion_folder(path) else discover_motions(path)
+
+
+def load_error_check(folder: Path, error: Exception) -> MotionCheck:
+    """The `MotionCheck` of a motion that cannot be loaded: one ``load_error`` finding."""
+    if isinstance(error, MotionFormatError):
+        reasons = "; ".join(str(f) for f in error.findings[:3])
+        more = f" (+{len(error.findings) - 3} more)" if len(error.findings) > 3 else ""
+        text = f"cannot load the motion: {reasons}{more}"
+    else:
+        text = f"cannot load the motion: {error}"
+    return MotionCheck(folder.name, [CheckFinding("load_error", "error", None, text, None, None)], 0, folder)
+
+
+def iter_check(
+    path: str | os.PathLike[str],
+    *,
+    tree: KinematicTree | None = None,
+    limits: CheckLimits | None = None,
+    self_collision: bool = True,
+) -> Iterator[tuple[MotionCheck, Motion | None]]:
+    """Check every motion of a dataset (or one motion folder), in name order.
+
+    Yields ``(check, motion)``; ``motion`` is None when it could not be loaded. Raises
+    `MotionIOError` when ``path`` is missing or not a directory.
+    """
+    limits = CheckLimits() if limits is None else limits
+    collisions = SelfCollisionChecker(limits.self_collision_depth) if self_collision else None
+    for folder in motion_folders(path):
+        try:
+            motion = motion_from_scan(scan_folder(folder))
+        except (MotionFormatError, OSError, ValueError) as error:
+            yield load_error_check(folder, error), None
+            continue
+        findings = check_motion(motion, tree=tree, limits=limits, collisions=collisions or False)
+        yield MotionCheck(motion.name, findings, motion.frames, folder), motion
+
+
+def check_path(path: str | os.PathLike[str], **options: Any) -> list[MotionCheck]:
+    """`iter_check` collected into a list (motions are not kept)."""
+    return [check for check, _ in iter_check(path, **options)]
+
+
+__all__ = [
+    "CheckFinding",
+    "CheckLimits",
+    "MotionCheck",
+    "check_motion",
+    "check_path",
+    "iter_check",
+    "motion_folders",
+    "resolve_body_indexes",
+    "root_tilt",
+]

@@ -1,0 +1,258 @@
+"""`MotionCatalog`: the motions of a dataset for a viewer, listed cheaply and opened on demand.
+
+Listing a dataset parses nothing: it discovers the motion folders (as the C++ reader does) and
+takes each frame count from the line count of ``joint_pos.csv``, so 1,000 motions list in well under
+a second. A motion is validated (strict, `motionref.validate`) when it is opened or when a
+background worker gets to it; an invalid one keeps its first validation error and cannot be opened.
+With a checker (``--check``), a valid motion also gets its physical-plausibility findings.
+
+The catalog only reads: nothing under the dataset is ever written. It is thread-safe (one lock
+around the entries); ``version`` grows on every change so a UI can tell when to redraw.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+from motionref.io.folder import (
+    MotionFormatError,
+    discover_motions,
+    motion_from_scan,
+    scan_folder,
+)
+from motionref.motion import FPS, Motion
+from motionref.robot import g1
+from motionref.validate.check_findings import CheckFinding
+from motionref.validate.strict import MotionReport, validate_scan
+
+Status = Literal["pending", "ok", "invalid"]
+Checker = Callable[[Motion], list[CheckFinding]]
+"""Physical check of one motion (``motionref.validate.physical.check_motion`` or a stand-in)."""
+
+FRAMES_FILE = "joint_pos.csv"
+"""The file whose line count gives a motion's frame count before it is parsed."""
+
+_CHUNK = 1 << 20
+
+
+class MotionUnplayable(ValueError):
+    """A motion that cannot be played; the message is its (first) validation error."""
+
+
+@dataclass
+class MotionEntry:
+    """One motion of the catalog.
+
+    Attributes:
+        name: folder name.
+        path: the motion folder.
+        frames: frame count (line count of ``joint_pos.csv`` until validated, then exact); None
+            when it cannot be told.
+        status: ``pending`` (not validated yet), ``ok`` (plays) or ``invalid``.
+        error: why the motion is invalid (its first validation error), else None.
+        warnings: number of validation warnings.
+        findings: physical-check findings (``--check``); None when not checked.
+    """
+
+    name: str
+    path: Path
+    frames: int | None
+    status: Status = "pending"
+    error: str | None = None
+    warnings: int = 0
+    findings: list[CheckFinding] | None = None
+
+    @property
+    def duration(self) -> float | None:
+        """Seconds at 50 Hz, or None when the frame count is unknown."""
+        return None if self.frames is None else self.frames / FPS
+
+    @property
+    def playable(self) -> bool:
+        return self.status != "invalid"
+
+    def status_text(self) -> str:
+        """``pending``, ``invalid``, ``ok`` or, once checked, ``2 errors, 1 warning`` / ``clean``."""
+        if self.status != "ok":
+            return self.status
+        if self.findings is None:
+            return "ok"
+        errors = sum(f.severity == "error" for f in self.findings)
+        warnings = len(self.findings) - errors
+        if not self.findings:
+            return "clean"
+        parts = []
+        if errors:
+            parts.append(f"{errors} error{'s' * (errors != 1)}")
+        if warnings:
+            parts.append(f"{warnings} warning{'s' * (warnings != 1)}")
+        return ", ".join(parts)
+
+    def label(self) -> str:
+        """One line for a list: ``walk_01 · 250 f · 5.00 s · ok``."""
+        frames = "? f" if self.frames is None else f"{self.frames} f"
+        duration = "? s" if self.duration is None else f"{self.duration:.2f} s"
+        return f"{self.name} · {frames} · {duration} · {self.status_text()}"
+
+    def matches(self, query: str) -> bool:
+        """Every whitespace-separated term of ``query`` occurs (case-insensitively) in the name or
+        the status (so ``invalid`` or ``error`` finds motions by status)."""
+        haystack = f"{self.name} {self.status_text()}".lower()
+        return all(term in haystack for term in query.lower().split())
+
+
+def count_frames(path: Path) -> int | None:
+    """Frames of a CSV file from its line count (header excluded), without parsing it.
+
+    A last line without a newline counts; None when the file cannot be read. Exact for a
+    well-formed file; validation gives the exact count for the others.
+    """
+    lines = 0
+    last = b"\n"
+    try:
+        with open(path, "rb") as fh:
+            while chunk := fh.read(_CHUNK):
+                lines += chunk.count(b"\n")
+                last = chunk[-1:]
+    except OSError:
+        return None
+    if last != b"\n":
+        lines += 1
+    return max(lines - 1, 0)
+
+
+def playable_problem(motion: Motion) -> str | None:
+    """Why a loaded motion cannot be shown on the G1 (None when it can)."""
+    if motion.frames == 0:
+        return "the motion has no frames"
+    if motion.joint_pos is None or motion.joint_pos.shape[1] != g1.NUM_JOINTS:
+        got = "no joint_pos.csv" if motion.joint_pos is None else f"{motion.joint_pos.shape[1]} joints"
+        return f"joint_pos.csv must hold the {g1.NUM_JOINTS} G1 joints ({got})"
+    if motion.root_pos is None or motion.root_quat is None:
+        return "no root pose: body_pos.csv and body_quat.csv must hold the root (column group 0)"
+    return None
+
+
+def first_error(report: MotionReport) -> str | None:
+    """The error text of a validation report (None when the motion is ok)."""
+    if report.errors:
+        more = f" (+{len(report.errors) - 1} more)" if len(report.errors) > 1 else ""
+        return f"{report.errors[0]}{more}"
+    if not report.compatible:
+        reason = report.verdict.reason
+        return str(reason) if reason is not None else "the C++ reader skips this motion"
+    return None
+
+
+class MotionCatalog:
+    """The motions of one dataset folder, sorted by name (see the module docstring)."""
+
+    def __init__(self, dataset: str | os.PathLike[str], checker: Checker | None = None) -> None:
+        """List ``dataset`` (raises `motionref.io.MotionIOError` for a missing folder)."""
+        self.dataset = Path(dataset)
+        self.checker = checker
+        self._lock = threading.RLock()
+        self._entries: dict[str, MotionEntry] = {}
+        for folder in discover_motions(self.dataset):
+            frames_file = folder / FRAMES_FILE
+            entry = MotionEntry(folder.name, folder, count_frames(frames_file))
+            if not frames_file.is_file():
+                entry.status = "invalid"
+                entry.error = f"no {FRAMES_FILE}: nothing to play"
+            self._entries[folder.name] = entry
+        self.version = 0
+
+    # ---- listing --------------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._entries
+
+    @property
+    def names(self) -> list[str]:
+        return list(self._entries)
+
+    def entries(self) -> list[MotionEntry]:
+        """Every entry, in name order."""
+        with self._lock:
+            return list(self._entries.values())
+
+    def get(self, name: str) -> MotionEntry:
+        """The entry of ``name`` (KeyError when the dataset has no such motion)."""
+        return self._entries[name]
+
+    def search(self, query: str) -> list[MotionEntry]:
+        """Entries matching ``query`` (`MotionEntry.matches`), in name order; all when empty."""
+        with self._lock:
+            return [e for e in self._entries.values() if e.matches(query)]
+
+    def pending(self) -> list[str]:
+        """Names still to validate (or, with a checker, to check), in name order."""
+        with self._lock:
+            return [e.name for e in self._entries.values()
+                    if e.status == "pending" or (self.checker and e.status == "ok" and e.findings is None)]
+
+    def counts(self) -> dict[str, int]:
+        """How many entries are ``pending`` / ``ok`` / ``invalid``."""
+        with self._lock:
+            counts = {"pending": 0, "ok": 0, "invalid": 0}
+            for e in self._entries.values():
+                counts[e.status] += 1
+            return counts
+
+    # ---- reading --------------------------------------------------------------------------------
+    def open(self, name: str) -> Motion:
+        """Validate and load ``name``; raises `MotionUnplayable` (with the error) when invalid.
+
+        The folder is read once: the same scan is validated and turned into the `Motion`.
+        Runs the checker, when there is one and the motion is not checked yet.
+        """
+        entry = self.get(name)
+        if entry.status == "invalid":
+            raise MotionUnplayable(entry.error or "invalid motion")
+        scan = scan_folder(entry.path)
+        error = first_error(report := validate_scan(scan))
+        motion: Motion | None = None
+        if error is None:
+            try:
+                motion = motion_from_scan(scan)
+                error = playable_problem(motion)
+            except MotionFormatError as exc:
+                error = "; ".join(str(f) for f in exc.findings[:1]) or str(exc)
+        if error is not None or motion is None:
+            self._update(name, status="invalid", error=error or "invalid motion",
+                         warnings=len(report.warnings))
+            raise MotionUnplayable(error or "invalid motion")
+        self._update(name, status="ok", error=None, frames=motion.frames, warnings=len(report.warnings))
+        if self.checker is not None and entry.findings is None:
+            self.set_findings(name, self.checker(motion))
+        return motion
+
+    def refresh(self, name: str) -> MotionEntry:
+        """Validate (and check) ``name`` if not done yet; the entry afterwards (never raises for
+        an invalid motion)."""
+        entry = self.get(name)
+        if entry.status == "invalid" or (entry.status == "ok" and (self.checker is None or entry.findings is not None)):
+            return entry
+        try:
+            self.open(name)
+        except MotionUnplayable:
+            pass
+        return self.get(name)
+
+    def set_findings(self, name: str, findings: list[CheckFinding]) -> None:
+        """Record the physical-check findings of ``name``."""
+        self._update(name, findings=list(findings))
+
+    def _update(self, name: str, **changes: object) -> None:
+        with self._lock:
+            entry = self._entries[name]
+            for key, value in changes.items():
+                setattr(entry, key, value)
+            self.version += 1

@@ -1,0 +1,77 @@
+"""The viewer's ``--check``: physical findings of a motion, and their place on a timeline.
+
+`physical_checker` wraps `motionref.validate.physical.check_motion` (the ``motionref check``
+findings) into the `motionref.viz.catalog.Checker` a `MotionCatalog` runs on every valid motion.
+`timeline_spans` turns the findings that carry a frame range into spans of a bar of the motion's
+length; findings without frames stay in the list only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from motionref.motion import Motion
+from motionref.robot.model import KinematicTree
+from motionref.validate.check_findings import CheckFinding
+from motionref.viz.catalog import Checker
+
+SEVERITY_COLOURS = {"error": "#e03131", "warning": "#f08c00"}
+"""CSS colour of a finding by severity."""
+
+
+def physical_checker(tree: KinematicTree | None = None, self_collision: bool = True) -> Checker:
+    """A checker running the physical checks with ``tree`` (the viewer's model) for FK.
+
+    One self-collision checker is built lazily and reused for every motion.
+    """
+    from motionref.validate.physical import CheckLimits, check_motion
+    from motionref.validate.self_collision import SelfCollisionChecker
+
+    limits = CheckLimits()
+    collisions: list[SelfCollisionChecker] = []
+
+    def check(motion: Motion) -> list[CheckFinding]:
+        if self_collision and not collisions:
+            collisions.append(SelfCollisionChecker(limits.self_collision_depth))
+        checker = collisions[0] if collisions else False
+        return check_motion(motion, tree=tree, limits=limits, collisions=checker)
+
+    return check
+
+
+@dataclass(frozen=True)
+class TimelineSpan:
+    """One finding on the timeline: ``left`` / ``width`` in percent of the bar."""
+
+    index: int
+    """Position of the finding in the motion's list of findings."""
+    finding: CheckFinding
+    left: float
+    width: float
+
+    @property
+    def first_frame(self) -> int:
+        assert self.finding.frames is not None
+        return int(self.finding.frames[0])
+
+    @property
+    def colour(self) -> str:
+        return SEVERITY_COLOURS.get(self.finding.severity, "#868e96")
+
+
+def timeline_spans(findings: list[CheckFinding], frames: int, min_width: float = 0.6) -> list[TimelineSpan]:
+    """Spans of the findings with a frame range on a bar of ``frames`` frames (frame f covers
+    ``[f, f + 1)``), at least ``min_width`` percent wide so one-frame findings stay clickable."""
+    if frames <= 0:
+        return []
+    spans = []
+    for index, finding in enumerate(findings):
+        if finding.frames is None:
+            continue
+        start = min(max(int(finding.frames[0]), 0), frames - 1)
+        end = min(max(int(finding.frames[1]), start), frames - 1)
+        left = 100.0 * start / frames
+        width = max(100.0 * (end - start + 1) / frames, min_width)
+        width = min(width, 100.0)
+        spans.append(TimelineSpan(index, finding, min(left, 100.0 - width), width))
+    return spans

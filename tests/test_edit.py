@@ -401,3 +401,17 @@ def test_cli_edit_bad_input_is_exit_2(folders, args, message):
     assert result.exit_code == 2, result.output
     assert message in result.output and "Traceback" not in result.output
     assert not (d / "o").exists()
+
+
+def test_smpl_arrays_kept_by_time_edits_and_dropped_by_others(squat):
+    rng = np.random.default_rng(0)
+    with_smpl = squat.copy(smpl_joint=rng.normal(size=(squat.frames, 24, 3)),
+                           smpl_pose=0.1 * rng.normal(size=(squat.frames, 24, 3)))  # fmt: skip
+    cut = edit.trim(with_smpl, 5, 54)
+    np.testing.assert_array_equal(cut.smpl_joint, with_smpl.smpl_joint[5:55])
+    np.testing.assert_array_equal(cut.smpl_pose, with_smpl.smpl_pose[5:55])
+    slow = edit.speed(with_smpl, 0.5)
+    np.testing.assert_allclose(slow.smpl_joint[::2], with_smpl.smpl_joint, atol=1e-12)
+    mirrored = edit.mirror(with_smpl)
+    assert mirrored.smpl_joint is None and mirrored.smpl_pose is None
+    assert mirrored.info["edits"][-1]["dropped"] == ["smpl_joint", "smpl_pose"]

@@ -103,7 +103,7 @@ def qpos_rows(m: Motion) -> np.ndarray:
     return np.concatenate([m.root_pos, m.root_quat, il_to_mj_by_name(m.joint_pos)], axis=1)
 
 
-def beyondmimic_file(path: Path, m: Motion, fps=np.array([50.0]), **extra) -> Path:
+def beyondmimic_file(path: Path, m: Motion, fps: object = (50.0,), **extra) -> Path:
     np.savez(path, fps=fps, joint_pos=m.joint_pos, joint_vel=m.joint_vel, body_pos_w=m.body_pos,
              body_quat_w=m.body_quat, body_lin_vel_w=m.body_lin_vel, body_ang_vel_w=m.body_ang_vel, **extra)
     return path

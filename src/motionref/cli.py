@@ -215,7 +215,7 @@ def convert(
     body_indexes: Annotated[str | None, typer.Option("--body-indexes", help="npz files with B != 30 bodies: the IsaacLab body of each column, e.g. 0,4,10.")] = None,
     joint_names: Annotated[Path | None, typer.Option("--joint-names", help="File naming the joint columns (one G1 joint name per line, in column order).")] = None,
     joint_order: Annotated[str, typer.Option("--joint-order", help="npz joint (and body) order: auto (FK check), isaaclab, mujoco.")] = "auto",
-    up_axis: Annotated[str, typer.Option("--up-axis", help="The source's up axis: z, or y (rotated onto +Z).")] = "z",
+    up_axis: Annotated[str, typer.Option("--up-axis", help="The source's up axis: auto (Z; a Y-up looking source is refused), z, or y (rotated onto +Z).")] = "auto",
     length_unit: Annotated[str | None, typer.Option("--length-unit", help="Source length unit: m, cm or mm (default: the format's).")] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Worker processes for a folder of inputs.")] = 1,
     executor: Annotated[str, typer.Option("--executor", help="process (default) or ray.")] = "process",
@@ -390,6 +390,13 @@ from motionref.cli_sim import deploy_command, simulate_command  # noqa: E402
 
 app.command("simulate")(simulate_command)
 app.command("deploy")(deploy_command)
+
+# check / render / view (the commands live in motionref.cli_viz)
+from motionref.cli_viz import check_command, render_command, view_command  # noqa: E402
+
+app.command("check")(check_command)
+app.command("render")(render_command)
+app.command("view")(view_command)
 
 
 def main() -> None:

@@ -53,7 +53,7 @@ def run_convert(
     body_indexes: str | None = None,
     joint_names: Path | None = None,
     joint_order: str = "auto",
-    up_axis: str = "z",
+    up_axis: str = "auto",
     length_unit: str | None = None,
     jobs: int = 1,
     executor: str = "process",

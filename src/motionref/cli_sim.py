@@ -144,3 +144,41 @@ def play_sim_command(
         playback_input=playback_input, record_input=record_input, zmq_out=zmq_out, record=record,
         record_dir=record_dir, realtime=realtime, console=err,
     ))
+
+
+# ---- deploy ----------------------------------------------------------------------------------------
+def deploy_command(
+    dataset: Annotated[Path, typer.Argument(help="The dataset folder (motions sorted by name).")],
+    policy: Annotated[Path, typer.Option("--policy", help="The decoder ONNX model (input obs_dict, output action).")],
+    obs_config: Annotated[Path, typer.Option("--obs-config", help="The observation config YAML of the policy.")],
+    encoder: Annotated[Path | None, typer.Option("--encoder", help="The encoder ONNX model (needed when token_state is enabled).")] = None,
+    replay_states: Annotated[Path | None, typer.Option("--replay-states", help="Feed recorded robot states (CSV: tick,keys,imu_q*,gyro_*,q_*,dq_*) instead of a simulator.")] = None,
+    sim: Annotated[bool, typer.Option("--sim", help="Run the policy on the simulated G1 (MuJoCo, the stack's PD).")] = False,
+    harness: Annotated[str, typer.Option("--harness", help="With --sim: none (default), band (start hanging; key 9 drops) or reference.")] = "none",
+    model: ModelOpt = None,
+    viewer: Annotated[bool, typer.Option("--viewer", help="With --sim: show the MuJoCo viewer when a display exists.")] = False,
+    zmq_out: ZmqOpt = None,
+    record: RecordOpt = False,
+    record_dir: RecordDirOpt = Path("reference"),
+    log: Annotated[Path | None, typer.Option("--log", help="Write per-tick encoder_input, policy_input, action, q_target, motion_index, frame, playing (.npz).")] = None,
+    seconds: Annotated[float | None, typer.Option("--seconds", help="With --sim: stop after this many seconds of control (after the 3 s ramp).")] = None,
+    autoplay: Annotated[bool, typer.Option("--autoplay", help="Press T when control starts and N, T whenever a motion completes.")] = False,
+    realtime: Annotated[bool, typer.Option("--realtime", help="Ask for SCHED_FIFO scheduling in real-time runs.")] = False,
+) -> None:
+    """Run your tracking policy (ONNX) on a dataset as the deployment stack feeds it: sim2sim with
+    --sim, or on recorded robot states with --replay-states. Keys: T play, N/P next/previous,
+    R restart, Q/E heading, I re-init heading, O quit (and 9 band with --sim)."""
+    from motionref.cli import err, fail, require_dir, run_user
+    from motionref.runtime.deploy import deploy
+
+    require_dir(dataset)
+    for path, option in ((policy, "--policy"), (encoder, "--encoder"), (obs_config, "--obs-config"),
+                         (replay_states, "--replay-states"), (model, "--model")):
+        if path is not None and not path.is_file():
+            fail(f"{option} {path}: no such file")
+    code = run_user(lambda: deploy(
+        dataset, decoder=policy, obs_config=obs_config, encoder=encoder, replay_states=replay_states, sim=sim,
+        harness=harness, model_path=model, viewer=viewer, zmq_out=zmq_out, record=record, record_dir=record_dir,
+        log=log, seconds=seconds, autoplay=autoplay, realtime=realtime, console=err,
+    ))
+    raise typer.Exit(code)

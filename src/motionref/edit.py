@@ -29,7 +29,8 @@ from motionref import quat
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.contact import lowest_foot_height
-from motionref.robot.kinematics import recompute_bodies
+from motionref.robot.kinematics import recompute_bodies, resample
+from motionref.sources.generate import minimum_jerk
 
 EDIT_OPS: tuple[str, ...] = ("trim", "concat", "mirror", "ground", "recenter", "speed", "pad")
 """The edit operations (names used in ``info["edits"]`` and by ``motionref edit``)."""
@@ -379,8 +380,6 @@ def speed(motion: Motion, factor: float) -> Motion:
     _check_robot_motion(motion, "speed")
     if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not math.isfinite(factor) or factor <= 0:
         raise EditError(f"speed: factor must be a positive number (2 = twice as fast), got {factor!r}")
-    from motionref.robot.kinematics import resample
-
     staged = Motion(
         name=motion.name,
         fps=motion.fps * factor,
@@ -400,11 +399,6 @@ def speed(motion: Motion, factor: float) -> Motion:
 
 
 # ---- pad -----------------------------------------------------------------------------------------
-def _minimum_jerk(u: np.ndarray) -> np.ndarray:
-    u = np.clip(u, 0.0, 1.0)
-    return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
-
-
 def default_standing_root(root_pos: np.ndarray, root_quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Root pose of the default standing pose over the floor point below ``root_pos``.
 
@@ -434,7 +428,7 @@ def pad(motion: Motion, from_default_seconds: float = 1.0, to_default_seconds: f
     default = np.asarray(g1.DEFAULT_JOINT_POS_ISAACLAB, dtype=np.float64)
     parts_joint, parts_pos, parts_quat = [], [], []
     if before:
-        w = _minimum_jerk(np.arange(before) / before)  # weight of the clip's first frame: 0 .. < 1
+        w = minimum_jerk(np.arange(before) / before)  # weight of the clip's first frame: 0 .. < 1
         pos0, quat0 = default_standing_root(motion.root_pos[0], motion.root_quat[0])
         parts_joint.append(default + w[:, None] * (motion.joint_pos[0] - default))
         parts_pos.append(pos0 + w[:, None] * (motion.root_pos[0] - pos0))
@@ -444,7 +438,7 @@ def pad(motion: Motion, from_default_seconds: float = 1.0, to_default_seconds: f
     parts_pos.append(motion.root_pos)
     parts_quat.append(motion.root_quat)
     if after:
-        w = _minimum_jerk(np.arange(1, after + 1) / after)  # weight of the default pose: > 0 .. 1
+        w = minimum_jerk(np.arange(1, after + 1) / after)  # weight of the default pose: > 0 .. 1
         pos1, quat1 = default_standing_root(motion.root_pos[-1], motion.root_quat[-1])
         parts_joint.append(motion.joint_pos[-1] + w[:, None] * (default - motion.joint_pos[-1]))
         parts_pos.append(motion.root_pos[-1] + w[:, None] * (pos1 - motion.root_pos[-1]))

@@ -23,7 +23,7 @@ from motionref.io.metadata import (
     format_summary,
     read_metadata,
 )
-from motionref.io.table import Table, format_table, read_table
+from motionref.io.table import ReaderView, Table, format_table, read_table
 from motionref.motion import Motion
 
 
@@ -106,8 +106,12 @@ def scan_folder(folder: str | os.PathLike[str]) -> FolderScan:
             continue
         try:
             scan.tables[spec.filename] = read_table(path)
+        except IsADirectoryError:
+            # the C++ ifstream opens a directory but reads no line: ReadCSV returns -1
+            scan.tables[spec.filename] = Table(path, [], None, ReaderView(-1, 0), [])
+            scan.findings.append(Finding("unreadable_file", spec.filename, None, None, "is a directory, not a file"))
         except OSError as exc:
-            scan.tables[spec.filename] = None
+            scan.tables[spec.filename] = None  # the C++ ifstream fails to open: ReadCSV returns 0
             scan.findings.append(Finding("unreadable_file", spec.filename, None, None, f"cannot read: {exc.strerror or exc}"))
     meta_path = folder / METADATA_FILE
     if meta_path.exists():

@@ -398,6 +398,13 @@ class Simulator:
         return TickResult(tau, max_abs, saturated)
 
     # ---- state -------------------------------------------------------------------------------
+    def initial_base_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The pelvis pose of the model's initial configuration (``qpos0``): position (m), w-x-y-z."""
+        q0 = self.model.qpos0
+        rq = self._root_q
+        quat = np.array(q0[rq + 3 : rq + 7])
+        return np.array(q0[rq : rq + 3]), quat / np.linalg.norm(quat)
+
     @property
     def q(self) -> np.ndarray:
         """(29,) joint angles (rad, MuJoCo order), a copy."""

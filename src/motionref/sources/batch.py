@@ -235,8 +235,14 @@ def convert_task(task: Task, settings: Settings) -> TaskResult:
         if fmt == "sonic-pkl":
             _write_sonic(task, data, settings, result)
             return result
+        want = None
+        if settings.resume:
+            def want(name: str) -> bool:
+                return not is_complete(settings.output / name)
         imported = registry.read_resolved(task.path, fmt, reason, data, settings.options, task.name,
-                                          rename_unsafe=settings.rename_unsafe)
+                                          rename_unsafe=settings.rename_unsafe, want=want)
+        for name in imported.kept:
+            rows.append(existing_row(settings.output / name, task.source))
         result.notes.extend(imported.notes)
         result.warnings.extend(imported.warnings)
         for motion in imported.motions:

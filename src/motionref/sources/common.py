@@ -60,7 +60,7 @@ __all__ = [
 LENGTH_UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 """Scale to metres of each ``--length-unit``."""
 
-UP_AXES = ("z", "y")
+UP_AXES = ("auto", "z", "y")
 
 JOINT_ORDERS = ("auto", "isaaclab", "mujoco")
 
@@ -95,8 +95,10 @@ class ImportOptions:
     ``body_indexes``: IsaacLab body of each body column of an npz file that is not 30 wide.
     ``joint_names``: names of the joint columns of a file (``--joint-names``), any G1 names.
     ``joint_order``: ``auto``, ``isaaclab`` or ``mujoco`` (npz files with body arrays).
-    ``up_axis``: the source's up axis, ``z`` (the format's) or ``y`` (rotated onto +Z).
-    ``length_unit``: ``m``, ``cm`` or ``mm`` (None: the format's own unit).
+    ``up_axis``: the source's up axis: ``auto`` (Z, refusing a source that looks Y-up), ``z``
+    (Z, unchecked) or ``y`` (rotated onto +Z).
+    ``length_unit``: ``m``, ``cm`` or ``mm`` (None: the format's own unit, and a root height
+    that does not look like metres is refused; given explicitly, it is trusted).
     """
 
     input_fps: float | None = None
@@ -104,7 +106,7 @@ class ImportOptions:
     body_indexes: tuple[int, ...] | None = None
     joint_names: tuple[str, ...] | None = None
     joint_order: str = "auto"
-    up_axis: str = "z"
+    up_axis: str = "auto"
     length_unit: str | None = None
     allow_unsafe_pickle: bool = False
 
@@ -141,6 +143,8 @@ class ImportResult:
     notes: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     skipped: dict[str, str] = field(default_factory=dict)
+    kept: list[str] = field(default_factory=list)
+    """Motions not built because the caller did not want them (``--resume``: already complete)."""
 
 
 # ---- reading helpers ---------------------------------------------------------------------------
@@ -317,19 +321,21 @@ def convert_up_axis(positions: np.ndarray | None, quats: np.ndarray | None, up_a
 
     ``y``: the world is rotated by +90 degrees about +X, which takes +Y (up) onto +Z.
     """
-    if up_axis == "z":
+    if up_axis != "y":
         return positions, quats
     pos = None if positions is None else quat.rotate(_R_X_90, positions)
     rot = None if quats is None else quat.mul(_R_X_90, quats)
     return pos, rot
 
 
-def check_frame_and_units(root_pos: np.ndarray, root_quat: np.ndarray, what: str, unit_hint: str = "m") -> None:
-    """Refuse a root trajectory that looks Y-up or in centimetres (after the user's conversion).
+def check_frame_and_units(root_pos: np.ndarray, root_quat: np.ndarray, what: str, unit_hint: str = "m",
+                          *, check_up: bool = True, check_unit: bool = True) -> None:
+    """Refuse a root trajectory that looks Y-up or not in metres (after the user's conversion).
 
     ``root_pos`` (T, 3) in metres as converted, ``root_quat`` (T, 4) (w, x, y, z), world frame.
-    Y-up: the pelvis' up axis (its local +Z) points along world +Y on average, or the root stays
-    at z ~ 0 while y holds a standing height. Centimetres: median root height above 3 m.
+    Y-up (``check_up``): the pelvis' up axis (its local +Z) points along world +Y on average, or
+    the root stays at z ~ 0 while y holds a standing height. Wrong unit (``check_unit``): median
+    root height above 3 m (centimetres read as metres).
     """
     if root_pos.shape[0] == 0:
         return
@@ -340,17 +346,18 @@ def check_frame_and_units(root_pos: np.ndarray, root_quat: np.ndarray, what: str
     scale = max(abs(med_y), 1e-9)
     flat_z = float(np.max(np.abs(z))) < 0.05 * scale and 0.3 < abs(med_y)
     steady_y = float(np.std(y)) < 0.2 * scale
-    if up[1] > 0.7 or (up[2] < 0.3 and flat_z and steady_y):
+    if check_up and (up[1] > 0.7 or (up[2] < 0.3 and flat_z and steady_y)):
         raise SourceError(
             f"{what}: the source looks Y-up (the pelvis up axis points along world "
             f"({up[0]:.2f}, {up[1]:.2f}, {up[2]:.2f}) on average; median root y {med_y:.3f}, z {med_z:.3f}); "
-            "the format is Z-up: pass --up-axis y to rotate +Y onto +Z"
+            "the format is Z-up: pass --up-axis y to rotate +Y onto +Z (--up-axis z if it is Z-up)"
         )
-    if med_z > CM_HEIGHT_THRESHOLD:
-        unit = "" if unit_hint == "m" else f" (read as {unit_hint})"
+    if check_unit and med_z > CM_HEIGHT_THRESHOLD:
+        read_as = "metres" if unit_hint == "m" else f"{unit_hint}, i.e. {med_z:.1f} m"
         raise SourceError(
-            f"{what}: median root height {med_z:.1f}{unit} looks like centimetres; the format uses "
-            "metres: pass --length-unit cm (or mm) to scale positions"
+            f"{what}: median root height {med_z:.1f} m (reading the file as {read_as}) is no standing "
+            "height: it looks like centimetres; the format uses metres: pass --length-unit cm "
+            "(or mm) to scale positions"
         )
 
 
@@ -431,7 +438,8 @@ def motion_from_root_joints(
     root_pos, root_quat = convert_up_axis(root_pos * scale, root_quat, options.up_axis)
     if extra["smpl_joint"] is not None:
         extra["smpl_joint"], _ = convert_up_axis(extra["smpl_joint"] * scale, None, options.up_axis)
-    check_frame_and_units(root_pos, root_quat, what, unit)
+    check_frame_and_units(root_pos, root_quat, what, unit, check_up=options.up_axis == "auto",
+                          check_unit=options.length_unit is None)
     bodies = _bodies(options.bodies)
 
     base = Motion(
@@ -460,7 +468,7 @@ def motion_from_root_joints(
     motion.info["source_fps"] = f"{fps:g}"
     if unit != "m":
         motion.info["length_unit"] = f"{unit} (scaled by {scale:g} to m)"
-    if options.up_axis != "z":
+    if options.up_axis == "y":
         motion.info["up_axis"] = f"{options.up_axis} (rotated onto +Z)"
     if resampled_note:
         motion.info["resampled"] = resampled_note
@@ -537,11 +545,12 @@ def motion_from_bodies(
     ang = optional.get("body_ang_vel")
     lin = None if lin is None else lin[:, pick] * scale
     ang = None if ang is None else ang[:, pick]
-    if options.up_axis != "z":
+    if options.up_axis == "y":
         body_pos, body_quat = convert_up_axis(body_pos, body_quat, options.up_axis)
         lin, _ = convert_up_axis(lin, None, options.up_axis)
         ang, _ = convert_up_axis(ang, None, options.up_axis)
-    check_frame_and_units(body_pos[:, 0], body_quat[:, 0], what, options.length_unit or "m")
+    check_frame_and_units(body_pos[:, 0], body_quat[:, 0], what, options.length_unit or "m",
+                          check_up=options.up_axis == "auto", check_unit=options.length_unit is None)
     # C-contiguous copies: the velocity kernels expect them
     body_pos, body_quat = np.ascontiguousarray(body_pos), np.ascontiguousarray(body_quat)
     lin = None if lin is None else np.ascontiguousarray(lin)

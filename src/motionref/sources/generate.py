@@ -22,7 +22,7 @@ Kinds (default duration in brackets; ``seconds`` changes it, the motion is re-ti
   to its upper limit and back, each limit less `SWEEP_LIMIT_MARGIN`. Leg joints are swept with that
   leg lifted (the other foot stands). There is no self-collision check: some arm and hip extremes
   pass through other links, as calibration sweeps on a stand do.
-- ``step-in-place``: [8 s]: the pelvis shifts over one foot (hip and ankle roll), the other foot
+- ``step-in-place`` [8 s]: the pelvis shifts over one foot (hip and ankle roll), the other foot
   lifts and sets down on the same spot, then the other side.
 
 ``seed`` draws the free parameters (depth, amplitude, period, lift height...) of ``squat``,

@@ -10,6 +10,7 @@ them.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from typing import Any
 
 from motionref.sources import phc_pkl
@@ -23,6 +24,8 @@ write = phc_pkl.write
 
 
 def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None = None,
-         data: Any = None, *, rename_unsafe: bool = False) -> ImportResult:
+         data: Any = None, *, rename_unsafe: bool = False,
+         want: Callable[[str], bool] | None = None) -> ImportResult:
     """Read every motion of a motion_lib pickle (see `motionref.sources.phc_pkl.read`)."""
-    return phc_pkl.read(path, options, name, data, format_name=FORMAT, rename_unsafe=rename_unsafe)
+    return phc_pkl.read(path, options, name, data, format_name=FORMAT, rename_unsafe=rename_unsafe,
+                        want=want)

@@ -14,6 +14,7 @@ waist roll/pitch and wrist pitch/yaw set to 0, with a warning); anything else ne
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -50,11 +51,13 @@ def matches(data: Any) -> bool:
 
 
 def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None = None,
-         data: Any = None, *, format_name: str = FORMAT, rename_unsafe: bool = False) -> ImportResult:
+         data: Any = None, *, format_name: str = FORMAT, rename_unsafe: bool = False,
+         want: Callable[[str], bool] | None = None) -> ImportResult:
     """Read every motion of a PHC-layout pickle into 50 Hz `Motion` s.
 
     A motion that cannot be converted is left out (``result.skipped`` says why); a file that is
     not this layout raises `SourceError`. ``name`` is unused (entries carry their names).
+    ``want(folder_name)`` False leaves a motion unbuilt (listed in ``result.kept``).
     """
     path = Path(path)
     if data is None:
@@ -77,6 +80,9 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
             result.skipped[label] = str(exc)
             continue
         taken.add(folder)
+        if want is not None and not want(folder):
+            result.kept.append(folder)
+            continue
         try:
             motion, placeholder, fps_note = _entry_motion(folder, entry, options, what, result.warnings)
         except SourceError as exc:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -210,8 +211,12 @@ def resolve(path: Path, fmt: str, options: ImportOptions) -> tuple[str, str, Any
 
 
 def read_resolved(path: Path, fmt: str, reason: str, data: Any, options: ImportOptions,
-                  name: str | None = None, *, rename_unsafe: bool = False) -> ImportResult:
-    """Read ``path`` with the importer of a resolved format (see `resolve`)."""
+                  name: str | None = None, *, rename_unsafe: bool = False,
+                  want: Callable[[str], bool] | None = None) -> ImportResult:
+    """Read ``path`` with the importer of a resolved format (see `resolve`).
+
+    ``want``: for many-motion files, a motion whose folder name it rejects is not built.
+    """
     if fmt == "sonic-pkl":
         if not isinstance(data, dict):
             raise SourceError(f"{path.name}: expected a dict of motions, got {type(data).__name__}")
@@ -221,7 +226,7 @@ def read_resolved(path: Path, fmt: str, reason: str, data: Any, options: ImportO
         if path.suffix.lower() not in module.EXTENSIONS:
             raise SourceError(f"{path.name}: --from {fmt} reads {', '.join(module.EXTENSIONS)} files")
         if fmt in ("phc-pkl", "motion-lib"):
-            result = module.read(path, options, name, data, rename_unsafe=rename_unsafe)
+            result = module.read(path, options, name, data, rename_unsafe=rename_unsafe, want=want)
         elif fmt == "gmr-pkl":
             result = module.read(path, options, name, data)
         else:

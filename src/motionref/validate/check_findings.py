@@ -26,6 +26,9 @@ class CheckFinding:
     message: str
     value: float | None = None
     limit: float | None = None
+    subject: str | None = None
+    """What the finding is about when it is one joint or link (IsaacLab joint name like
+    ``left_knee``, or a link name); not part of the JSON (the message names it)."""
 
     def to_json(self) -> dict[str, Any]:
         """``{code, severity, frames: [start, end] | null, message, value, limit}``."""

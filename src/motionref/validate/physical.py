@@ -234,14 +234,14 @@ def _joint_limit_findings(joint_pos: np.ndarray, limits: CheckLimits) -> list[Ch
                     f"({math.degrees(seg[peak]):.1f} deg) {side} limit {bound:.4f} rad at "
                     f"{frames_phrase(start, end)} (worst: {joint_pos[start + peak, j]:.3f} rad at frame "
                     f"{start + peak})",
-                    float(seg[peak]), float(bound)))
+                    float(seg[peak]), float(bound), g1.JOINT_NAMES_ISAACLAB[j]))
     if findings:
         reordered = joint_pos[:, g1.MUJOCO_TO_ISAACLAB]
         outside = (reordered < lower - limits.joint_limit_tolerance) | (reordered > upper + limits.joint_limit_tolerance)
         if not outside.any():
             hint = ("; read in MuJoCo order (q[:, MUJOCO_TO_ISAACLAB]) every joint is within its limits, "
                     "so joint_pos.csv is probably MuJoCo-ordered")
-            findings = [CheckFinding(f.code, f.severity, f.frames, f.message + hint, f.value, f.limit)
+            findings = [CheckFinding(f.code, f.severity, f.frames, f.message + hint, f.value, f.limit, f.subject)
                         for f in findings]
     return _cap(findings, limits.max_findings_per_code, "joint_limit", "joint-limit violations")
 
@@ -258,7 +258,7 @@ def _jump_findings(joint_pos: np.ndarray, limits: CheckLimits) -> list[CheckFind
                 f"{g1.JOINT_NAMES_ISAACLAB[j]} jumps by {seg[peak]:.3f} rad in one frame (frame "
                 f"{start + peak} -> {start + peak + 1}; limit {limits.joint_jump:g} rad = "
                 f"{limits.joint_jump * FPS:.1f} rad/s at 50 Hz)",
-                float(seg[peak]), limits.joint_jump))
+                float(seg[peak]), limits.joint_jump, g1.JOINT_NAMES_ISAACLAB[int(j)]))
     return _cap(findings, limits.max_findings_per_code, "joint_jump", "joint jumps")
 
 

@@ -134,22 +134,40 @@ def _fit_window(frames: int) -> slice:
     return slice(EDGE_FRAMES, frames - EDGE_FRAMES) if frames > 4 * EDGE_FRAMES else slice(None)
 
 
+def _fit(v: np.ndarray, d: np.ndarray) -> tuple[float, float]:
+    """Least-squares ``rate`` of ``v ≈ rate · d`` (flattened) and the share ``r2`` of v's energy it explains."""
+    v, d = v.ravel(), d.ravel()
+    dd, energy = float(d @ d), float(v @ v)
+    rate = float(v @ d) / dd if dd > 0 else 0.0
+    residual = v - rate * d
+    return rate, (1.0 - float(residual @ residual) / energy if energy > 0 else 0.0)
+
+
 def fit_rate(name: str, velocity: np.ndarray, derivatives: dict[str, np.ndarray]) -> RateFit:
-    """Fit ``velocity ≈ rate · d`` for each derivative method; the best fit (highest r2)."""
+    """Fit ``velocity ≈ rate · d`` for each derivative method; the best fit (highest r2).
+
+    The fit is trimmed: frames whose residual is far above the typical one (local glitches:
+    a spike, an edited stretch) are left out, so that they do not hide the overall scale; they
+    are at most half the frames. Local disagreements are reported separately.
+    """
     window = _fit_window(velocity.shape[0])
-    v = velocity[window].ravel()
-    energy = float(v @ v)
+    v_all = velocity[window].reshape(velocity[window].shape[0], -1)
+    v_rms = float(np.sqrt(np.mean(v_all**2))) if v_all.size else 0.0
     best: RateFit | None = None
     for method, d_full in derivatives.items():
-        d_window = d_full[window]
-        d = d_window.ravel()
-        dd = float(d @ d)
-        per_frame = np.sqrt(np.mean(d_window.reshape(d_window.shape[0], -1) ** 2, axis=1))
-        motion = float(np.percentile(per_frame, 75)) * FPS if per_frame.size else 0.0
-        rate = float(v @ d) / dd if dd > 0 else 0.0
-        residual = v - rate * d
-        r2 = 1.0 - float(residual @ residual) / energy if energy > 0 else 0.0
-        fit = RateFit(name, rate, r2, method, motion, float(np.sqrt(energy / max(v.size, 1))))
+        d_all = d_full[window].reshape(v_all.shape)
+        per_frame = np.sqrt(np.mean(d_all**2, axis=1)) * FPS
+        motion = float(np.percentile(per_frame, 75)) if per_frame.size else 0.0
+        keep = np.ones(v_all.shape[0], dtype=bool)
+        rate, r2 = _fit(v_all, d_all)
+        for _ in range(3):
+            residual = np.sqrt(np.mean((v_all - rate * d_all) ** 2, axis=1))
+            inliers = residual <= max(3.0 * float(np.median(residual)), 0.1 * v_rms, 1e-9)
+            if inliers.sum() < 0.5 * len(inliers) or np.array_equal(inliers, keep):
+                break
+            keep = inliers
+            rate, r2 = _fit(v_all[keep], d_all[keep])
+        fit = RateFit(name, rate, r2, method, motion, v_rms)
         if best is None or fit.r2 > best.r2:
             best = fit
     assert best is not None
@@ -308,6 +326,7 @@ def _local_findings(source: _Source, rate: float, max_findings: int) -> list[Che
                 f"(tolerance {source.tolerance.absolute:g} {source.unit} + "
                 f"{source.tolerance.relative * 100:.0f} %)",
                 peak, source.tolerance.absolute,
+                source.label(int(column)) if source.name == "joint_vel" else None,
             ))
     findings.sort(key=lambda f: -(f.value or 0.0))
     if len(findings) > max_findings:

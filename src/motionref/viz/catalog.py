@@ -210,40 +210,47 @@ class MotionCatalog:
     def open(self, name: str) -> Motion:
         """Validate and load ``name``; raises `MotionUnplayable` (with the error) when invalid.
 
-        The folder is read once: the same scan is validated and turned into the `Motion`.
-        Runs the checker, when there is one and the motion is not checked yet.
+        The folder is read once: the same scan is validated and turned into the `Motion`. The
+        checker is not run here (see `refresh`), so opening stays fast.
         """
         entry = self.get(name)
         if entry.status == "invalid":
             raise MotionUnplayable(entry.error or "invalid motion")
         scan = scan_folder(entry.path)
-        error = first_error(report := validate_scan(scan))
+        report = validate_scan(scan)
+        error = first_error(report)
         motion: Motion | None = None
         if error is None:
             try:
                 motion = motion_from_scan(scan)
                 error = playable_problem(motion)
             except MotionFormatError as exc:
-                error = "; ".join(str(f) for f in exc.findings[:1]) or str(exc)
+                error = str(exc.findings[0]) if exc.findings else str(exc)
         if error is not None or motion is None:
-            self._update(name, status="invalid", error=error or "invalid motion",
-                         warnings=len(report.warnings))
-            raise MotionUnplayable(error or "invalid motion")
+            error = error or "invalid motion"
+            self._update(name, status="invalid", error=error, warnings=len(report.warnings))
+            raise MotionUnplayable(error)
         self._update(name, status="ok", error=None, frames=motion.frames, warnings=len(report.warnings))
-        if self.checker is not None and entry.findings is None:
-            self.set_findings(name, self.checker(motion))
         return motion
 
     def refresh(self, name: str) -> MotionEntry:
-        """Validate (and check) ``name`` if not done yet; the entry afterwards (never raises for
-        an invalid motion)."""
+        """Validate ``name`` and, with a checker, check it, if not done yet; the entry afterwards
+        (an invalid motion only gets its error recorded, nothing is raised)."""
         entry = self.get(name)
-        if entry.status == "invalid" or (entry.status == "ok" and (self.checker is None or entry.findings is not None)):
+        done = entry.status == "invalid" or (
+            entry.status == "ok" and (self.checker is None or entry.findings is not None))
+        if done:
             return entry
         try:
-            self.open(name)
+            motion = self.open(name)
         except MotionUnplayable:
-            pass
+            return self.get(name)
+        if self.checker is not None and self.get(name).findings is None:
+            try:
+                findings = self.checker(motion)
+            except Exception as exc:  # noqa: BLE001 - a failing check is reported, not fatal
+                findings = [CheckFinding("check_error", "error", None, f"the physical check failed: {exc}")]
+            self.set_findings(name, findings)
         return self.get(name)
 
     def set_findings(self, name: str, findings: list[CheckFinding]) -> None:

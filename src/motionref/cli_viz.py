@@ -1,0 +1,212 @@
+"""``motionref check``, ``render`` and ``view``: thin command wrappers, registered by `motionref.cli`.
+
+- ``check DIR [--json] [--report REPORT.html] [--model PATH]``: physical plausibility of every
+  motion (`motionref.validate.physical`). Exit 0 no findings, 1 findings, 2 usage / I/O error.
+- ``render DIR_OR_MOTION --out FILE``: headless rendering to .mp4 / .gif / .png
+  (`motionref.viz.render`). Exit 0, or 2 (usage, I/O, no OpenGL backend).
+- ``view DIR_OR_MOTION``: the interactive MuJoCo viewer (`motionref.viz.viewer`).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+ModelOpt = Annotated[Path | None, typer.Option("--model", help="A G1 MJCF with the 29 joints (default: the bundled model).")]
+
+
+def _load_motions(path: Path) -> tuple[list[Any], list[str]]:
+    """Motions of a motion folder or dataset, and messages for the ones that do not load."""
+    from motionref.cli import run_user
+    from motionref.io.folder import MotionFormatError, load_motion
+    from motionref.validate.physical import motion_folders
+
+    motions, problems = [], []
+    for folder in run_user(lambda: motion_folders(path)):
+        try:
+            motions.append(load_motion(folder))
+        except (MotionFormatError, OSError) as error:
+            problems.append(f"{folder.name}: {error}")
+    return motions, problems
+
+
+# ---------------------------------------------------------------------------------------------
+# check
+# ---------------------------------------------------------------------------------------------
+
+
+def check_command(
+    path: Annotated[Path, typer.Argument(help="A dataset folder (one motion per subfolder) or one motion folder.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout: {\"motions\": [{\"name\", \"findings\"}]}.")] = False,
+    report: Annotated[Path | None, typer.Option("--report", help="Write a self-contained HTML report (plots, rendered frames).")] = None,
+    model: ModelOpt = None,
+    self_collision: Annotated[bool, typer.Option("--self-collision/--no-self-collision", help="Check link interpenetration (bundled primitive model).")] = True,
+) -> None:
+    """Check that motions are physically plausible: joint limits, floor, jumps, FK, velocities, frame rate.
+
+    Each finding has a code, a severity (error / warning), a 0-based inclusive frame range, a
+    message, the measured value and the limit. Exit 0 when no motion has findings, 1 otherwise,
+    2 for a bad path or model.
+    """
+    from motionref.cli import err, fail, load_tree, print_json, progress_bar, require_dir, run_user
+    from motionref.validate.physical import iter_check, motion_folders
+
+    require_dir(path)
+    tree = load_tree(model)
+    folders = run_user(lambda: motion_folders(path))
+    if not folders:
+        fail(f"{path}: no motion folders found")
+    if report is not None and not report.parent.resolve().is_dir():
+        fail(f"{report.parent}: no such directory for --report")
+    builder = None
+    if report is not None:
+        from motionref.viz.report import CheckReport
+
+        builder = CheckReport(str(path), tree=tree, model=model)
+    checks = []
+    try:
+        with progress_bar(len(folders), "check") as advance:
+            for check, motion in run_user(lambda: iter_check(path, tree=tree, self_collision=self_collision)):
+                checks.append(check)
+                if builder is not None:
+                    builder.add(check, motion)
+                advance(check.name)
+        if builder is not None:
+            written = run_user(lambda: builder.write(report))
+            err.print(f"report: {written}")
+    finally:
+        if builder is not None:
+            builder.close()
+    if as_json:
+        print_json({"motions": [c.to_json() for c in checks]})
+    else:
+        _print_checks(path, checks)
+    raise typer.Exit(0 if all(c.clean for c in checks) else 1)
+
+
+def _print_checks(path: Path, checks: list[Any]) -> None:
+    from rich.markup import escape
+    from rich.table import Table
+
+    from motionref.cli import out
+    from motionref.motion import FPS
+
+    table = Table(title=f"{path} — {len(checks)} motion(s)", title_justify="left")
+    for col, just in (("motion", "left"), ("frames", "right"), ("duration", "right"), ("errors", "right"),
+                      ("warnings", "right"), ("codes", "left")):
+        table.add_column(col, justify=just, overflow="fold")  # type: ignore[arg-type]
+    for c in checks:
+        table.add_row(escape(c.name), str(c.frames), f"{c.frames / FPS:.2f} s",
+                      f"[red]{len(c.errors)}[/]" if c.errors else "0",
+                      f"[yellow]{len(c.warnings)}[/]" if c.warnings else "0",
+                      ", ".join(c.codes()) or "[green]clean[/]")
+    out.print(table)
+    for c in checks:
+        if not c.findings:
+            continue
+        out.print(f"[bold]{c.name}[/]", highlight=False)
+        for f in c.findings:
+            color = "red" if f.severity == "error" else "yellow"
+            where = f" ({f.frames_text()})" if f.frames is not None else ""
+            out.print(f"  [{color}]{f.severity}[/] {f.code}{escape(where)}: {escape(f.message)}", highlight=False)
+    bad = sum(not c.clean for c in checks)
+    out.print(f"[red]{bad} motion(s) with findings[/]" if bad else "[green]no findings[/]")
+
+
+# ---------------------------------------------------------------------------------------------
+# render
+# ---------------------------------------------------------------------------------------------
+
+
+def render_command(
+    path: Annotated[Path, typer.Argument(help="A motion folder, or a dataset folder (all its motions, in name order).")],
+    out_file: Annotated[Path, typer.Option("--out", help="Output file: .mp4 (H.264, 50 fps), .gif, or .png (contact sheet).")],
+    width: Annotated[int, typer.Option("--width", min=16, max=8192, help="Image width in pixels.")] = 640,
+    height: Annotated[int, typer.Option("--height", min=16, max=8192, help="Image height in pixels.")] = 480,
+    camera: Annotated[str, typer.Option("--camera", help="follow (the root) or fixed.")] = "follow",
+    model: ModelOpt = None,
+    shadows: Annotated[bool, typer.Option("--shadows", help="Render shadows (slower on the CPU).")] = False,
+    findings: Annotated[bool, typer.Option("--findings", help="Run the check and print flagged codes on the frames.")] = False,
+) -> None:
+    """Render motions offscreen (MUJOCO_GL=egl by default, CPU is fine) to a video, GIF or contact sheet.
+
+    Each image shows the motion name, frame and time; the camera follows the root by default.
+    """
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from motionref.viz.render import CAMERA_MODES, OUTPUT_SUFFIXES, RenderError, frames_to_render, render_motions
+
+    from motionref.cli import err, fail, progress_bar, run_user
+
+    if camera not in CAMERA_MODES:
+        fail(f"--camera must be one of {', '.join(CAMERA_MODES)} (got {camera!r})")
+    if out_file.suffix.lower() not in OUTPUT_SUFFIXES:
+        fail(f"{out_file}: --out must end in {', '.join(OUTPUT_SUFFIXES)}")
+    if not out_file.parent.resolve().is_dir():
+        fail(f"{out_file.parent}: no such directory")
+    if not path.exists():
+        fail(f"{path}: no such file or directory")
+    if model is not None and not model.exists():
+        fail(f"{model}: no such model file")
+    motions, problems = _load_motions(path)
+    for problem in problems:
+        err.print(f"[yellow]skipped[/] {problem}", highlight=False)
+    motions = [m for m in motions if m.frames > 0]
+    if not motions:
+        fail(f"{path}: no motion with frames to render")
+    flagged = None
+    if findings:
+        from motionref.validate.physical import check_motion
+
+        flagged = {m.name: check_motion(m) for m in motions}
+    total = frames_to_render(motions, out_file.suffix.lower())
+    try:
+        with progress_bar(total, "render") as advance:
+            result = run_user(lambda: render_motions(
+                motions, out_file, width=width, height=height, camera=camera, model=model,
+                findings=flagged, shadows=shadows, progress=lambda n: advance(out_file.name)))
+    except RenderError as error:
+        fail(str(error))
+    err.print(f"wrote {result.path} ({result.frames} frame(s), {result.width}x{result.height})")
+
+
+# ---------------------------------------------------------------------------------------------
+# view
+# ---------------------------------------------------------------------------------------------
+
+
+def view_command(
+    path: Annotated[Path, typer.Argument(help="A motion folder or a dataset folder.")],
+    model: ModelOpt = None,
+    check: Annotated[bool, typer.Option("--check/--no-check", help="Run the check and show flagged codes per frame.")] = True,
+    seconds: Annotated[float | None, typer.Option("--seconds", hidden=True, help="Close after this many seconds (tests).")] = None,
+) -> None:
+    """Play motions in the interactive MuJoCo viewer at 50 Hz.
+
+    Keys: Space pause/resume, R restart, , and . step one frame, - and = previous / next motion.
+    """
+    from motionref.cli import err, fail, run_user
+
+    if not path.exists():
+        fail(f"{path}: no such file or directory")
+    if model is not None and not model.exists():
+        fail(f"{model}: no such model file")
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        fail("no display: the viewer needs a window (set DISPLAY), or use 'motionref render' headless")
+    motions, problems = _load_motions(path)
+    for problem in problems:
+        err.print(f"[yellow]skipped[/] {problem}", highlight=False)
+    if not motions:
+        fail(f"{path}: no motion to view")
+    flagged = None
+    if check:
+        from motionref.validate.physical import check_motion
+
+        flagged = {m.name: check_motion(m) for m in motions}
+    from motionref.viz.viewer import KEY_HELP, run_viewer
+
+    err.print(f"{len(motions)} motion(s); keys: {KEY_HELP}")
+    run_user(lambda: run_viewer(motions, flagged, model, max_seconds=seconds))

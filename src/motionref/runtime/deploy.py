@@ -1,0 +1,551 @@
+"""``motionref deploy``: run the user's tracking policy on a dataset, sim2sim or on recorded states.
+
+One control tick (50 Hz), as the stack's loop in reference-motion tracking mode: keys -> read the
+robot state (IMU quaternion, gyro, joints) -> `Player` tick with the IMU orientation (heading
+update) -> observations and encoder -> decoder -> joint targets ``q_target`` (MuJoCo order) ->
+advance the motion frame (`motionref.runtime.policy.TrackingPolicy`).
+
+Robot states come from
+
+- ``--replay-states STATES.csv`` (`motionref.runtime.states_csv`): recorded states and keys, as
+  fast as possible; or
+- ``--sim``: the G1 simulated in MuJoCo (`motionref.runtime.sim.Simulator`, 200 Hz physics, PD at
+  the stack's gains, no feedforward: ``tau = kp (q_target - q) - kd dq``, clipped to the effort
+  limits). The robot starts in the model's initial pose (joints at zero; with ``--harness band``
+  hanging 1 m above the ground, key ``9`` drops it); a 3 s linear ramp takes the PD targets from
+  the measured pose to the default pose before control starts. Safety: if any joint turns faster
+  than 35 rad/s the policy stops and a damping command (``kp = 0``) holds for the rest of the run.
+
+Outputs: ``--log OUT.npz`` (per control tick ``encoder_input``, ``policy_input``, ``action``,
+``q_target``, ``motion_index``, ``frame``, ``playing``), ``--zmq-out`` (``g1_debug``),
+``--record`` (simulated takes), and a tracking summary per motion: mean joint error (rad, measured
+against the reference frame), root drift (m, horizontal, the robot's displacement against the
+heading-aligned reference's since the motion (re)started; sim only) and falls (pelvis below
+0.4 m; sim only).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+
+from motionref.motion import Motion
+from motionref.robot import g1
+from motionref.runtime import _fastquat as fq
+from motionref.runtime.player import Player, TickState
+from motionref.runtime.policy import PolicyStep, TrackingPolicy
+from motionref.runtime.robot_state import RobotState
+from motionref.runtime.sim import FALL_HEIGHT, HARNESSES, Simulator
+
+SAFETY_JOINT_SPEED = 35.0
+"""Joint speed (rad/s) above which the policy is stopped (damping command)."""
+
+RAMP_SECONDS = 3.0
+"""Duration (s) of the ramp from the measured pose to the default pose before control starts."""
+
+BAND_KEY = "9"
+"""Toggles the elastic band in ``--sim``."""
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+LOG_KEYS = ("encoder_input", "policy_input", "action", "q_target", "motion_index", "frame", "playing")
+
+
+# ---- log ---------------------------------------------------------------------------------------
+class DeployLog:
+    """Per control tick inputs and outputs of the policy (the ``--log`` npz)."""
+
+    def __init__(self) -> None:
+        self._rows: dict[str, list] = {k: [] for k in LOG_KEYS}
+
+    def __len__(self) -> int:
+        return len(self._rows["frame"])
+
+    def append(self, state: TickState, step: PolicyStep) -> None:
+        r = self._rows
+        r["encoder_input"].append(step.encoder_input)
+        r["policy_input"].append(step.policy_input)
+        r["action"].append(step.action)
+        r["q_target"].append(step.q_target)
+        r["motion_index"].append(state.motion_index)
+        r["frame"].append(state.frame)
+        r["playing"].append(state.playing)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """``encoder_input`` / ``policy_input`` (ticks, n) float32, ``action`` / ``q_target``
+        (ticks, 29) float64, ``motion_index`` / ``frame`` int64, ``playing`` bool."""
+        r = self._rows
+        n = len(self)
+        enc = r["encoder_input"][0].size if n else 0
+        pol = r["policy_input"][0].size if n else 0
+        return {
+            "encoder_input": np.asarray(r["encoder_input"], dtype=np.float32).reshape(n, enc),
+            "policy_input": np.asarray(r["policy_input"], dtype=np.float32).reshape(n, pol),
+            "action": np.asarray(r["action"], dtype=np.float64).reshape(n, g1.NUM_JOINTS),
+            "q_target": np.asarray(r["q_target"], dtype=np.float64).reshape(n, g1.NUM_JOINTS),
+            "motion_index": np.asarray(r["motion_index"], dtype=np.int64),
+            "frame": np.asarray(r["frame"], dtype=np.int64),
+            "playing": np.asarray(r["playing"], dtype=bool),
+        }
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        np.savez(path, **self.arrays())
+
+
+# ---- tracking summary ------------------------------------------------------------------------------
+@dataclass
+class MotionTracking:
+    """Tracking numbers of one motion over the control ticks it was the current motion.
+
+    Attributes:
+        name: the motion.
+        ticks: control ticks; ``playing_ticks`` of them playing.
+        mean_joint_error_rad: mean over ticks and joints of |measured - reference| (rad).
+        max_root_drift_m: largest horizontal root drift (m; None without a measured position).
+        falls: times the pelvis went below 0.4 m (None without a measured position).
+    """
+
+    name: str
+    ticks: int = 0
+    playing_ticks: int = 0
+    error_sum: float = 0.0
+    max_root_drift_m: float | None = None
+    falls: int | None = None
+
+    @property
+    def mean_joint_error_rad(self) -> float:
+        return self.error_sum / self.ticks if self.ticks else math.nan
+
+    def to_json(self) -> dict:
+        return {
+            "name": self.name,
+            "ticks": self.ticks,
+            "playing_ticks": self.playing_ticks,
+            "mean_joint_error_rad": self.mean_joint_error_rad,
+            "max_root_drift_m": self.max_root_drift_m,
+            "falls": self.falls,
+        }
+
+
+class TrackingSummary:
+    """Accumulates `MotionTracking` per motion, tick by tick."""
+
+    def __init__(self, motions: Sequence[Motion]) -> None:
+        self.motions = list(motions)
+        self.per_motion = [MotionTracking(m.name) for m in self.motions]
+        self._anchor: tuple[np.ndarray, np.ndarray] | None = None
+        self._down = False
+        self.safety_stop: str | None = None
+
+    def update(self, state: TickState, robot: RobotState, base_pos: np.ndarray | None, reinit: bool) -> None:
+        """One control tick: ``robot`` read at the tick, ``base_pos`` the pelvis (m, world)."""
+        motion = self.motions[state.motion_index]
+        entry = self.per_motion[state.motion_index]
+        entry.ticks += 1
+        entry.playing_ticks += int(state.playing)
+        if motion.joint_pos is not None:
+            ref = motion.joint_pos[state.frame]
+            entry.error_sum += float(np.mean(np.abs(g1.mujoco_to_isaaclab(robot.q) - ref)))
+        if base_pos is None:
+            return
+        if entry.falls is None:
+            entry.falls = 0
+        down = bool(base_pos[2] < FALL_HEIGHT)
+        if down and not self._down:
+            entry.falls += 1  # counted for the motion during which the robot went down
+        self._down = down
+        root = motion.root_pos
+        if root is None or state.apply_quat is None:
+            return
+        ref_xy = np.array(fq.rotate(state.apply_quat, root[state.frame]))[:2]
+        if reinit or self._anchor is None:
+            self._anchor = (np.array(base_pos[:2]), ref_xy)
+        robot0, ref0 = self._anchor
+        drift = float(np.linalg.norm((base_pos[:2] - robot0) - (ref_xy - ref0)))
+        entry.max_root_drift_m = drift if entry.max_root_drift_m is None else max(entry.max_root_drift_m, drift)
+
+    def lines(self) -> list[str]:
+        """The human-readable summary."""
+        out = ["tracking summary:"]
+        for e in self.per_motion:
+            if e.ticks == 0:
+                continue
+            drift = "n/a" if e.max_root_drift_m is None else f"{e.max_root_drift_m:.3f} m"
+            falls = "n/a" if e.falls is None else str(e.falls)
+            out.append(
+                f"  {e.name}: {e.ticks} ticks ({e.playing_ticks} playing), mean joint error "
+                f"{e.mean_joint_error_rad:.4f} rad, max root drift {drift}, falls {falls}"
+            )
+        if self.safety_stop:
+            out.append(f"  safety stop: {self.safety_stop}")
+        return out
+
+
+# ---- the control loop ----------------------------------------------------------------------------
+class DeployRuntime:
+    """Player + policy (+ outputs), one control tick per `control_tick` call.
+
+    Args:
+        motions: the dataset.
+        policy: the tracking policy on ``motions``.
+        log: per-tick log; publisher: ``g1_debug``; recorder: simulated takes (sim only).
+        autoplay: press T at the first tick and, when a motion completes, N then T.
+    """
+
+    def __init__(
+        self,
+        motions: Sequence[Motion],
+        policy: TrackingPolicy,
+        *,
+        log: DeployLog | None = None,
+        publisher: object | None = None,
+        recorder: object | None = None,
+        autoplay: bool = False,
+    ) -> None:
+        self.motions = list(motions)
+        self.player = Player(self.motions)
+        self.policy = policy
+        self.log = log
+        self.publisher = publisher
+        self.recorder = recorder
+        self.summary = TrackingSummary(self.motions)
+        self.autoplay = autoplay
+        self.completed_motions = 0
+        self._pending = "T" if autoplay else ""
+        self.last_reinit = False
+
+    def control_tick(
+        self, keys: str, robot: RobotState, base_pos: np.ndarray | None = None
+    ) -> tuple[TickState, PolicyStep] | None:
+        """Press ``keys``, tick with ``robot`` (read at this tick); None once O was pressed."""
+        player = self.player
+        keys = self._pending + keys
+        self._pending = ""
+        if keys:
+            player.press(keys)
+        if player.exit_requested:
+            return None
+        reinit = self.last_reinit = player.reinit_heading
+        state = player.tick(robot.imu_quat)
+        step = self.policy.step(state, robot)
+        if self.log is not None:
+            self.log.append(state, step)
+        self.summary.update(state, robot, base_pos, reinit)
+        if state.completed:
+            self.completed_motions += 1
+            if self.autoplay:
+                self._pending = "NT" if len(self.motions) > 1 else "T"
+        return state, step
+
+
+@dataclass
+class DeployResult:
+    """What a deploy run did: ticks run, the summary, recorded folders, notes."""
+
+    ticks: int
+    summary: TrackingSummary
+    saved: list[Path] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def run_replay(runtime: DeployRuntime, rows: Sequence[object]) -> int:
+    """Feed recorded states (`motionref.runtime.states_csv.StateRow`) tick by tick; returns ticks."""
+    ticks = 0
+    for row in rows:
+        result = runtime.control_tick(row.keys, row.state)  # type: ignore[attr-defined]
+        if result is None:
+            break
+        ticks += 1
+        if runtime.publisher is not None:
+            state, step = result
+            _publish(runtime.publisher, runtime.motions[state.motion_index], state, row.state.q, None, step)  # type: ignore[attr-defined]
+    return ticks
+
+
+def _publish(publisher: object, motion: Motion, state: TickState, q_mj: np.ndarray,
+             sim: Simulator | None, step: PolicyStep | None) -> None:
+    from motionref.runtime.stream import build_debug_message
+
+    message = build_debug_message(motion, state, measured_joint_pos=g1.mujoco_to_isaaclab(np.asarray(q_mj)))
+    if sim is not None:
+        message["base_trans_measured"] = sim.base_pos.tolist()
+        message["base_quat_measured"] = sim.base_quat.tolist()
+    if step is not None:
+        message["policy_q_target"] = step.q_target.tolist()
+    publisher.send(message)  # type: ignore[attr-defined]
+
+
+class SimDeploy:
+    """The simulated robot under the policy: start pose, ramp, control, safety stop.
+
+    Args:
+        runtime: the control loop.
+        sim: the simulator (``feedforward="none"``: the stack's PD).
+    """
+
+    def __init__(self, runtime: DeployRuntime, sim: Simulator) -> None:
+        self.runtime = runtime
+        self.sim = sim
+        self.configured_harness = sim.harness
+        start_pos, start_quat = sim.initial_base_pose()
+        sim.reset(start_pos, start_quat, np.zeros(g1.NUM_JOINTS))
+        if sim.harness == "reference":
+            sim.set_harness("band")  # nothing to follow before control starts
+        self.ramp_ticks = int(round(RAMP_SECONDS * g1.CONTROL_FREQUENCY))
+        self._ramp_from = sim.q
+        self.ticks = 0
+        self.control_ticks = 0
+        self.stopped = False
+        self._reference = None
+
+    @property
+    def ramping(self) -> bool:
+        return self.ticks < self.ramp_ticks
+
+    def _band_key(self, keys: str) -> str:
+        if BAND_KEY not in keys:
+            return keys
+        for _ in range(keys.count(BAND_KEY)):
+            if self.sim.harness == "none":
+                self.sim.set_harness("band")
+            else:
+                self.sim.drop()
+        return keys.replace(BAND_KEY, "")
+
+    def tick(self, keys: str = "") -> bool:
+        """One 50 Hz tick (ramp, control or damping); False once O was pressed."""
+        sim = self.sim
+        keys = self._band_key(keys)
+        if self.ramping:
+            if "O" in keys.upper():
+                return False
+            s = (self.ticks + 1) / self.ramp_ticks
+            sim.command((1.0 - s) * self._ramp_from + s * np.array(g1.DEFAULT_JOINT_POS_MUJOCO))
+            sim.tick()
+            self.ticks += 1
+            return True
+        if self.stopped:
+            if "O" in keys.upper():
+                return False
+            sim.command(sim.q, kp=np.zeros(g1.NUM_JOINTS), kd=sim.gains.kd)
+            sim.tick()
+            self.ticks += 1
+            return True
+        robot = RobotState.of(sim.base_quat, sim.gyro, sim.q, sim.dq)
+        speed = np.abs(robot.dq)
+        if float(speed.max()) > SAFETY_JOINT_SPEED:
+            k = int(speed.argmax())
+            self.stopped = True
+            self.runtime.summary.safety_stop = (
+                f"{g1.JOINT_NAMES_MUJOCO[k]} at {speed[k]:.1f} rad/s > {SAFETY_JOINT_SPEED:g} rad/s "
+                f"after {self.control_ticks / g1.CONTROL_FREQUENCY:.2f} s of control: damping command"
+            )
+            return self.tick("")
+        if self.control_ticks == 0 and self.configured_harness == "reference":
+            sim.set_harness("reference")
+        result = self.runtime.control_tick(keys, robot, sim.base_pos)
+        if result is None:
+            return False
+        state, step = result
+        sim.command(step.q_target)
+        if sim.harness == "reference":
+            from motionref.runtime.sim_trace import MotionTargets, ReferenceRoot
+
+            if self._reference is None:
+                self._reference = (ReferenceRoot(), [MotionTargets(m) for m in self.runtime.motions])
+            reference, targets = self._reference
+            reference.update(sim, targets[state.motion_index], state, self.runtime.last_reinit)
+        tick = sim.tick()
+        self.ticks += 1
+        self.control_ticks += 1
+        motion = self.runtime.motions[state.motion_index]
+        if self.runtime.recorder is not None:
+            self.runtime.recorder.record(motion, state, sim, tick)  # type: ignore[attr-defined]
+        if self.runtime.publisher is not None:
+            _publish(self.runtime.publisher, motion, state, sim.q, sim, step)
+        return True
+
+
+def _load_all(
+    dataset_path: str | os.PathLike[str] | None,
+    motions: Sequence[Motion] | None,
+    decoder: str | os.PathLike[str],
+    encoder: str | os.PathLike[str] | None,
+    obs_config: str | os.PathLike[str],
+) -> tuple[list[Motion], TrackingPolicy]:
+    if motions is None:
+        from motionref.io import load_dataset
+
+        motions = load_dataset(dataset_path)  # type: ignore[arg-type]
+    if not motions:
+        raise ValueError(f"{dataset_path}: no motions")
+    policy = TrackingPolicy(list(motions), obs_config, decoder, encoder)
+    return list(motions), policy
+
+
+def deploy(
+    dataset_path: str | os.PathLike[str] | None,
+    *,
+    decoder: str | os.PathLike[str],
+    obs_config: str | os.PathLike[str],
+    encoder: str | os.PathLike[str] | None = None,
+    replay_states: str | os.PathLike[str] | None = None,
+    sim: bool = False,
+    harness: str = "none",
+    model_path: str | os.PathLike[str] | None = None,
+    viewer: bool = False,
+    zmq_out: str | None = None,
+    record: bool = False,
+    record_dir: str | os.PathLike[str] = "reference",
+    log: str | os.PathLike[str] | None = None,
+    seconds: float | None = None,
+    autoplay: bool = False,
+    realtime: bool = False,
+    motions: Sequence[Motion] | None = None,
+    console: Console | None = None,
+) -> int:
+    """Run the policy on ``--replay-states`` or ``--sim``; prints the tracking summary.
+
+    Returns 0 done, 2 bad arguments or inputs, 130 interrupted.
+    """
+    from motionref.runtime.observations import ObservationDataError, UnknownObservationError
+    from motionref.runtime.policy import PolicyInputError, PolicyModelError
+    from motionref.runtime.policy_config import PolicyConfigError
+    from motionref.runtime.states_csv import StatesFormatError, read_states
+
+    out = console or Console(stderr=True)
+    input_errors = (PolicyConfigError, PolicyModelError, PolicyInputError, ObservationDataError,
+                    UnknownObservationError, StatesFormatError, ValueError, OSError)
+    try:
+        if (replay_states is None) == (not sim):
+            raise ValueError("choose the robot states: --replay-states STATES.csv or --sim")
+        if harness not in HARNESSES:
+            raise ValueError(f"--harness must be one of {', '.join(HARNESSES)}, got {harness!r}")
+        if not sim and (record or viewer or harness != "none" or model_path is not None):
+            raise ValueError("--record, --viewer, --harness and --model need --sim")
+        if seconds is not None and seconds <= 0:
+            raise ValueError(f"--seconds must be positive, got {seconds}")
+        rows = read_states(replay_states) if replay_states is not None else None
+        all_motions, policy = _load_all(dataset_path, motions, decoder, encoder, obs_config)
+    except input_errors as exc:
+        out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
+        return EXIT_USAGE
+
+    deploy_log = DeployLog() if log is not None else None
+    publisher = None
+    code = EXIT_OK
+    t0 = time.perf_counter()
+    recorder = None
+    ticks = 0
+    try:
+        if zmq_out is not None:
+            import zmq
+
+            from motionref.runtime.stream import DebugPublisher
+
+            try:
+                publisher = DebugPublisher(zmq_out)
+            except (zmq.ZMQError, ValueError) as exc:
+                out.print(f"[red]error:[/red] --zmq-out {zmq_out}: {exc}", markup=True, highlight=False)
+                return EXIT_USAGE
+        if record:
+            from motionref.runtime.sim_recorder import SimRecorder
+
+            recorder = SimRecorder(record_dir, info={"policy": str(decoder), "harness": harness})
+        runtime = DeployRuntime(all_motions, policy, log=deploy_log, publisher=publisher, recorder=recorder,
+                                autoplay=autoplay)
+        if rows is not None:
+            try:
+                ticks = run_replay(runtime, rows)
+            except input_errors as exc:
+                out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
+                return EXIT_USAGE
+        else:
+            try:
+                code, ticks = _run_sim(runtime, harness, model_path, viewer, seconds, realtime, out)
+            except input_errors as exc:
+                out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
+                return EXIT_USAGE
+    finally:
+        if publisher is not None:
+            publisher.close()
+        saved = recorder.close() if recorder is not None else []
+    elapsed = time.perf_counter() - t0
+    out.print(f"{ticks} control ticks in {elapsed:.2f} s", highlight=False)
+    for line in runtime.summary.lines():
+        out.print(line, highlight=False)
+    if deploy_log is not None and log is not None:
+        deploy_log.save(log)
+        out.print(f"log written to {log}", highlight=False)
+    for folder in saved:
+        out.print(f"recorded {folder}", highlight=False)
+    return code
+
+
+def _run_sim(runtime: DeployRuntime, harness: str, model_path: str | os.PathLike[str] | None, viewer: bool,
+             seconds: float | None, realtime: bool, out: Console) -> tuple[int, int]:
+    from motionref.runtime.play import Pacer, RawKeyboard
+    from motionref.runtime.sim_viewer import Viewer
+
+    sim = Simulator(model_path=model_path, harness=harness, feedforward="none")  # type: ignore[arg-type]
+    for note in sim.notes:
+        out.print(note, highlight=False)
+    driver = SimDeploy(runtime, sim)
+    window = Viewer(sim.model, sim.data, enabled=viewer)
+    if window.error:
+        out.print(window.error, highlight=False)
+    interactive = sys.stdin.isatty() or window.active
+    if not interactive and seconds is None and not runtime.autoplay:
+        window.close()
+        raise ValueError("headless --sim needs --seconds S or --autoplay (no keyboard to stop it)")
+    limit = None if seconds is None else driver.ramp_ticks + int(round(seconds * g1.CONTROL_FREQUENCY))
+
+    def done() -> bool:
+        if limit is not None and driver.ticks >= limit:
+            return True
+        return seconds is None and runtime.autoplay and runtime.completed_motions >= len(runtime.motions)
+
+    out.print(f"ramping to the default pose for {RAMP_SECONDS:g} s, then control "
+              "(keys: T play, N/P next/prev, R restart, Q/E heading, I re-init, 9 band, O quit)", highlight=False)
+    code = EXIT_OK
+    try:
+        with contextlib.ExitStack() as stack:
+            stack.callback(window.close)
+            read_keys: Callable[[], str] = lambda: ""  # noqa: E731
+            if interactive and sys.stdin.isatty():
+                read_keys = stack.enter_context(RawKeyboard()).read
+            pacer = Pacer(g1.CONTROL_FREQUENCY, realtime=realtime) if interactive else None
+            if pacer is not None:
+                pacer.start()
+                stack.callback(pacer.stop)
+            while not done():
+                if pacer is not None:
+                    pacer.wait()
+                keys = read_keys() + window.read()
+                if "\x03" in keys:
+                    raise KeyboardInterrupt
+                if not driver.tick(keys):
+                    break
+                if window.active:
+                    window.sync()
+                elif viewer and window.error is None:
+                    break  # the window was closed
+    except KeyboardInterrupt:
+        out.print("interrupted", highlight=False)
+        code = EXIT_INTERRUPTED
+    if driver.stopped:
+        out.print(f"[yellow]safety stop:[/yellow] {runtime.summary.safety_stop}", markup=True, highlight=False)
+    out.print(f"simulated {driver.ticks / g1.CONTROL_FREQUENCY:.2f} s ({driver.control_ticks} control ticks); "
+              f"pelvis at {sim.base_pos[2]:.3f} m", highlight=False)
+    return code, driver.control_ticks

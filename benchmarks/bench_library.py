@@ -69,6 +69,9 @@ def main() -> None:
         elapsed = time.perf_counter() - start
         if proc.returncode != 0:
             raise SystemExit(f"convert failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+        converted = (out / "manifest.csv").read_text().count(",converted,")
+        if converted != opts.clips:
+            raise SystemExit(f"only {converted} of {opts.clips} clips converted")
         rate = opts.clips / elapsed
         full = opts.target / rate
         print(f"converted {opts.clips} clips with --jobs {opts.jobs} in {elapsed:.1f} s: {rate:.1f} clips/s")

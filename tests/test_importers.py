@@ -403,3 +403,27 @@ def test_single_sonic_pickle_still_uses_the_upstream_converter(tmp_path):
     res = runner.invoke(app, ["convert", str(tmp_path / "s.pkl"), str(tmp_path / "o")])
     assert res.exit_code == 0, res.output
     assert sorted(os.listdir(tmp_path / "o")) == ["a", "motion_summary.txt"]
+
+
+@pytest.mark.parametrize("fmt", ["gmr-pkl", "phc-pkl", "qpos", "beyondmimic-npz"])
+def test_file_fps_is_used_for_resampling(tmp_path, fmt):
+    rp, rq, jp = root_and_joints(61, 30.0)  # 2 s at 30 Hz
+    src = motion_from_root_and_joints("s", rp, rq, jp, 30.0, g1.BODY_SETS["all"])
+    path = tmp_path / "f"
+    if fmt == "gmr-pkl":
+        path = gmr_file(tmp_path / "f.pkl", src, fps=30.0)
+    elif fmt == "phc-pkl":
+        path = tmp_path / "f.pkl"
+        joblib.dump({"f": phc_entry(src, fps=30)}, path)
+    elif fmt == "qpos":
+        path = tmp_path / "f.npz"
+        np.savez(path, qpos=qpos_rows(src), fps=np.array([30.0]))
+    else:
+        path = beyondmimic_file(tmp_path / "f.npz", src, fps=30)
+    got = registry.read_file(path).motions[0]
+    assert got.frames == 101
+    rp50, rq50, jp50 = root_and_joints(101, 50.0)
+    assert np.max(np.abs(got.joint_pos - jp50)) < 2e-3
+    assert np.max(np.abs(got.body_pos[:, 0] - rp50)) < 1e-3
+    expected = motion_from_root_and_joints("e", rp50, rq50, jp50, 50.0)
+    assert np.max(np.abs(got.body_pos - expected.body_pos)) < 5e-3

@@ -257,3 +257,23 @@ def test_resume_with_nothing_left(tmp_path):
     assert res.exit_code == 0, res.output
     assert "wrote 0 motion(s)" in res.output and "kept 3" in res.output
     assert [r["status"] for r in _manifest(out)] == ["existing"] * 3
+
+
+def test_resume_of_a_many_motion_pickle_builds_only_the_missing(tmp_path, monkeypatch):
+    import shutil
+
+    lib = {f"m{i}": phc_entry(known_motion(seed=i)) for i in range(3)}
+    joblib.dump(lib, tmp_path / "lib.pkl")
+    out = tmp_path / "out"
+    assert runner.invoke(app, ["convert", str(tmp_path / "lib.pkl"), str(out)]).exit_code == 0
+    shutil.rmtree(out / "m1")
+    built = []
+    import motionref.sources.phc_pkl as phc
+
+    real = phc._entry_motion
+    monkeypatch.setattr(phc, "_entry_motion", lambda name, *a: built.append(name) or real(name, *a))
+    res = runner.invoke(app, ["convert", str(tmp_path / "lib.pkl"), str(out), "--resume"])
+    assert res.exit_code == 0, res.output
+    assert built == ["m1"]
+    assert [(r["name"], r["status"]) for r in _manifest(out)] == [("m0", "existing"), ("m1", "converted"),
+                                                                    ("m2", "existing")]

@@ -11,6 +11,7 @@ Exit codes: 0 ok, 1 some motions failed or were skipped, 2 usage or I/O error.
 from __future__ import annotations
 
 import os
+import re
 import warnings
 from collections import Counter
 from collections.abc import Callable
@@ -211,7 +212,8 @@ def _print_plan(tasks: list[Any], source_format: str, single: bool) -> None:
 
 
 def _print_results(results: list[Any], rows: list[Any], out: Path, single: bool) -> None:
-    notes = Counter(n for r in results for n in r.notes if not n.startswith("format "))
+    notes = Counter(re.sub(r"; FK residual[^)]*", "", n) if not single else n
+                    for r in results for n in r.notes if not n.startswith("format "))
     detected = Counter(n for r in results for n in r.notes if n.startswith("format ") and "(detected" in n)
     if single:
         for note in [n for r in results for n in r.notes]:

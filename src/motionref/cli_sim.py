@@ -105,7 +105,7 @@ def simulate_command(
         print_json({"motions": [r.to_json() for r in reports]})
     else:
         for r in reports:
-            out.print(format_text(r), highlight=False, markup=False)
+            out.print(format_text(r), highlight=False, markup=False, soft_wrap=True)
         bad = sum(not r.ok for r in reports)
         err.print(f"{len(reports)} motion(s) simulated, {bad} with findings", highlight=False)
     raise typer.Exit(0 if all(r.ok for r in reports) else 1)

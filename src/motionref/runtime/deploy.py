@@ -45,6 +45,8 @@ from motionref.runtime.player import Player, TickState
 from motionref.runtime.policy import PolicyStep, TrackingPolicy
 from motionref.runtime.robot_state import RobotState
 from motionref.runtime.sim import FALL_HEIGHT, HARNESSES, Simulator
+from motionref.runtime.sim_trace import MotionTargets, ReferenceRoot
+from motionref.runtime.states_csv import StateRow
 
 SAFETY_JOINT_SPEED = 35.0
 """Joint speed (rad/s) above which the policy is stopped (damping command)."""
@@ -259,17 +261,17 @@ class DeployResult:
     notes: list[str] = field(default_factory=list)
 
 
-def run_replay(runtime: DeployRuntime, rows: Sequence[object]) -> int:
-    """Feed recorded states (`motionref.runtime.states_csv.StateRow`) tick by tick; returns ticks."""
+def run_replay(runtime: DeployRuntime, rows: Sequence[StateRow]) -> int:
+    """Feed recorded states tick by tick (keys, then the state read at the tick); returns ticks."""
     ticks = 0
     for row in rows:
-        result = runtime.control_tick(row.keys, row.state)  # type: ignore[attr-defined]
+        result = runtime.control_tick(row.keys, row.state)
         if result is None:
             break
         ticks += 1
         if runtime.publisher is not None:
             state, step = result
-            _publish(runtime.publisher, runtime.motions[state.motion_index], state, row.state.q, None, step)  # type: ignore[attr-defined]
+            _publish(runtime.publisher, runtime.motions[state.motion_index], state, row.state.q, None, step)
     return ticks
 
 
@@ -307,7 +309,8 @@ class SimDeploy:
         self.ticks = 0
         self.control_ticks = 0
         self.stopped = False
-        self._reference = None
+        self._reference = ReferenceRoot()
+        self._targets = [MotionTargets(m) for m in runtime.motions] if self.configured_harness == "reference" else []
 
     @property
     def ramping(self) -> bool:
@@ -360,12 +363,7 @@ class SimDeploy:
         state, step = result
         sim.command(step.q_target)
         if sim.harness == "reference":
-            from motionref.runtime.sim_trace import MotionTargets, ReferenceRoot
-
-            if self._reference is None:
-                self._reference = (ReferenceRoot(), [MotionTargets(m) for m in self.runtime.motions])
-            reference, targets = self._reference
-            reference.update(sim, targets[state.motion_index], state, self.runtime.last_reinit)
+            self._reference.update(sim, self._targets[state.motion_index], state, self.runtime.last_reinit)
         tick = sim.tick()
         self.ticks += 1
         self.control_ticks += 1

@@ -266,8 +266,8 @@ def format_text(report: MotionSimReport, *, joints: bool = False) -> str:
                 f"|tau| {j.max_torque:6.1f}/{j.effort_limit:g} N·m  at limit {100 * j.saturated_fraction:5.1f}%"
             )
     for ev in report.contact_events:
-        what = "on the ground" if ev.kind == "ground" else "self-collision"
-        lines.append(f"  contact: {' / '.join(ev.bodies)} {what}, frames {ev.frames[0]}..{ev.frames[1]}")
+        if ev.kind == "ground":  # self-collisions are listed as findings
+            lines.append(f"  contact: {ev.bodies[0]} on the ground, frames {ev.frames[0]}..{ev.frames[1]}")
     for f in report.findings:
         lines.append(f"  {f.code} [{f.frames[0]}..{f.frames[1]}] {f.message}")
     return "\n".join(lines)

@@ -134,13 +134,18 @@ def _fit_window(frames: int) -> slice:
     return slice(EDGE_FRAMES, frames - EDGE_FRAMES) if frames > 4 * EDGE_FRAMES else slice(None)
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    # not np.dot / @: OpenBLAS threads make those 1000x slower on a loaded 2-core machine
+    return float(np.add.reduce(a * b))
+
+
 def _fit(v: np.ndarray, d: np.ndarray) -> tuple[float, float]:
     """Least-squares ``rate`` of ``v ≈ rate · d`` (flattened) and the share ``r2`` of v's energy it explains."""
     v, d = v.ravel(), d.ravel()
-    dd, energy = float(d @ d), float(v @ v)
-    rate = float(v @ d) / dd if dd > 0 else 0.0
+    dd, energy = _dot(d, d), _dot(v, v)
+    rate = _dot(v, d) / dd if dd > 0 else 0.0
     residual = v - rate * d
-    return rate, (1.0 - float(residual @ residual) / energy if energy > 0 else 0.0)
+    return rate, (1.0 - _dot(residual, residual) / energy if energy > 0 else 0.0)
 
 
 def fit_rate(name: str, velocity: np.ndarray, derivatives: dict[str, np.ndarray]) -> RateFit:

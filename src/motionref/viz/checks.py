@@ -48,6 +48,8 @@ class TimelineSpan:
     finding: CheckFinding
     left: float
     width: float
+    lane: int = 0
+    """Row of the bar: one per finding code, in order of first appearance."""
 
     @property
     def first_frame(self) -> int:
@@ -61,9 +63,11 @@ class TimelineSpan:
 
 def timeline_spans(findings: list[CheckFinding], frames: int, min_width: float = 0.6) -> list[TimelineSpan]:
     """Spans of the findings with a frame range on a bar of ``frames`` frames (frame f covers
-    ``[f, f + 1)``), at least ``min_width`` percent wide so one-frame findings stay clickable."""
+    ``[f, f + 1)``), at least ``min_width`` percent wide so one-frame findings stay clickable.
+    Each finding code gets its own lane."""
     if frames <= 0:
         return []
+    lanes: dict[str, int] = {}
     spans = []
     for index, finding in enumerate(findings):
         if finding.frames is None:
@@ -73,5 +77,6 @@ def timeline_spans(findings: list[CheckFinding], frames: int, min_width: float =
         left = 100.0 * start / frames
         width = max(100.0 * (end - start + 1) / frames, min_width)
         width = min(width, 100.0)
-        spans.append(TimelineSpan(index, finding, min(left, 100.0 - width), width))
+        lane = lanes.setdefault(finding.code, len(lanes))
+        spans.append(TimelineSpan(index, finding, min(left, 100.0 - width), width, lane))
     return spans

@@ -19,6 +19,8 @@ STATUS_COLOURS = {"ok": "#2f9e44", "invalid": "#e03131", "pending": "#868e96"}
 TABLE_HEIGHT_PX = 260
 
 _CELL = "padding:2px 4px;vertical-align:top;"
+_LANE_PX = 9
+"""Height of one timeline lane."""
 
 _PICK_OPTION = (
     "const r=event.target.closest('[data-label]');const s=document.getElementById('{uuid}');"
@@ -88,19 +90,25 @@ def finding_button_label(span_or_index: int, text: str) -> str:
 
 
 def timeline_html(spans: list[TimelineSpan], labels: dict[int, str], frames: int, frame: int) -> str:
-    """A bar of the motion's length with one coloured span per finding and a playhead at
-    ``frame``; clicking a span presses the button ``labels[span.index]`` (jump to its first frame)."""
+    """A bar of the motion's length, one lane per finding code with a coloured span per finding,
+    and a playhead at ``frame``; clicking a span presses the button ``labels[span.index]`` (which
+    jumps to the finding's first frame)."""
     press = _handler(_PRESS_BUTTON)
+    lanes = max((s.lane for s in spans), default=-1) + 1
     parts = []
+    codes: dict[int, str] = {}
     for span in spans:
+        codes.setdefault(span.lane, span.finding.code)
         label = labels.get(span.index)
         if label is None:
             continue
         title = escape(f"{span.finding.frames_text()}: {span.finding.code} — {span.finding.message}", quote=True)
+        top = 2 + span.lane * _LANE_PX
         parts.append(
             f'<div class="motionref-span" data-button="{escape(label, quote=True)}" '
-            f'data-frame="{span.first_frame}" title="{title}" onclick="{press}" '
-            f'style="position:absolute;top:2px;bottom:2px;left:{span.left:.3f}%;width:{span.width:.3f}%;'
+            f'data-frame="{span.first_frame}" data-code="{escape(span.finding.code, quote=True)}" '
+            f'title="{title}" onclick="{press}" style="position:absolute;top:{top}px;'
+            f'height:{_LANE_PX - 2}px;left:{span.left:.3f}%;width:{span.width:.3f}%;'
             f'background:{span.colour};opacity:0.85;cursor:pointer;border-radius:2px"></div>'
         )
     head = 0.0 if frames <= 0 else 100.0 * (frame + 0.5) / frames
@@ -108,11 +116,13 @@ def timeline_html(spans: list[TimelineSpan], labels: dict[int, str], frames: int
         f'<div class="motionref-playhead" style="position:absolute;top:0;bottom:0;left:{head:.3f}%;'
         'width:2px;margin-left:-1px;background:#1c7ed6;pointer-events:none"></div>'
     )
+    height = 4 + max(lanes, 1) * _LANE_PX
+    legend = " · ".join(escape(codes[lane]) for lane in sorted(codes)) or "no findings with frames"
     last = max(frames - 1, 0)
     return (
         '<div style="margin:0 0.75em 0.5em 0.75em;font-size:0.7em;color:#868e96">'
-        '<div class="motionref-timeline" style="position:relative;height:14px;background:#f1f3f5;'
+        f'<div class="motionref-timeline" style="position:relative;height:{height}px;background:#f1f3f5;'
         f'border:1px solid #dee2e6;border-radius:3px">{"".join(parts)}</div>'
-        f'<div style="display:flex;justify-content:space-between"><span>0</span>'
-        f'<span>{len(spans)} finding(s) with frames</span><span>{last}</span></div></div>'
+        f'<div style="display:flex;justify-content:space-between;gap:0.5em"><span>0</span>'
+        f'<span style="text-align:center">{legend}</span><span>{last}</span></div></div>'
     )

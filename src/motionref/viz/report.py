@@ -103,14 +103,17 @@ class CheckReport:
         index = len(self._entries)
         parts = [f'<h2 id="m{index}">{html.escape(check.name)}</h2>']
         if motion is not None:
-            parts.append(f"<p class=note>{motion.frames} frames, {motion.frames / FPS:.2f} s at 50 Hz; "
+            parts.append(f"<p class=note>{motion.frames} frame(s), {motion.frames / FPS:.2f} s at 50 Hz; "
                          f"{motion.num_joints} joints, {motion.num_bodies} bodies</p>")
         parts.append(self._findings_table(check.findings))
         if motion is not None and motion.frames > 0:
-            parts.append(_img(timeline_figure(motion, check.findings, self.tree, self.limits),
-                              f"{check.name}: feet, root height, heading"))
-            parts.append(_img(joint_figure(motion, check.findings), f"{check.name}: joint angles"))
-            parts.append(self._sheet(motion, check.findings))
+            joints = motion.joint_pos is not None and motion.num_joints == 29
+            if motion.root_pos is not None and motion.root_quat is not None:
+                parts.append(_img(timeline_figure(motion, check.findings, self.tree, self.limits),
+                                  f"{check.name}: feet, root height, heading"))
+            if joints:
+                parts.append(_img(joint_figure(motion, check.findings), f"{check.name}: joint angles"))
+                parts.append(self._sheet(motion, check.findings))
         self._entries.append(_Entry(check, "\n".join(parts)))
 
     def _findings_table(self, findings: Sequence[CheckFinding]) -> str:

@@ -131,8 +131,10 @@ def run_viewer(
     findings: dict[str, Sequence[Any]] | None = None,
     model: Any = None,
     max_seconds: float | None = None,
-) -> None:
+) -> ViewerState:
     """Open the MuJoCo viewer on ``motions`` until the window closes (or ``max_seconds`` pass).
+
+    Returns the final playback state.
 
     ``model``: a compiled model, an MJCF path or None (bundled G1). ``findings`` maps motion
     names to check findings (objects with ``code`` and ``frames``).
@@ -190,6 +192,7 @@ def run_viewer(
             ])
             viewer.sync()
             time.sleep(max(0.0, period - (time.perf_counter() - now)))
+    return state
 
 
 __all__ = ["KEY_COMMA", "KEY_EQUAL", "KEY_MINUS", "KEY_PERIOD", "KEY_R", "KEY_SPACE", "ViewerState",

@@ -58,7 +58,7 @@ LIMIT_RGB = (230, 30, 30)
 PATH_RGB = (30, 110, 220)
 COMPARE_PATH_RGB = (240, 140, 40)
 CONTACT_RGB = (40, 190, 70)
-CAMERA_OFFSET = np.array([2.6, -2.6, 1.0])
+CAMERA_OFFSET = np.array([2.0, -2.2, 0.45])
 """Initial camera position relative to the point it looks at (m)."""
 LOOK_HEIGHT = 0.75
 """Height of the camera's target above the root's floor point (m)."""

@@ -605,3 +605,29 @@ def test_recompute_bodies_errors():
     result = recompute_bodies(good)  # no body_indexes: the tracking set
     assert result.body_indexes == g1.TRACKING_BODIES and result.joint_vel.shape == (5, 29)
     assert result.body_pos.shape == (5, 14, 3)
+
+
+def test_velocities_do_not_depend_on_memory_layout():
+    """Regression: a body subset taken by fancy indexing is not C-contiguous."""
+    from motionref import quat as Q
+    from motionref.robot.kinematics import angular_velocity, gaussian_smooth, linear_velocity
+
+    rng = np.random.default_rng(0)
+    pos = np.cumsum(rng.normal(size=(90, 14, 3)), axis=0)
+    view = pos[:, [0, 1, 2]]
+    transposed = np.asfortranarray(view)
+    for method in ("filtered", "central"):
+        ref = linear_velocity(np.ascontiguousarray(view), method)
+        np.testing.assert_array_equal(linear_velocity(view, method), ref)
+        np.testing.assert_array_equal(linear_velocity(transposed, method), ref)
+    q = Q.make_continuous(Q.normalize(rng.normal(size=(90, 5, 4)) * 0.1 + [1, 0, 0, 0]))
+    qv = q[:, [0, 2, 4]]
+    np.testing.assert_array_equal(angular_velocity(qv), angular_velocity(np.ascontiguousarray(qv)))
+    np.testing.assert_array_equal(gaussian_smooth(view), gaussian_smooth(np.ascontiguousarray(view)))
+
+
+def test_joint_velocities_do_not_depend_on_memory_layout():
+    from motionref.robot.kinematics import joint_velocities
+
+    q = np.cumsum(np.random.default_rng(1).normal(size=(60, 40)), axis=0)[:, ::2][:, :29]
+    np.testing.assert_array_equal(joint_velocities(q), joint_velocities(np.ascontiguousarray(q)))

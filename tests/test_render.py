@@ -105,8 +105,8 @@ def test_png_contact_sheet_is_not_blank(short_motion, tmp_path):
     # the robot (light grey links) stands out from the dark floor in the middle of the tile
     middle = tile[60:200, 120:200]
     assert middle.max() - np.percentile(tile, 10) > 80
-    # the overlay prints text in the top-left corner: white pixels on the dark label box
-    assert (tile[:20, :80] > 200).any()
+    # the overlay prints name, frame and time in the top-left corner (white text)
+    assert (tile[:40, :150] > 180).all(axis=-1).sum() > 50
 
 
 @needs_gl

@@ -398,6 +398,11 @@ app.command("check")(check_command)
 app.command("render")(render_command)
 app.command("view")(view_command)
 
+# serve: the browser viewer (the command lives in motionref.cli_web)
+from motionref.cli_web import serve_command  # noqa: E402
+
+app.command("serve")(serve_command)
+
 
 def main() -> None:
     """Console-script entry point."""

@@ -366,7 +366,7 @@ def gaussian_smooth(values: np.ndarray, sigma: float = FILTER_SIGMA) -> np.ndarr
     loop, and (to rounding) ``scipy.ndimage.gaussian_filter1d(values, sigma, axis=0,
     mode="nearest", truncate=4.0)``.
     """
-    values = np.asarray(values, dtype=np.float64)
+    values = np.ascontiguousarray(values, dtype=np.float64)  # the block filter assumes C order
     weights = _KERNEL if sigma == FILTER_SIGMA else gaussian_kernel(sigma)
     out = np.empty_like(values)
     if values.shape[0] == 0:
@@ -462,7 +462,7 @@ def linear_velocity(
     for ``method="filtered"`` the stack's Gaussian (sigma 2 frames, radius 8, ends clamped).
     """
     _check_method(method)
-    body_pos = np.asarray(body_pos, dtype=np.float64)
+    body_pos = np.ascontiguousarray(body_pos, dtype=np.float64)  # the block filter assumes C order
     out = np.empty_like(body_pos)
     if body_pos.shape[0] == 0:
         return out
@@ -484,7 +484,7 @@ def angular_velocity(
     the stack's Gaussian.
     """
     _check_method(method)
-    body_quat = np.asarray(body_quat, dtype=np.float64)
+    body_quat = np.ascontiguousarray(body_quat, dtype=np.float64)
     out = np.empty(body_quat.shape[:-1] + (3,))
     if body_quat.shape[0] == 0:
         return out
@@ -514,7 +514,7 @@ def joint_velocities(
 ) -> np.ndarray:
     """(T, J) joint velocities (rad/s) from (T, J) joint angles (rad), as `linear_velocity`."""
     _check_method(method)
-    joint_pos = np.asarray(joint_pos, dtype=np.float64)
+    joint_pos = np.ascontiguousarray(joint_pos, dtype=np.float64)  # the block filter assumes C order
     out = np.empty_like(joint_pos)
     if joint_pos.shape[0] == 0:
         return out

@@ -128,7 +128,7 @@ class PlaybackState:
         self._carry = 0.0
 
     def step(self, frames: int) -> None:
-        """Pause and move by ``frames`` (negative = back), clamped; wraps when looping (``,`` ``.``)."""
+        """Pause and move by ``frames`` (negative = back); wraps when looping, else clamps (``,`` ``.``)."""
         self.pause()
         if self.frames == 0:
             return
@@ -143,11 +143,11 @@ class PlaybackState:
         self.speed = min(max(float(speed), MIN_SPEED), MAX_SPEED)
 
     def faster(self) -> None:
-        """The next speed step up (``=``)."""
+        """The next speed step up (``]``)."""
         self.set_speed(next((s for s in SPEEDS if s > self.speed + 1e-9), MAX_SPEED))
 
     def slower(self) -> None:
-        """The next speed step down (``-``)."""
+        """The next speed step down (``[``)."""
         self.set_speed(next((s for s in reversed(SPEEDS) if s < self.speed - 1e-9), MIN_SPEED))
 
     def set_loop(self, loop: bool) -> None:

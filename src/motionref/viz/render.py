@@ -135,7 +135,9 @@ class MotionRenderer:
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         self._perturb = mujoco.MjvPerturb()
-        self._mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        scale = (mujoco.mjtFontScale.mjFONTSCALE_50 if self.width < 280 else
+                 mujoco.mjtFontScale.mjFONTSCALE_100 if self.width < 560 else mujoco.mjtFontScale.mjFONTSCALE_150)
+        self._mjr = mujoco.MjrContext(model, scale)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._mjr)
         self._viewport = mujoco.MjrRect(0, 0, self.width, self.height)
         self._pixels = np.empty((self.height, self.width, 3), dtype=np.uint8)
@@ -203,12 +205,11 @@ class MotionRenderer:
         if label:
             seconds = frame / FPS
             mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT, self._viewport,
-                               motion.name, f"frame {frame} / {max(motion.frames - 1, 0)}\n{seconds:.2f} s",
-                               self._mjr)
+                               f"{motion.name}\nframe {frame} / {max(motion.frames - 1, 0)}   {seconds:.2f} s",
+                               "", self._mjr)
         if flagged:
-            text = "  ".join(flagged)
             mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT, self._viewport,
-                               "flagged", text, self._mjr)
+                               "flagged: " + ", ".join(flagged), "", self._mjr)
             mujoco.mjr_rectangle(mujoco.MjrRect(0, 0, self.width, 4), 0.9, 0.2, 0.15, 1.0)
         mujoco.mjr_readPixels(self._pixels, None, self._viewport, self._mjr)
         return np.flipud(self._pixels)

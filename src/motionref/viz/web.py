@@ -9,8 +9,9 @@ beyond their limits in red; with ``--check`` the findings as a coloured timeline
 a click jumps to the first frame of a finding). ``--compare`` shows the motion of the same name of
 a second dataset on a second, orange robot.
 
-Keys (as in the desktop viewer): Space play/pause, R restart, ``,`` / ``.`` step back / forward,
-``-`` / ``=`` slower / faster. Keys are ignored while typing in a text field.
+Keys (those of the desktop viewer, `motionref.viz.viewer`): Space play/pause, R restart, ``,`` /
+``.`` step one frame back / forward, ``-`` / ``=`` previous / next motion (of the list as
+searched); and ``[`` / ``]`` slower / faster. Keys are ignored while typing in a text field.
 
 Serving only reads: motions are listed without parsing them (`MotionCatalog`), validated when
 opened or by a low-priority background thread, and nothing under a dataset is ever written. The
@@ -22,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import io
 import ipaddress
+import socket
 import threading
 import time
 import traceback
@@ -76,6 +78,10 @@ BACKGROUND_PAUSE_SECONDS = 0.01
 
 _NO_MATCH = "— no motion matches —"
 
+KEY_HELP = ("**Space** play/pause · **R** restart · **,** **.** step frame · **-** **=** previous/next "
+            "motion · **[** **]** slower/faster")
+"""The page's key help (Markdown)."""
+
 
 def is_loopback(host: str) -> bool:
     """True for ``localhost`` and the addresses of 127.0.0.0/8 and ::1."""
@@ -85,6 +91,15 @@ def is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host.strip("[]")).is_loopback
     except ValueError:
         return False
+
+
+def check_bindable(host: str) -> None:
+    """Raise `OSError` (with the reason) unless a TCP server can bind to ``host`` on this machine."""
+    try:
+        with socket.create_server((host.strip("[]"), 0), family=socket.AF_INET6 if ":" in host else socket.AF_INET):
+            pass
+    except OSError as error:
+        raise OSError(f"cannot serve on {host}: {error.strerror or error}") from error
 
 
 @contextlib.contextmanager
@@ -202,6 +217,7 @@ class WebViewer:
     def start(self) -> WebViewer:
         """Bind the server, build the scene and the panel, open the first playable motion, start
         the playback clock and the background validator."""
+        check_bindable(self.host)
         with _quiet():
             self.server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False)
         self._build_scene()
@@ -308,7 +324,7 @@ class WebViewer:
             self._findings_note = gui.add_markdown("")
         with gui.add_folder("Motion"):
             self._info = gui.add_markdown("")
-        gui.add_markdown("Keys: **Space** play/pause · **R** restart · **,** **.** step · **-** **=** speed")
+        gui.add_markdown(f"Keys: {KEY_HELP}")
         self._connect_panel()
         self._connect_keys()
         self._refresh_list(force=True)
@@ -336,8 +352,10 @@ class WebViewer:
             ("R", "Restart", self.restart),
             (",", "Step back", lambda: self.step(-1)),
             (".", "Step forward", lambda: self.step(1)),
-            ("-", "Slower", self.slower),
-            ("=", "Faster", self.faster),
+            ("-", "Previous motion", lambda: self.select_adjacent(-1)),
+            ("=", "Next motion", lambda: self.select_adjacent(1)),
+            ("[", "Slower", self.slower),
+            ("]", "Faster", self.faster),
         )
         for key, label, action in bindings:
             # viser's type lists letters, digits and named keys; the browser side matches any key
@@ -407,6 +425,18 @@ class WebViewer:
                 self.state.pause()
                 self.state.seek(self.findings[index].frames[0])  # type: ignore[index]
                 self._render(full=True)
+
+    def select_adjacent(self, offset: int) -> None:
+        """Switch to the playable motion ``offset`` places away in the list as searched (wrapping)."""
+        with self._lock:
+            names = [e.name for e in self.catalog.search(self._query) if e.playable]
+        if not names:
+            return
+        if self.current in names:
+            target = names[(names.index(self.current) + offset) % len(names)]
+        else:
+            target = names[0] if offset > 0 else names[-1]
+        self.select(target)
 
     def _step_button(self, value: str) -> None:
         if value == "Restart":

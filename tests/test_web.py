@@ -1,0 +1,413 @@
+"""`motionref serve`: the browser viewer served on loopback and driven in headless Chromium.
+
+Browser tests skip when viser, Playwright or a Chromium binary is missing. Screenshots go to the
+test's tmp folder, and also to ``$MOTIONREF_SCREENSHOT_DIR`` when that is set (to look at them).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from motionref import quat
+from motionref.cli import app
+from motionref.io.folder import motion_files
+from motionref.robot import g1
+from motionref.robot.kinematics import motion_from_root_and_joints
+from motionref.validate.check_findings import CheckFinding
+from tests.conftest import shared_path
+
+viser = pytest.importorskip("viser")
+web = pytest.importorskip("motionref.viz.web")
+
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]
+COUNTER = re.compile(r"frame (\d+) / (\d+)")
+ELBOW = g1.JOINT_NAMES_ISAACLAB.index("left_elbow")
+
+
+# ---- datasets -----------------------------------------------------------------------------------
+def walking(name: str, frames: int, elbow_over: bool = False):
+    """A G1 motion walking slowly along x, swinging a knee; optionally an elbow beyond its limit."""
+    t = np.arange(frames) / 50.0
+    root = np.column_stack([0.4 * t, 0.2 * np.sin(t), np.full(frames, g1.STANDING_PELVIS_HEIGHT)])
+    joints = np.zeros((frames, 29))
+    joints[:, g1.JOINT_NAMES_ISAACLAB.index("left_knee")] = 0.3 + 0.3 * np.sin(3 * t)
+    joints[:, g1.JOINT_NAMES_ISAACLAB.index("right_shoulder_pitch")] = -0.6 * np.sin(3 * t)
+    if elbow_over:
+        joints[:, ELBOW] = 2.4  # beyond the 2.0944 rad limit
+    return motion_from_root_and_joints(name, root, quat.from_z_angle(0.2 * np.sin(t)), joints)
+
+
+def write_motion(folder: Path, files: dict[str, bytes]) -> None:
+    folder.mkdir(parents=True)
+    for filename, data in files.items():
+        (folder / filename).write_bytes(data)
+
+
+def break_joint_file(folder: Path) -> None:
+    """Put a NaN in the first cell of frame 3 (line 4) of joint_pos.csv."""
+    path = folder / "joint_pos.csv"
+    lines = path.read_text().splitlines()
+    lines[3] = "nan" + lines[3][lines[3].index(","):]
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.fixture(scope="module")
+def small_dataset(tmp_path_factory) -> Path:
+    """Three playable motions, one with a NaN, one without joints."""
+    root = tmp_path_factory.mktemp("small")
+    write_motion(root / "walk_a", motion_files(walking("walk_a", 250)))
+    write_motion(root / "walk_b_limits", motion_files(walking("walk_b_limits", 120, elbow_over=True)))
+    write_motion(root / "walk_c", motion_files(walking("walk_c", 80)))
+    write_motion(root / "bad_nan", motion_files(walking("bad_nan", 60)))
+    break_joint_file(root / "bad_nan")
+    (root / "no_joints").mkdir()
+    (root / "no_joints" / "info.txt").write_text("nothing here\n")
+    return root
+
+
+@pytest.fixture(scope="module")
+def big_dataset(tmp_path_factory) -> Path:
+    """1,000 small motions (written from one template's bytes), two of them invalid."""
+    root = tmp_path_factory.mktemp("big")
+    files = motion_files(walking("template", 40))
+    for i in range(1000):
+        write_motion(root / f"motion_{i:04d}", files)
+    for i in (17, 503):
+        break_joint_file(root / f"motion_{i:04d}")
+    return root
+
+
+def tree_digest(root: Path) -> str:
+    """SHA-256 over every path (files, folders, symlinks) and every file's bytes under ``root``."""
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*")):
+        digest.update(str(path.relative_to(root)).encode() + b"\0")
+        if path.is_file():
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+# ---- browser ------------------------------------------------------------------------------------
+def chromium_path() -> str | None:
+    for candidate in (shutil.which("chromium"), "/usr/bin/chromium", shutil.which("chromium-browser")):
+        if candidate and Path(candidate).exists():
+            return candidate
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """A headless Chromium (Debian's binary; Playwright cannot download browsers here)."""
+    sync_api = pytest.importorskip("playwright.sync_api")
+    executable = chromium_path()
+    if executable is None:
+        pytest.skip("no chromium binary")
+    profile = tempfile.mkdtemp(prefix="motionref-chromium-")
+    with sync_api.sync_playwright() as playwright:
+        context = playwright.chromium.launch_persistent_context(
+            profile, executable_path=executable, args=CHROMIUM_ARGS, headless=True,
+            viewport={"width": 1400, "height": 900},
+        )
+        yield context
+        context.close()
+    shutil.rmtree(profile, ignore_errors=True)
+
+
+@pytest.fixture
+def serve_viewer():
+    """Start `WebViewer` s on a free loopback port; all stopped at the end of the test."""
+    viewers = []
+
+    def start(dataset: Path, **options):
+        viewer = web.WebViewer(dataset, host="127.0.0.1", port=0, **options).start()
+        viewers.append(viewer)
+        return viewer
+
+    yield start
+    for viewer in viewers:
+        viewer.stop()
+
+
+def open_page(browser, viewer):
+    page = browser.new_page()
+    page.goto(viewer.url)
+    page.wait_for_selector("canvas", timeout=30_000)
+    page.wait_for_selector("text=/frame \\d+ \\/ \\d+/", timeout=30_000)
+    return page
+
+
+def counter(page) -> tuple[str, int, int]:
+    """(motion name, frame, last frame) from the frame counter of the page."""
+    text = page.locator("text=/frame \\d+ \\/ \\d+/").first.inner_text()
+    match = COUNTER.search(text)
+    assert match, text
+    return text.split(" · ")[0].strip(), int(match.group(1)), int(match.group(2))
+
+
+def wait_for_counter(page, predicate, timeout: float = 10.0) -> tuple[str, int, int]:
+    deadline = time.monotonic() + timeout
+    while True:
+        value = counter(page)
+        if predicate(value) or time.monotonic() > deadline:
+            return value
+        time.sleep(0.05)
+
+
+def screenshot(page, tmp_path: Path, name: str) -> Path:
+    for toast in page.locator("text=Software WebGL rendering detected").all():
+        toast.locator("xpath=../..").locator("button").first.click()  # close the notice
+    path = tmp_path / name
+    page.screenshot(path=str(path))
+    assert path.stat().st_size > 10_000
+    keep = os.environ.get("MOTIONREF_SCREENSHOT_DIR")
+    if keep:
+        Path(keep).mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, Path(keep) / name)
+    return path
+
+
+def canvas_has_robot(page) -> None:
+    """The 3D canvas is drawn and shows more than the white floor (the robot's grey links)."""
+    box = page.locator("canvas").first.bounding_box()
+    assert box and box["width"] > 300 and box["height"] > 300
+    image = page.screenshot(clip={"x": box["x"], "y": box["y"], "width": box["width"] * 0.6, "height": box["height"]})
+    assert len(image) > 20_000  # a blank canvas compresses to a few kB
+
+
+# ---- tests --------------------------------------------------------------------------------------
+def test_page_plays_lists_every_motion_and_never_writes(browser, serve_viewer, small_dataset, tmp_path):
+    before = tree_digest(small_dataset)
+    viewer = serve_viewer(small_dataset)
+    assert viewer.url.startswith("http://127.0.0.1:")
+    page = open_page(browser, viewer)
+    name, frame, last = counter(page)
+    assert name == "walk_a" and last == 249  # the first playable motion; bad_nan is skipped
+    canvas_has_robot(page)
+    screenshot(page, tmp_path, "web_paused.png")
+
+    rows = page.locator(".motionref-row")
+    assert sorted(rows.evaluate_all("rows => rows.map(r => r.dataset.name)")) == sorted(
+        p.name for p in small_dataset.iterdir())
+    page.wait_for_selector(".motionref-row[data-name=bad_nan][data-status=invalid]", timeout=10_000)
+    errors = page.locator(".motionref-error").all_inner_texts()
+    assert any("joint_pos.csv, line 4, column 1" in e and "nan" in e for e in errors), errors
+    assert any("no joint_pos.csv" in e for e in errors), errors
+
+    page.get_by_role("button", name="Play", exact=True).click()
+    _, advanced, _ = wait_for_counter(page, lambda c: c[1] >= 25)
+    assert advanced >= 25
+    started, t0 = counter(page)[1], time.monotonic()
+    time.sleep(1.0)
+    now = counter(page)[1]
+    rate = ((now - started) % 250) / (time.monotonic() - t0)
+    assert 25 < rate < 80, rate  # about 50 frames per second of wall-clock time
+    screenshot(page, tmp_path, "web_playing.png")
+    page.get_by_role("button", name="Pause", exact=True).click()
+    assert not viewer.state.playing
+
+    # an invalid motion is listed with its error, and cannot be played
+    page.locator(".motionref-row[data-name=bad_nan]").click()
+    page.wait_for_selector("text=bad_nan · invalid, cannot be played", timeout=10_000)
+    assert viewer.prepared is None and viewer.state.frames == 0
+    page.get_by_role("button", name="Play", exact=True).click()
+    time.sleep(0.3)
+    assert not viewer.state.playing
+    assert "line 4" in page.locator("text=cannot be played:").first.locator("xpath=..").inner_text()
+
+    # search narrows the list
+    page.get_by_label("Search").fill("walk_")
+    page.wait_for_function("document.querySelectorAll('.motionref-row').length === 3", timeout=10_000)
+    page.close()
+    assert tree_digest(small_dataset) == before  # serving wrote nothing
+
+
+def test_keys_slider_and_joint_limit_links(browser, serve_viewer, small_dataset, tmp_path):
+    viewer = serve_viewer(small_dataset)
+    page = open_page(browser, viewer)
+    page.locator(".motionref-row[data-name=walk_b_limits]").click()
+    wait_for_counter(page, lambda c: c[0] == "walk_b_limits")
+    assert viewer.prepared.violating_bodies(0) == {ELBOW + 1}
+    red = [h for body, h, _ in viewer._robot.meshes if body == ELBOW + 1]
+    assert red and all(tuple(h.color) == web.LIMIT_RGB for h in red)
+    screenshot(page, tmp_path, "web_joint_limits.png")
+
+    page.mouse.click(300, 500)  # focus the scene, not a text field
+    page.keyboard.press(".")
+    page.keyboard.press(".")
+    assert wait_for_counter(page, lambda c: c[1] == 2)[1] == 2
+    page.keyboard.press(",")
+    assert wait_for_counter(page, lambda c: c[1] == 1)[1] == 1
+    page.keyboard.press("]")
+    page.wait_for_selector("text=/1\\.25x/", timeout=5_000)
+    page.keyboard.press("[")
+    page.keyboard.press("[")
+    page.wait_for_selector("text=/0\\.75x/", timeout=5_000)
+    page.keyboard.press("=")  # next motion, as in the desktop viewer
+    assert wait_for_counter(page, lambda c: c[0] == "walk_c")[0] == "walk_c"
+    page.keyboard.press("-")
+    assert wait_for_counter(page, lambda c: c[0] == "walk_b_limits")[0] == "walk_b_limits"
+    page.keyboard.press("Space")
+    page.wait_for_selector("text=/frame \\d+ .* playing/", timeout=5_000)
+    page.keyboard.press("Space")
+    page.wait_for_selector("text=/frame \\d+ .* paused/", timeout=5_000)
+    page.keyboard.press("r")
+    assert wait_for_counter(page, lambda c: c[1] == 0)[1] == 0
+    viewer.seek(77)
+    assert wait_for_counter(page, lambda c: c[1] == 77)[1] == 77
+    assert viewer._slider.value == 77
+    page.close()
+
+
+def test_check_findings_timeline_jumps_to_the_first_frame(browser, serve_viewer, small_dataset, tmp_path):
+    def checker(motion):
+        if motion.name != "walk_a":
+            return []
+        return [CheckFinding("joint_limit", "error", (40, 60), "left_elbow beyond its range"),
+                CheckFinding("tilt", "warning", (180, 200), "pelvis tilted"),
+                CheckFinding("fps_mismatch", "warning", None, "no frames")]
+
+    viewer = serve_viewer(small_dataset, check=checker)
+    page = open_page(browser, viewer)
+    page.wait_for_selector(".motionref-span", timeout=15_000)
+    spans = page.locator(".motionref-span")
+    assert spans.count() == 2  # the finding without frames is listed, not on the timeline
+    assert page.get_by_role("button", name=re.compile(r"#3 no frames · fps_mismatch")).is_disabled()
+    screenshot(page, tmp_path, "web_check_timeline.png")
+    page.locator(".motionref-span[data-code=tilt]").click()
+    assert wait_for_counter(page, lambda c: c[1] == 180)[1] == 180
+    page.get_by_role("button", name="#1 frames 40-60 · joint_limit").click()
+    assert wait_for_counter(page, lambda c: c[1] == 40)[1] == 40
+    page.wait_for_selector(".motionref-row[data-name=walk_a] >> text=1 error, 2 warnings", timeout=5_000)
+    page.close()
+
+
+def test_compare_shows_a_second_robot(browser, serve_viewer, small_dataset, tmp_path):
+    other = tmp_path / "other"
+    write_motion(other / "walk_a", motion_files(walking("walk_a", 200, elbow_over=True)))
+    viewer = serve_viewer(small_dataset, compare=other)
+    page = open_page(browser, viewer)
+    page.wait_for_selector("text=Compare: other/walk_a, 200 frames (orange)", timeout=10_000)
+    assert viewer.compare_prepared is not None
+    assert all(frame.visible for frame in viewer._compare_robot.frames)
+    viewer.seek(150)  # past the compare motion's end: it holds its last frame
+    np.testing.assert_allclose(viewer._compare_robot.frames[0].position,
+                               viewer.compare_prepared.body_pos[149, 0], atol=1e-6)
+    screenshot(page, tmp_path, "web_compare.png")
+    page.locator(".motionref-row[data-name=walk_c]").click()
+    page.wait_for_selector("text=Compare: no walk_c in other", timeout=10_000)
+    assert viewer.compare_prepared is None
+    page.close()
+
+
+def test_user_mesh_model(browser, serve_viewer, small_dataset, tmp_path):
+    model = shared_path("reference", "g1_rev_1_0_meshes", "g1_29dof_rev_1_0.xml")
+    viewer = serve_viewer(small_dataset, model=model)
+    assert sum(len(m.faces) for m in viewer.link_meshes) > 100_000
+    page = open_page(browser, viewer)
+    viewer.seek(100)
+    wait_for_counter(page, lambda c: c[1] == 100)
+    time.sleep(1.0)  # the meshes are large: let the client upload and draw them
+    canvas_has_robot(page)
+    screenshot(page, tmp_path, "web_mesh_model.png")
+    page.close()
+
+
+def test_thousand_motions_list_fast_and_switch_fast(browser, serve_viewer, big_dataset, tmp_path, capsys):
+    before = tree_digest(big_dataset)
+    started = time.perf_counter()
+    viewer = serve_viewer(big_dataset)
+    startup = time.perf_counter() - started
+    assert viewer.list_seconds < 2.0
+    loaded = time.perf_counter()
+    page = browser.new_page()
+    page.goto(viewer.url)
+    page.wait_for_function("document.querySelectorAll('.motionref-row').length === 1000", timeout=30_000)
+    page_list = time.perf_counter() - loaded
+    names = page.locator(".motionref-row").evaluate_all("rows => rows.map(r => r.dataset.name)")
+    assert names == [f"motion_{i:04d}" for i in range(1000)]
+    page.locator("#" + viewer._dropdown_uuid).click()  # the dropdown holds every motion too
+    assert page.locator("[role=option]").count() == 1000
+    page.keyboard.press("Escape")
+
+    switches = []
+    browser_switches = []
+    for i in (250, 500, 999, 17):
+        clicked = time.perf_counter()
+        page.locator(f".motionref-row[data-name=motion_{i:04d}]").click()
+        if i == 17:
+            page.wait_for_selector("text=motion_0017 · invalid, cannot be played", timeout=10_000)
+        else:
+            wait_for_counter(page, lambda c, i=i: c[0] == f"motion_{i:04d}")
+            browser_switches.append(time.perf_counter() - clicked)
+        switches.append(viewer.last_switch_seconds)
+    screenshot(page, tmp_path, "web_thousand.png")
+    page.close()
+    with capsys.disabled():
+        print(f"\n[web timings] 1000 motions: listing {viewer.list_seconds * 1000:.0f} ms, viewer start "
+              f"{startup * 1000:.0f} ms, page shows the list {page_list * 1000:.0f} ms; switch (server) "
+              + ", ".join(f"{s * 1000:.0f}" for s in switches) + " ms; switch seen in the page "
+              + ", ".join(f"{s * 1000:.0f}" for s in browser_switches) + " ms")
+    assert max(switches) < 0.2
+    assert startup < 2.0
+    assert page_list < 10.0  # includes the browser loading viser's client on a software renderer
+    assert tree_digest(big_dataset) == before
+
+
+# ---- command line -------------------------------------------------------------------------------
+class FakeViewer:
+    """Stands in for `WebViewer` in CLI tests (nothing is bound)."""
+
+    made: list[dict] = []
+
+    def __init__(self, dataset, **options):
+        FakeViewer.made.append({"dataset": dataset, **options})
+        self.catalog = type("C", (), {"dataset": dataset, "__len__": lambda self: 3})()
+        self.port = options["port"]
+        self.url = f"http://{options['host']}:{self.port}"
+
+    def start(self):
+        return self
+
+    def wait(self):
+        pass
+
+    def stop(self):
+        pass
+
+
+def test_cli_serve_binds_loopback_and_warns_otherwise(monkeypatch, small_dataset, tmp_path):
+    monkeypatch.setattr(web, "WebViewer", FakeViewer)
+    FakeViewer.made.clear()
+    runner = CliRunner()
+    result = runner.invoke(app, ["serve", str(small_dataset), "--port", "8123"])
+    assert result.exit_code == 0, result.output
+    assert FakeViewer.made[-1]["host"] == "127.0.0.1" and FakeViewer.made[-1]["port"] == 8123
+    assert "warning" not in result.output and "http://127.0.0.1:8123" in result.output
+    result = runner.invoke(app, ["serve", str(small_dataset), "--host", "0.0.0.0", "--check",
+                                 "--compare", str(small_dataset)])
+    assert result.exit_code == 0, result.output
+    assert "warning" in result.output and "0.0.0.0" in result.output
+    assert FakeViewer.made[-1]["check"] is True and FakeViewer.made[-1]["compare"] == small_dataset
+    result = runner.invoke(app, ["serve", str(tmp_path / "missing")])
+    assert result.exit_code == 2 and "no such directory" in result.output
+    result = runner.invoke(app, ["serve", str(small_dataset), "--compare", str(tmp_path / "missing")])
+    assert result.exit_code == 2
+
+
+def test_is_loopback():
+    assert web.is_loopback("127.0.0.1") and web.is_loopback("localhost") and web.is_loopback("::1")
+    assert web.is_loopback("127.5.0.1")
+    assert not web.is_loopback("0.0.0.0") and not web.is_loopback("192.168.1.4") and not web.is_loopback("example.org")

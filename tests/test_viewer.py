@@ -96,8 +96,8 @@ def test_overlay_names_motion_frame_and_flags():
 @pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb not installed")
 def test_view_window_opens_under_xvfb(tmp_path):
     dataset = tmp_path / "ds"
-    motionref.save_motion(generate("wave", seconds=3.0, seed=0), dataset / "wave")
-    motionref.save_motion(generate("stand", seconds=1.0), dataset / "stand")
+    motionref.save_motion(generate("wave", seconds=4.0, seed=0), dataset / "a_wave")
+    motionref.save_motion(generate("stand", seconds=1.0), dataset / "b_stand")
     display = f":{90 + os.getpid() % 9}"
     xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -116,8 +116,9 @@ def test_view_window_opens_under_xvfb(tmp_path):
         if result.returncode != 0 and "GLFW" in result.stderr:
             pytest.skip(f"no OpenGL window under Xvfb: {result.stderr[-300:]}")
         assert result.returncode == 0, result.stderr[-2000:]
-        frame = int(result.stdout.split()[1])
-        assert frame > 20  # playback advanced in real time (about 100 frames in 2 s)
+        words = result.stdout.split()
+        frame, motion = int(words[1]), int(words[3])
+        assert motion == 0 and 50 < frame < 200  # real time: about 100 frames of a_wave in 2 s
         cli = subprocess.run([sys.executable, "-m", "motionref", "view", str(dataset), "--seconds", "1"],
                              env=env, capture_output=True, text=True, timeout=120)
         assert cli.returncode == 0, cli.stderr[-2000:]

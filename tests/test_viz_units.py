@@ -22,7 +22,7 @@ from motionref.viz.overlays import (
     path_segments,
     prepare_motion,
 )
-from motionref.viz.page import motion_table_html, timeline_html
+from motionref.viz.page import current_row_html, motion_table_html, timeline_html
 from motionref.viz.playback import MAX_SPEED, MIN_SPEED, SPEEDS, PlaybackState
 from tests.conftest import shared_path
 
@@ -309,11 +309,14 @@ def test_table_and_timeline_html(tmp_path):
     write_motion(tmp_path / "a<b>", standing("a<b>", 5))
     (tmp_path / "empty").mkdir()
     catalog = MotionCatalog(tmp_path)
-    html = motion_table_html(catalog.entries(), "a<b>", "dropdown-uuid")
-    assert html.count('class="motionref-row"') == 2
+    html = motion_table_html(catalog.entries(), "open-uuid")
+    assert html.count('class="motionref-row ') == 2
     assert "a&lt;b&gt;" in html and "a<b>" not in html  # names are escaped
-    assert "no joint_pos.csv" in html and "dropdown-uuid" in html
-    assert "background:#e7f5ff" in html  # the current motion is highlighted
+    assert 'class="motionref-row invalid" data-name="empty"' in html
+    assert "no joint_pos.csv" in html and 'label[for=&quot;open-uuid&quot;]' in html
+    highlight = current_row_html('a<b>"')
+    assert '[data-name="a\\3c b\\3e \\22 "]' in highlight and "<b>" not in highlight
+    assert current_row_html(None) == ""
     finding = CheckFinding("tilt", "warning", (2, 3), 'pelvis "tilted"')
     spans = timeline_spans([finding], 10)
     timeline = timeline_html(spans, {0: "#1 frames 2-3 · tilt"}, 10, 4)

@@ -228,7 +228,8 @@ def test_page_plays_lists_every_motion_and_never_writes(browser, serve_viewer, s
     assert "line 4" in page.locator("text=cannot be played:").first.locator("xpath=..").inner_text()
 
     # search narrows the list
-    page.get_by_label("Search").fill("walk_")
+    search = page.locator("//label[text()='Search']/ancestor::div[contains(@class,'mantine-Flex-root')][1]//input")
+    search.fill("walk_")
     page.wait_for_function("document.querySelectorAll('.motionref-row').length === 3", timeout=10_000)
     page.close()
     assert tree_digest(small_dataset) == before  # serving wrote nothing
@@ -302,9 +303,12 @@ def test_compare_shows_a_second_robot(browser, serve_viewer, small_dataset, tmp_
     page.wait_for_selector("text=Compare: other/walk_a, 200 frames (orange)", timeout=10_000)
     assert viewer.compare_prepared is not None
     assert all(frame.visible for frame in viewer._compare_robot.frames)
-    viewer.seek(150)  # past the compare motion's end: it holds its last frame
+    viewer.seek(120)
     np.testing.assert_allclose(viewer._compare_robot.frames[0].position,
-                               viewer.compare_prepared.body_pos[149, 0], atol=1e-6)
+                               viewer.compare_prepared.body_pos[120, 0], atol=1e-6)
+    viewer.seek(230)  # past the compare motion's end: it holds its last frame
+    np.testing.assert_allclose(viewer._compare_robot.frames[0].position,
+                               viewer.compare_prepared.body_pos[199, 0], atol=1e-6)
     screenshot(page, tmp_path, "web_compare.png")
     page.locator(".motionref-row[data-name=walk_c]").click()
     page.wait_for_selector("text=Compare: no walk_c in other", timeout=10_000)
@@ -325,44 +329,73 @@ def test_user_mesh_model(browser, serve_viewer, small_dataset, tmp_path):
     page.close()
 
 
+def timed_click(page, selector: str, text: str, timeout: float = 10.0) -> float:
+    """Click ``selector``; seconds until ``text`` is in the page (a mutation observer in the page)."""
+    t0, t1 = page.evaluate(
+        """([selector, text, timeout]) => new Promise((resolve, reject) => {
+            const t0 = performance.now();
+            const done = () => document.body.textContent.includes(text);
+            const observer = new MutationObserver(() => {
+                if (done()) { observer.disconnect(); resolve([t0, performance.now()]); }
+            });
+            observer.observe(document.body, {subtree: true, childList: true, characterData: true});
+            setTimeout(() => { observer.disconnect(); reject(new Error("timeout: " + text)); }, timeout);
+            document.querySelector(selector).click();
+        })""",
+        [selector, text, timeout * 1000],
+    )
+    return (t1 - t0) / 1000.0
+
+
 def test_thousand_motions_list_fast_and_switch_fast(browser, serve_viewer, big_dataset, tmp_path, capsys):
     before = tree_digest(big_dataset)
     started = time.perf_counter()
     viewer = serve_viewer(big_dataset)
     startup = time.perf_counter() - started
-    assert viewer.list_seconds < 2.0
     loaded = time.perf_counter()
     page = browser.new_page()
     page.goto(viewer.url)
-    page.wait_for_function("document.querySelectorAll('.motionref-row').length === 1000", timeout=30_000)
+    page.wait_for_function("document.querySelectorAll('.motionref-row').length === 1000", timeout=30_000, polling=20)
     page_list = time.perf_counter() - loaded
     names = page.locator(".motionref-row").evaluate_all("rows => rows.map(r => r.dataset.name)")
     assert names == [f"motion_{i:04d}" for i in range(1000)]
-    page.locator("#" + viewer._dropdown_uuid).click()  # the dropdown holds every motion too
-    assert page.locator("[role=option]").count() == 1000
+    page.locator(f"[id=\"{viewer._dropdown_uuid}\"]").click()  # the dropdown holds every motion too
+    options = page.locator("[role=option]").evaluate_all("os => os.map(o => o.textContent)")
+    assert sorted(o.split(" · ")[0] for o in options if o.startswith("motion_")) == names
     page.keyboard.press("Escape")
 
-    switches = []
-    browser_switches = []
-    for i in (250, 500, 999, 17):
-        clicked = time.perf_counter()
-        page.locator(f".motionref-row[data-name=motion_{i:04d}]").click()
-        if i == 17:
-            page.wait_for_selector("text=motion_0017 · invalid, cannot be played", timeout=10_000)
-        else:
-            wait_for_counter(page, lambda c, i=i: c[0] == f"motion_{i:04d}")
-            browser_switches.append(time.perf_counter() - clicked)
-        switches.append(viewer.last_switch_seconds)
+    def switch(i: int) -> tuple[float, float]:
+        name = f"motion_{i:04d}"
+        text = f"{name} · invalid, cannot be played" if i in (17, 503) else f"{name} · frame 0 / 39"
+        seen = timed_click(page, f".motionref-row[data-name={name}]", text)
+        assert viewer.current == name
+        return viewer.last_switch_seconds, seen
+
+    while_validating = [switch(i) for i in (250, 17)]
+    deadline = time.monotonic() + 60
+    while viewer.catalog.counts()["pending"] and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert viewer.catalog.counts() == {"pending": 0, "ok": 998, "invalid": 2}
+    page.wait_for_function("document.querySelectorAll('.motionref-row.pending').length === 0", timeout=10_000)
+    assert page.locator(".motionref-row.invalid").evaluate_all("rs => rs.map(r => r.dataset.name)") == [
+        "motion_0017", "motion_0503"]
+    settled = [switch(i) for i in (500, 999, 503, 3)]
     screenshot(page, tmp_path, "web_thousand.png")
     page.close()
+
+    def ms(values) -> str:
+        return ", ".join(f"{v * 1000:.0f}" for v in values)
+
     with capsys.disabled():
         print(f"\n[web timings] 1000 motions: listing {viewer.list_seconds * 1000:.0f} ms, viewer start "
-              f"{startup * 1000:.0f} ms, page shows the list {page_list * 1000:.0f} ms; switch (server) "
-              + ", ".join(f"{s * 1000:.0f}" for s in switches) + " ms; switch seen in the page "
-              + ", ".join(f"{s * 1000:.0f}" for s in browser_switches) + " ms")
-    assert max(switches) < 0.2
-    assert startup < 2.0
-    assert page_list < 10.0  # includes the browser loading viser's client on a software renderer
+              f"{startup * 1000:.0f} ms, page shows all rows {page_list * 1000:.0f} ms after goto; "
+              f"switch while validating: server {ms(s for s, _ in while_validating)} ms, page "
+              f"{ms(p for _, p in while_validating)} ms; after: server {ms(s for s, _ in settled)} ms, "
+              f"page {ms(p for _, p in settled)} ms")
+    assert viewer.list_seconds < 2.0 and startup < 2.0
+    assert page_list < 2.0  # viser's client loads, then the list arrives with the first messages
+    assert max(s for s, _ in while_validating + settled) < 0.2
+    assert sorted(p for _, p in settled)[1] < 0.2  # the median switch, seen in the page
     assert tree_digest(big_dataset) == before
 
 

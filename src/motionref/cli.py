@@ -268,6 +268,40 @@ def load_tree(model: Path | None) -> Any:
 
 
 @app.command()
+def record(
+    log: Annotated[Path, typer.Argument(help="A MuJoCo qpos log: .npz with qpos (T, 36) and fps, or a CSV with a header.")],
+    out: Annotated[Path, typer.Argument(help="The motion folder to write.")],
+    input_fps: Annotated[float | None, typer.Option("--input-fps", help="The log's frame rate (CSV logs carry none; default 50).")] = None,
+    bodies: Annotated[str | None, typer.Option("--bodies", help="tracking (default), all, root or IsaacLab indexes.")] = None,
+    precision: Annotated[int, typer.Option("--precision", min=0, max=17, help="Decimals per value.")] = 6,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing folder.")] = False,
+) -> None:
+    """Turn a recorded MuJoCo simulation (qpos log) into one 50 Hz motion folder, atomically.
+
+    From Python, `motionref.runtime.SimulationRecorder(model).sample(data)` records a running
+    simulation directly.
+    """
+    from motionref.io.folder import save_motion
+    from motionref.robot.g1 import parse_body_set
+    from motionref.sources import qpos
+    from motionref.sources.common import ImportOptions, SourceError
+
+    if not log.is_file():
+        fail(f"{log}: no such file")
+    body_set = run_user(lambda: parse_body_set(bodies)) if bodies is not None else None
+    try:
+        options = ImportOptions(input_fps=input_fps, bodies=None if body_set is None else tuple(body_set))
+        result = qpos.read(log, options, name=out.name)
+    except SourceError as exc:
+        fail(str(exc))
+    for note in result.notes:
+        err.print(note, highlight=False)
+    (motion,) = result.motions
+    run_user(lambda: save_motion(motion, out, precision, force=force))
+    err.print(f"wrote {out} ({motion.frames} frames at 50 Hz)")
+
+
+@app.command()
 def fk(
     in_dir: Annotated[Path, typer.Argument(help="Input dataset folder (or one motion folder).")],
     out_dir: Annotated[Path, typer.Argument(help="Output dataset folder.")],

@@ -18,6 +18,7 @@ from motionref.runtime.observations import (
 )
 from motionref.runtime.player import HEADING_STEP, KEYS, Player, TickState, UnknownKeyWarning
 from motionref.runtime.recorder import Recorder
+from motionref.runtime.sim_sampler import SimulationRecorder
 from motionref.runtime.session import (
     SESSION_HEADER,
     ObservationLog,
@@ -38,6 +39,7 @@ __all__ = [
     "ObservationSpec",
     "Player",
     "Recorder",
+    "SimulationRecorder",
     "SessionFormatError",
     "SessionRow",
     "TickState",

@@ -1,9 +1,9 @@
 """HTML pieces of the browser viewer's panel: the motion table and the findings timeline (pure).
 
-The viewer's widgets are viser's; these two are HTML blocks in its panel. Their rows and spans are
+The viewer's widgets are viser's; these are HTML blocks in its panel. Their rows and spans are
 clickable through one-line inline handlers that forward the click to a real viser widget (the
-motion dropdown, a finding's button), so every action still goes through viser's own messages and
-works without them (pick in the dropdown, press the button).
+"Open" text input, a finding's button), so every action still goes through viser's own messages,
+and each can be done without them (type the name, pick in the dropdown, press the button).
 """
 
 from __future__ import annotations
@@ -18,17 +18,34 @@ STATUS_COLOURS = {"ok": "#2f9e44", "invalid": "#e03131", "pending": "#868e96"}
 
 TABLE_HEIGHT_PX = 260
 
-_CELL = "padding:2px 4px;vertical-align:top;"
 _LANE_PX = 9
 """Height of one timeline lane."""
 
-_PICK_OPTION = (
-    "const r=event.target.closest('[data-label]');const s=document.getElementById('{uuid}');"
-    "if(!r||!s)return;const l=r.dataset.label;s.click();"
-    "setTimeout(()=>{{for(const o of document.querySelectorAll('[role=option]'))"
-    "{{if(o.textContent===l){{o.click();break}}}}}},40)"
+TABLE_CSS = (
+    f".motionref-table{{max-height:{TABLE_HEIGHT_PX}px;overflow-y:auto;font-size:0.78em;"
+    "margin:0 0.5em 0.5em 0.5em;border:1px solid #dee2e6;border-radius:4px}"
+    ".motionref-table table{width:100%;border-collapse:collapse}"
+    ".motionref-table th{position:sticky;top:0;background:#f8f9fa;text-align:left;padding:2px 4px}"
+    ".motionref-table td{padding:2px 4px;vertical-align:top}"
+    ".motionref-table tr{cursor:pointer}"
+    ".motionref-row td{border-top:1px solid #e9ecef}"
+    ".motionref-row td:first-child{overflow-wrap:anywhere;width:55%}"
+    ".motionref-row td.n{text-align:right;white-space:nowrap}"
+    ".motionref-row td.s{white-space:nowrap}"
+    + "".join(f".motionref-row.{k} td.s{{color:{c}}}" for k, c in STATUS_COLOURS.items())
+    + ".motionref-error td{padding-top:0;color:#c92a2a;overflow-wrap:anywhere}"
+    ".motionref-table tr:hover{background:#f1f3f5}"
 )
-"""Table click: open the motion dropdown and pick the option of the clicked row's label."""
+"""The table's style sheet (one per table, so rows carry class names only)."""
+
+_OPEN_BY_NAME = (
+    "const r=event.target.closest('[data-name]');const l=document.querySelector('label[for=\"{uuid}\"]');"
+    "if(!r||!l)return;const i=l.closest('.mantine-Flex-root').querySelector('input');if(!i)return;"
+    "Object.getOwnPropertyDescriptor(HTMLInputElement.prototype,'value').set.call(i,r.dataset.name);"
+    "i.dispatchEvent(new Event('input',{{bubbles:true}}))"
+)
+"""Table click: type the clicked row's motion name into the viser text input ``{uuid}`` (its
+label's ``for``), which opens that motion."""
 
 _PRESS_BUTTON = (
     "const l=this.dataset.button;for(const b of document.querySelectorAll('button'))"
@@ -42,46 +59,48 @@ def _handler(js: str) -> str:
     return escape(f"(function(){{{js}}}).call(this)", quote=True)
 
 
-def motion_table_html(entries: list[MotionEntry], current: str | None, dropdown_uuid: str) -> str:
-    """A scrollable table of motions (name, frames, duration, status; the error of an invalid
-    motion), the current one highlighted; clicking a row picks it in the dropdown ``dropdown_uuid``."""
-    pick = _handler(_PICK_OPTION.format(uuid=escape(dropdown_uuid, quote=True)))
+def css_string(text: str) -> str:
+    """``text`` as a quoted CSS string, every character but letters, digits, ``_`` and ``-``
+    escaped (safe inside ``<style>``, whatever the text holds)."""
+    return '"' + "".join(c if c.isascii() and (c.isalnum() or c in "_-") else f"\\{ord(c):x} " for c in text) + '"'
+
+
+def motion_table_html(entries: list[MotionEntry], open_input_uuid: str) -> str:
+    """A scrollable table of motions: name, frames, duration, status, and the error of an invalid
+    motion under its row. Clicking a row types its name into the viser text input
+    ``open_input_uuid`` (which opens it). The current row is highlighted by
+    `current_row_html`, so switching motions does not redraw the table."""
     rows = []
     for e in entries:
-        colour = STATUS_COLOURS.get(e.status, "#868e96")
         frames = "?" if e.frames is None else str(e.frames)
         duration = "?" if e.duration is None else f"{e.duration:.2f} s"
-        style = "cursor:pointer;"
-        if e.name == current:
-            style += "background:#e7f5ff;font-weight:600;"
-        label = escape(e.label(), quote=True)
-        attributes = (f'class="motionref-row" data-name="{escape(e.name, quote=True)}" '
-                      f'data-label="{label}" data-status="{e.status}" style="{style}"')
+        name = escape(e.name, quote=True)
         rows.append(
-            f'<tr {attributes}><td style="{_CELL}border-top:1px solid #e9ecef;overflow-wrap:anywhere">'
-            f'{escape(e.name)}</td><td style="{_CELL}border-top:1px solid #e9ecef;text-align:right">{frames}</td>'
-            f'<td style="{_CELL}border-top:1px solid #e9ecef;text-align:right;white-space:nowrap">{duration}</td>'
-            f'<td style="{_CELL}border-top:1px solid #e9ecef;color:{colour};white-space:nowrap">'
-            f'{escape(e.status_text())}</td></tr>'
+            f'<tr class="motionref-row {e.status}" data-name="{name}" data-status="{e.status}">'
+            f'<td>{escape(e.name)}</td><td class="n">{frames}</td><td class="n">{duration}</td>'
+            f'<td class="s">{escape(e.status_text())}</td></tr>'
         )
         if e.error:
-            rows.append(
-                f'<tr class="motionref-error" data-label="{label}" style="{style}">'
-                f'<td colspan="4" style="{_CELL}padding-top:0;color:#c92a2a;overflow-wrap:anywhere">'
-                f'{escape(e.error)}</td></tr>'
-            )
+            rows.append(f'<tr class="motionref-error" data-name="{name}"><td colspan="4">{escape(e.error)}</td></tr>')
     if not rows:
-        rows.append('<tr><td colspan="4" style="padding:4px;color:#868e96">no motion matches</td></tr>')
+        rows.append('<tr><td colspan="4" style="color:#868e96">no motion matches</td></tr>')
+    handler = _handler(_OPEN_BY_NAME.format(uuid=open_input_uuid.replace('"', "")))
     return (
-        f'<div class="motionref-table" style="max-height:{TABLE_HEIGHT_PX}px;overflow-y:auto;'
-        'font-size:0.78em;margin:0 0.5em 0.5em 0.5em;border:1px solid #dee2e6;border-radius:4px" '
-        f'onclick="{pick}">'
-        '<table style="width:100%;border-collapse:collapse">'
-        '<thead><tr style="position:sticky;top:0;background:#f8f9fa;text-align:left">'
-        '<th style="padding:2px 4px;width:55%">motion</th><th style="padding:2px 4px;text-align:right">frames</th>'
-        '<th style="padding:2px 4px;text-align:right">length</th><th style="padding:2px 4px">status</th>'
-        f'</tr></thead><tbody>{"".join(rows)}</tbody></table></div>'
+        f'<style>{TABLE_CSS}</style><div class="motionref-table" onclick="{handler}"><table>'
+        '<thead><tr><th>motion</th><th style="text-align:right">frames</th>'
+        '<th style="text-align:right">length</th><th>status</th></tr></thead>'
+        f'<tbody>{"".join(rows)}</tbody></table></div>'
     )
+
+
+def current_row_html(name: str | None) -> str:
+    """A style sheet highlighting the table row (and error row) of motion ``name``."""
+    if name is None:
+        return ""
+    selector = f"[data-name={css_string(name)}]"
+    return (f"<style>.motionref-row{selector},.motionref-error{selector}"
+            "{background:#e7f5ff}"
+            f".motionref-row{selector} td{{font-weight:600}}</style>")
 
 
 def finding_button_label(span_or_index: int, text: str) -> str:

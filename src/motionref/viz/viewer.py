@@ -14,6 +14,7 @@ writes the pose (joint angles IsaacLab order -> ``qpos`` by joint name) and sync
 from __future__ import annotations
 
 import queue
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -192,7 +193,20 @@ def run_viewer(
             ])
             viewer.sync()
             time.sleep(max(0.0, period - (time.perf_counter() - now)))
+        viewer.close()
+    _join_viewer_thread()
     return state
+
+
+def _join_viewer_thread(timeout: float = 10.0) -> None:
+    """Wait for the viewer's render thread to finish after closing it.
+
+    Otherwise the interpreter's exit runs ``glfw.terminate`` while the thread still draws, which
+    crashes with an X error (GLXBadDrawable) under X servers such as Xvfb.
+    """
+    for thread in threading.enumerate():
+        if thread is not threading.current_thread() and "_launch_internal" in thread.name:
+            thread.join(timeout)
 
 
 __all__ = ["KEY_COMMA", "KEY_EQUAL", "KEY_MINUS", "KEY_PERIOD", "KEY_R", "KEY_SPACE", "ViewerState",

@@ -48,7 +48,7 @@ from motionref.viz.catalog import Checker, MotionCatalog, MotionEntry, MotionUnp
 from motionref.viz.checks import physical_checker, timeline_spans
 from motionref.viz.geometry import LinkMesh, cylinder, robot_meshes
 from motionref.viz.overlays import PreparedMotion, path_segments, prepare_motion
-from motionref.viz.page import finding_button_label, motion_table_html, timeline_html
+from motionref.viz.page import current_row_html, finding_button_label, motion_table_html, timeline_html
 from motionref.viz.playback import MAX_SPEED, MIN_SPEED, PlaybackState
 
 DEFAULT_HOST = "127.0.0.1"
@@ -73,7 +73,7 @@ PLAYHEAD_SECONDS = 0.2
 """Shortest interval between two timeline playhead redraws while playing."""
 FOLLOW_SECONDS = 0.04
 """Shortest interval between two camera moves when following."""
-BACKGROUND_PAUSE_SECONDS = 0.01
+BACKGROUND_PAUSE_SECONDS = 0.002
 """Pause of the background validator between motions (keeps playback and switches responsive)."""
 
 _NO_MATCH = "— no motion matches —"
@@ -303,7 +303,9 @@ class WebViewer:
         with gui.add_folder("Motions"):
             self._search = gui.add_text("Search", initial_value="", hint="Filter by name or status (ok, invalid, error, warning, pending)")
             self._dropdown = gui.add_dropdown("Motion", options=(_NO_MATCH,), initial_value=_NO_MATCH)
+            self._open = gui.add_text("Open", initial_value="", hint="Type a motion's exact name, or click its row below")
             self._counts = gui.add_markdown("")
+            self._highlight = gui.add_html("")
             self._table = gui.add_html("")
         with gui.add_folder("Playback"):
             self._counter = gui.add_markdown("no motion")
@@ -335,6 +337,7 @@ class WebViewer:
 
         self._search.on_update(lambda e: user(e) and self._set_query(self._search.value))
         self._dropdown.on_update(lambda e: user(e) and self._pick(self._dropdown.value))
+        self._open.on_update(lambda e: user(e) and self._open_typed(self._open.value))
         self._slider.on_update(lambda e: user(e) and self.seek(int(self._slider.value)))
         self._play.on_click(lambda _: self.toggle())
         self._steps.on_click(lambda e: self._step_button(str(e.target.value)))
@@ -466,6 +469,15 @@ class WebViewer:
         if name in self.catalog and name != self.current:
             self.select(name)
 
+    def _open_typed(self, text: str) -> None:
+        """The "Open" field (typed, or filled by a click on a table row): open an exact name."""
+        name = text.strip()
+        if name in self.catalog:
+            if name != self.current:
+                self.select(name)
+            with self._lock:
+                self._open.value = ""
+
     def _refresh_list(self, force: bool = False) -> None:
         """Redraw the dropdown, the counts and the table when statuses or the query changed."""
         with self._lock:
@@ -491,7 +503,14 @@ class WebViewer:
             if self._query.strip():
                 parts.insert(0, f"**{len(shown)} shown**")
             self._counts.content = " · ".join(parts)
-            self._table.content = motion_table_html(shown, self.current, self._dropdown_uuid)
+            table = motion_table_html(shown, self._open_uuid)
+            if table != self._table.content:
+                self._table.content = table
+            self._highlight.content = current_row_html(self.current)
+
+    @property
+    def _open_uuid(self) -> str:
+        return str(self._open._impl.uuid)  # the ``for`` of the Open field's label in the page
 
     @property
     def _dropdown_uuid(self) -> str:
@@ -546,6 +565,7 @@ class WebViewer:
                 self._set_findings(entry.findings if prepared is not None else None)
                 self._info.content = self._info_text(self.catalog.get(name), error, compare_note)
                 self._render(full=True)
+                self._list_version = -1  # the current motion changed: redraw (tables only if changed)
                 self._refresh_list(force=True)
                 self.last_switch_seconds = time.perf_counter() - started
             return prepared is not None

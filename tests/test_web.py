@@ -365,6 +365,7 @@ def test_thousand_motions_list_fast_and_switch_fast(browser, serve_viewer, big_d
     page.keyboard.press("Escape")
 
     def switch(i: int) -> tuple[float, float]:
+        time.sleep(0.5)  # let the page finish drawing the previous switch
         name = f"motion_{i:04d}"
         text = f"{name} · invalid, cannot be played" if i in (17, 503) else f"{name} · frame 0 / 39"
         seen = timed_click(page, f".motionref-row[data-name={name}]", text)

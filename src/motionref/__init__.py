@@ -5,7 +5,16 @@
     reports = motionref.validate("reference/my_motions")
 """
 
-from motionref.findings import Finding
+import os as _os
+import sys as _sys
+
+if "numpy" not in _sys.modules:
+    # Our arrays are small (frames x 29): multithreaded OpenBLAS only contends with our own
+    # worker threads and processes (measured: 1-D products 50x slower under load). Users who
+    # want threaded BLAS set the variable themselves or import numpy first.
+    _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from motionref.findings import Finding  # noqa: E402
 from motionref.io import (
     MotionFormatError,
     MotionIOError,

@@ -137,9 +137,14 @@ def render_command(
     Each image shows the motion name, frame and time; the camera follows the root by default.
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from motionref.viz.render import CAMERA_MODES, OUTPUT_SUFFIXES, RenderError, frames_to_render, render_motions
-
     from motionref.cli import err, fail, progress_bar, run_user
+    from motionref.viz.render import (
+        CAMERA_MODES,
+        OUTPUT_SUFFIXES,
+        RenderError,
+        frames_to_render,
+        render_motions,
+    )
 
     if camera not in CAMERA_MODES:
         fail(f"--camera must be one of {', '.join(CAMERA_MODES)} (got {camera!r})")

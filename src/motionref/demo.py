@@ -31,23 +31,36 @@ def copy_demo(target: Path, *, force: bool = False) -> Path:
 
 
 def run_demo(dataset: Path, out: Console, err: Console) -> int:
-    """Validate the dataset, recompute FK into ``<dataset>_fk`` and validate that; exit code."""
+    """The main job on ``dataset``: validate (C++ reader verdict + strict findings), physical
+    checks, then FK + filtered velocities recomputed into ``<dataset>_fk`` and validated again.
+    Returns the exit code (0 when everything is clean)."""
+    from rich.table import Table
+
     from motionref.io.folder import load_dataset, save_dataset
     from motionref.robot.kinematics import recompute_bodies
     from motionref.validate import validate
+    from motionref.validate.physical import check_path
 
     err.print(f"demo dataset copied to {dataset}")
     reports = validate(dataset)
+    checks = {c.name: c for c in check_path(dataset)}
+    table = Table(title=f"{dataset}", title_justify="left")
+    for col in ("motion", "C++ reader", "frames", "duration", "errors", "warnings", "check findings"):
+        table.add_column(col, justify="left" if col in ("motion", "C++ reader", "check findings") else "right")
     for r in reports:
-        verdict = "loads" if r.compatible else "SKIPPED"
-        out.print(f"  {r.name:<24} C++ reader: {verdict:<7} frames: {r.verdict.frames}  "
-                  f"errors: {len(r.errors)}  warnings: {len(r.warnings)}")
+        check = checks.get(r.name)
+        codes = sorted({f.code for f in check.findings}) if check else []
+        frames = r.verdict.frames or 0
+        table.add_row(r.name, "loads" if r.compatible else "SKIPPED", str(frames), f"{frames / 50:.2f} s",
+                      str(len(r.errors)), str(len(r.warnings)), ", ".join(codes) or "none")
+    out.print(table)
     recomputed = [recompute_bodies(m) for m in load_dataset(dataset)]
     fk_dir = dataset.parent / f"{dataset.name}_fk"
     save_dataset(recomputed, fk_dir, force=True)
     fk_reports = validate(fk_dir)
     out.print(f"recomputed FK + filtered velocities for {len(recomputed)} motion(s) into {fk_dir}")
-    ok = all(r.ok for r in reports) and all(r.ok for r in fk_reports)
-    out.print("[green]demo OK: every motion loads in the C++ reader and has no errors[/]" if ok
-              else "[red]demo found problems[/]")
+    ok = (all(r.ok for r in reports) and all(r.ok for r in fk_reports)
+          and not any(c.findings for c in checks.values()))
+    out.print("[green]demo OK: every motion loads in the C++ reader, has no errors and passes the physical checks[/]"
+              if ok else "[red]demo found problems[/]")
     return 0 if ok else 1

@@ -18,7 +18,6 @@ from motionref.runtime.observations import (
 )
 from motionref.runtime.player import HEADING_STEP, KEYS, Player, TickState, UnknownKeyWarning
 from motionref.runtime.recorder import Recorder
-from motionref.runtime.sim_sampler import SimulationRecorder
 from motionref.runtime.session import (
     SESSION_HEADER,
     ObservationLog,
@@ -28,6 +27,7 @@ from motionref.runtime.session import (
     run_session,
     write_session,
 )
+from motionref.runtime.sim_sampler import SimulationRecorder
 
 __all__ = [
     "HEADING_STEP",

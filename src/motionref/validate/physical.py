@@ -21,7 +21,8 @@ Codes (``severity``; thresholds are `CheckLimits` fields):
 - ``quat_sign_flip`` (warning): a quaternion column changes sign between frames.
 - ``self_collision`` (warning): non-adjacent links interpenetrate
   (`motionref.validate.self_collision`).
-- ``non_finite``, ``joint_count``, ``body_indexes`` (error): data the checks cannot use.
+- ``non_finite``, ``joint_count``, ``body_indexes``, ``empty_motion`` (error): data the checks
+  cannot use; ``load_error`` (error, from `iter_check`): a motion folder that does not load.
 
 Frames are 0-based row indexes; a finding's ``frames = (start, end)`` is inclusive.
 """
@@ -306,7 +307,6 @@ def _floor_findings(
     limits: CheckLimits, fps: float,
 ) -> list[CheckFinding]:
     """``floor_penetration`` and ``floating`` from foot contact points and link origins."""
-    frames = root_pos.shape[0]
     if joint_pos is not None:
         feet = foot_heights(root_pos, root_quat, joint_pos, tree)  # (T, 2) left, right
         foot_low = feet.min(axis=1)
@@ -345,7 +345,9 @@ def _floor_findings(
             f"the origin of {name} is {-seg[peak] * 100:.1f} cm below the floor at "
             f"{frames_phrase(start, end)} (worst: frame {start + peak})",
             float(-seg[peak]), limits.floor_penetration))
-    lowest = body_low if foot_low is None else np.minimum(foot_low, body_low)
+    if foot_low is None:  # without the joints the feet are unknown: no floating check
+        return _cap(findings, limits.max_findings_per_code, "floor_penetration", "floor findings")
+    lowest = np.minimum(foot_low, body_low)
     min_frames = int(math.floor(limits.floating_seconds * fps)) + 1
     for start, end in long_segments(lowest > limits.floating_height, min_frames):
         low = float(lowest[start : end + 1].min())
@@ -397,7 +399,8 @@ def check_motion(
     data = _Usable(motion)
     findings = list(data.findings)
     if data.frames == 0:
-        return findings
+        return findings + [CheckFinding("empty_motion", "error", None,
+                                        "the motion has no frames (no data rows)", 0.0, 1.0)]
     max_n = limits.max_findings_per_code
     if data.joint_pos is not None:
         findings += _joint_limit_findings(data.joint_pos, limits)

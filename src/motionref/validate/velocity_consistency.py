@@ -34,8 +34,8 @@ PLAUSIBLE_RATES = (5.0, 1000.0)
 """Frame-rate estimates (Hz) outside this range mean a unit / scale mistake, not a frame rate."""
 
 MIN_MOTION = 0.02
-"""Typical per-frame RMS of the derivative at 50 Hz (units/s, see `RateFit.motion`) below which a
-source carries no frame-rate information."""
+"""Per-frame RMS of the derivative at 50 Hz (units/s, see `RateFit.motion`) below which a source
+carries no frame-rate information."""
 
 EDGE_FRAMES = 10
 """Frames at each end left out of the fit (one-sided differences and filter edges differ most)."""
@@ -59,9 +59,10 @@ class RateFit:
     """Least-squares fit ``velocity ≈ rate · d`` of one velocity array.
 
     ``rate`` (Hz), ``r2`` (share of the velocity's energy explained, 1 = exact), ``method`` of
-    ``d`` that fits best, ``motion`` how much the positions move: the 75th percentile over frames
-    of the per-frame RMS of ``d`` at 50 Hz (units/s; a few glitches do not make a still motion
-    informative), ``velocity_rms`` RMS of the velocity (units/s).
+    ``d`` that fits best, ``motion`` how much the positions move: the 90th percentile over frames
+    of the per-frame RMS of the plain central difference at 50 Hz (units/s; a motion that moves
+    in a tenth of its frames is informative, a few glitchy frames in a still one are not),
+    ``velocity_rms`` RMS of the velocity (units/s).
     """
 
     source: str
@@ -158,11 +159,12 @@ def fit_rate(name: str, velocity: np.ndarray, derivatives: dict[str, np.ndarray]
     window = _fit_window(velocity.shape[0])
     v_all = velocity[window].reshape(velocity[window].shape[0], -1)
     v_rms = float(np.sqrt(np.mean(v_all**2))) if v_all.size else 0.0
+    plain = derivatives.get("central", next(iter(derivatives.values())))[window].reshape(v_all.shape)
+    per_frame = np.sqrt(np.mean(plain**2, axis=1)) * FPS
+    motion = float(np.percentile(per_frame, 90)) if per_frame.size else 0.0
     best: RateFit | None = None
     for method, d_full in derivatives.items():
         d_all = d_full[window].reshape(v_all.shape)
-        per_frame = np.sqrt(np.mean(d_all**2, axis=1)) * FPS
-        motion = float(np.percentile(per_frame, 75)) if per_frame.size else 0.0
         keep = np.ones(v_all.shape[0], dtype=bool)
         rate, r2 = _fit(v_all, d_all)
         for _ in range(3):
@@ -285,28 +287,36 @@ def _fps_finding(
 
 
 def _source_finding(source: _Source, fit: RateFit, rate: float, frames: int) -> CheckFinding:
-    """The whole array does not follow the derivative at ``rate``: say how it differs."""
+    """The whole array does not follow the derivative at ``rate``: say how it differs.
+
+    ``value`` is the factor between the array and the derivative at ``rate`` (``limit`` 1) when
+    the array is a scaled derivative, else the share of it a fit explains (``limit`` `MIN_FIT_R2`).
+    """
     name, derivative_of = source.name, {
         "joint_vel": "joint_pos", "body_lin_vel": "body_pos", "body_ang_vel": "body_quat"}[source.name]
+    factor = fit.rate / rate
+    span = (0, frames - 1)
     if fit.velocity_rms < 1e-9:
         why = f"{name} is all zeros while {derivative_of} moves (RMS {fit.motion:.3f} {source.unit} at 50 Hz)"
-    elif fit.follows:
-        factor = fit.rate / rate
-        why = (f"{name} = {factor:.3f} x d({derivative_of})/dt at {rate:g} Hz "
-               f"(it follows the derivative at {fit.rate:.1f} Hz)")
-        if abs(factor - np.degrees(1.0)) / np.degrees(1.0) < 0.05:
+        return CheckFinding(source.code, "error", span, why, 0.0, 1.0)
+    if fit.r2 >= MIN_FIT_R2 and fit.rate > 0:
+        why = f"{name} = {factor:.3f} x d({derivative_of})/dt at {rate:g} Hz"
+        if abs(factor / np.degrees(1.0) - 1.0) < 0.05:
             why += ": it looks like deg/s instead of rad/s"
+        elif fit.follows:
+            why += (f" (it follows the derivative at {fit.rate:.1f} Hz): computed with a different "
+                    "frame rate or scale than the rest of the data")
         else:
-            why += ": computed with a different frame rate or scale than the rest of the data"
-    else:
-        why = (f"{name} does not follow d({derivative_of})/dt (a fit explains {max(fit.r2, 0.0) * 100:.0f} % "
-               f"of it; best factor {fit.rate / rate:.3f} at {rate:g} Hz)")
-        if source.reorder is not None:
-            alt = fit_rate(name, source.velocity[:, source.reorder], source.derivatives)
-            if alt.follows and abs(alt.rate / rate - 1.0) <= 0.1:
-                why += (": read in MuJoCo order (q[:, MUJOCO_TO_ISAACLAB]) it matches, so joint_vel.csv "
-                        "holds MuJoCo-ordered velocities")
-    return CheckFinding(source.code, "error", (0, frames - 1), why, fit.r2, MIN_FIT_R2)
+            why += ": a unit or scale mistake"
+        return CheckFinding(source.code, "error", span, why, factor, 1.0)
+    why = (f"{name} does not follow d({derivative_of})/dt (a fit explains {max(fit.r2, 0.0) * 100:.0f} % "
+           f"of it; best factor {factor:.3f} at {rate:g} Hz)")
+    if source.reorder is not None:
+        alt = fit_rate(name, source.velocity[:, source.reorder], source.derivatives)
+        if alt.follows and abs(alt.rate / rate - 1.0) <= 0.1:
+            why += (": read in MuJoCo order (q[:, MUJOCO_TO_ISAACLAB]) it matches, so joint_vel.csv "
+                    "holds MuJoCo-ordered velocities")
+    return CheckFinding(source.code, "error", span, why, max(fit.r2, 0.0), MIN_FIT_R2)
 
 
 def _local_findings(source: _Source, rate: float, max_findings: int) -> list[CheckFinding]:

@@ -48,7 +48,12 @@ from motionref.viz.catalog import Checker, MotionCatalog, MotionEntry, MotionUnp
 from motionref.viz.checks import physical_checker, timeline_spans
 from motionref.viz.geometry import LinkMesh, cylinder, robot_meshes
 from motionref.viz.overlays import PreparedMotion, path_segments, prepare_motion
-from motionref.viz.page import current_row_html, finding_button_label, motion_table_html, timeline_html
+from motionref.viz.page import (
+    current_row_html,
+    finding_button_label,
+    motion_table_html,
+    timeline_html,
+)
 from motionref.viz.playback import MAX_SPEED, MIN_SPEED, PlaybackState
 
 DEFAULT_HOST = "127.0.0.1"
@@ -71,6 +76,9 @@ LIST_REFRESH_SECONDS = 1.0
 """Shortest interval between two redraws of the motion list while statuses change."""
 PLAYHEAD_SECONDS = 0.2
 """Shortest interval between two timeline playhead redraws while playing."""
+WIDGET_SECONDS = 0.1
+"""Shortest interval between two frame counter / slider updates while playing (the robot itself
+moves at 50 Hz; redrawing panel widgets 50 times a second only loads the browser)."""
 FOLLOW_SECONDS = 0.04
 """Shortest interval between two camera moves when following."""
 BACKGROUND_PAUSE_SECONDS = 0.002
@@ -189,6 +197,7 @@ class WebViewer:
         self._list_version = -1
         self._list_drawn_at = 0.0
         self._playhead_drawn_at = 0.0
+        self._widgets_drawn_at = 0.0
         self._followed_at = 0.0
         self._violating: frozenset[int] = frozenset()
         self._finding_buttons: list[Any] = []
@@ -220,8 +229,8 @@ class WebViewer:
         check_bindable(self.host)
         with _quiet():
             self.server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False)
+        self._build_panel()  # first: the page shows the list before the meshes arrive
         self._build_scene()
-        self._build_panel()
         self._open_first()
         for target, name in ((self._clock, "motionref-clock"), (self._validate_in_background, "motionref-validate")):
             thread = threading.Thread(target=target, name=name, daemon=True)
@@ -256,8 +265,10 @@ class WebViewer:
         server.initial_camera.look_at = (0.0, 0.0, LOOK_HEIGHT)
         server.initial_camera.position = tuple(CAMERA_OFFSET + [0.0, 0.0, LOOK_HEIGHT])
         self._robot = self._add_robot("/robot", None, None)
-        self._compare_robot = self._add_robot("/compare", COMPARE_RGB, COMPARE_OPACITY)
-        self._compare_robot.set_visible(False)
+        self._compare_robot = _Robot([], [])
+        if self.compare_catalog is not None:
+            self._compare_robot = self._add_robot("/compare", COMPARE_RGB, COMPARE_OPACITY)
+            self._compare_robot.set_visible(False)
         disc_vertices, disc_faces = cylinder(0.06, 0.002)
         self._contact_markers = [
             scene.add_mesh_simple(f"/overlays/contact_{side}", disc_vertices.astype(np.float32),
@@ -651,8 +662,9 @@ class WebViewer:
     def _render(self, full: bool = False) -> None:
         """Pose the robots and overlays at the current frame and update the frame widgets.
 
-        ``full`` also redraws what does not follow every frame (button label, timeline playhead).
-        Call with the lock held.
+        ``full`` (a control was used) redraws every widget now; while playing, the frame counter
+        and slider follow at most every `WIDGET_SECONDS` and the timeline playhead every
+        `PLAYHEAD_SECONDS`. Call with the lock held.
         """
         server = self._server
         state = self.state
@@ -672,8 +684,10 @@ class WebViewer:
             else:
                 for marker in self._contact_markers:
                     marker.visible = False
-            self._slider.value = state.frame
-            self._counter.content = self._counter_text()
+            if full or time.monotonic() - self._widgets_drawn_at >= WIDGET_SECONDS:
+                self._widgets_drawn_at = time.monotonic()
+                self._slider.value = state.frame
+                self._counter.content = self._counter_text()
             if full and self._play_shows_pause != state.playing:
                 self._play_shows_pause = state.playing
                 self._play.label = "Pause" if state.playing else "Play"

@@ -8,7 +8,7 @@
 
 Usage::
 
-    python benchmarks/bench_runtime.py [--seconds 10] [--zmq] [--realtime] [--dataset DIR --session CSV]
+    python benchmarks/bench_runtime.py [--seconds 10] [--zmq] [--no-realtime] [--compare] [--dataset DIR --session CSV]
 """
 
 from __future__ import annotations
@@ -95,16 +95,19 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--zmq", action="store_true", help="also publish g1_debug every tick")
-    parser.add_argument("--realtime", action="store_true", help="also run the loop with SCHED_FIFO")
+    parser.add_argument("--no-realtime", action="store_true",
+                        help="run the loop without SCHED_FIFO (motionref play --no-realtime)")
+    parser.add_argument("--compare", action="store_true", help="run the loop both ways")
     args = parser.parse_args()
 
     motions = load_dataset(args.dataset)
     rows = read_session(args.session)
     names = [k for k in np.load(args.expected).files if k not in ("motion_index", "frame", "playing")]
     bench_observations(motions, rows, names, args.repeats)
-    bench_realtime(motions, names, args.seconds, args.zmq)
-    if args.realtime:
-        bench_realtime(motions, names, args.seconds, args.zmq, realtime=True)
+    # `motionref play` asks for SCHED_FIFO by default (falls back silently when not permitted)
+    bench_realtime(motions, names, args.seconds, args.zmq, realtime=not args.no_realtime)
+    if args.compare:
+        bench_realtime(motions, names, args.seconds, args.zmq, realtime=args.no_realtime)
 
 
 if __name__ == "__main__":

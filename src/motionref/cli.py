@@ -366,7 +366,7 @@ def play(
     zmq_out: Annotated[str | None, typer.Option("--zmq-out", help="Publish each tick on topic g1_debug, e.g. tcp://127.0.0.1:5557.")] = None,
     record: Annotated[bool, typer.Option("--record", help="Record what was played into the stack's recorder layout.")] = False,
     record_dir: Annotated[Path, typer.Option("--record-dir", help="Base folder of --record (recorded_motion/YYYYMMDD/... inside).")] = Path("reference"),
-    realtime: Annotated[bool, typer.Option("--realtime", help="Ask for SCHED_FIFO scheduling for a steadier 50 Hz (skipped if not permitted).")] = False,
+    realtime: Annotated[bool, typer.Option("--realtime/--no-realtime", help="Ask the OS for SCHED_FIFO scheduling while playing in real time, for a steady 50 Hz (skipped silently when not permitted; restored on exit).")] = True,
     sim: Annotated[bool, typer.Option("--sim", help="Simulate the robot (MuJoCo, the stack's PD) in real time; its pelvis orientation feeds the player.")] = False,
     viewer: Annotated[bool, typer.Option("--viewer", help="With --sim: show the MuJoCo viewer when a display exists (else headless).")] = False,
     harness: Annotated[str, typer.Option("--harness", help="With --sim: reference, band (key 9 drops it) or none.")] = "reference",

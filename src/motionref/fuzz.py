@@ -213,12 +213,39 @@ def default_targets() -> list[Target]:
 
 
 def _importer_targets() -> list[Target]:
-    """Targets registered by the other importers (``sources.FUZZ_TARGETS``), when present."""
-    try:
-        from motionref.sources import FUZZ_TARGETS  # type: ignore[attr-defined]
-    except ImportError:
-        return []
-    return [Target(*t) for t in FUZZ_TARGETS()]
+    """One target per importer, seeded with files its own exporter writes for a small motion."""
+    from motionref.robot.kinematics import KinematicsError
+    from motionref.sources import beyondmimic_npz, bones_csv, gmr_pkl, lafan_csv, phc_pkl, qpos
+    from motionref.sources.common import ImportOptions, SourceError
+    from motionref.sources.generate import generate
+    from motionref.sources.registry import read_file
+
+    motion = generate("wave", seconds=3.0, seed=0, name="seed")
+    motion = motion.copy(**{k: v[::10] for k, v in motion.arrays().items()})  # small seeds: 15 frames
+    clear = (SourceError, UnsafePickleError, PickleLoadError, MotionIOError, UnsafeNameError,
+             ResourceLimitError, KinematicsError)
+    writers = {
+        "beyondmimic-npz": (beyondmimic_npz.write, ".npz", False),
+        "qpos": (qpos.write, ".npz", False),
+        "lafan-csv": (lafan_csv.write, ".csv", False),
+        "bones-csv": (bones_csv.write, ".csv", False),
+        "gmr-pkl": (gmr_pkl.write, ".pkl", False),
+        "phc-pkl": (phc_pkl.write, ".pkl", True),
+    }
+    targets = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for fmt, (write, ext, takes_list) in writers.items():
+            path = Path(tmp) / f"seed{ext}"
+            write([motion] if takes_list else motion, path)
+            seed_bytes = path.read_bytes()
+
+            def run(data: bytes, work: Path, fmt: str = fmt, ext: str = ext) -> object:
+                path = work / f"input{ext}"
+                path.write_bytes(data)
+                return read_file(path, fmt, ImportOptions())
+
+            targets.append(Target(fmt, [seed_bytes], run, clear))
+    return targets
 
 
 # ---------------------------------------------------------------------------------------------

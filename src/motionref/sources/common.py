@@ -157,13 +157,19 @@ def load_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     path = Path(path)
     try:
         archive = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as exc:
-        raise SourceError(f"{path}: not a readable .npz file ({exc})") from exc
+    except FileNotFoundError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a damaged zip surfaces as BadZipFile, struct.error, ...
+        raise SourceError(f"{path}: not a readable .npz file ({type(exc).__name__}: {exc})") from exc
     if not isinstance(archive, np.lib.npyio.NpzFile):
         raise SourceError(f"{path}: expected an .npz archive of named arrays, got a single array")
     arrays: dict[str, np.ndarray] = {}
     with archive:
-        for key in archive.files:
+        try:
+            keys = list(archive.files)
+        except Exception as exc:  # noqa: BLE001
+            raise SourceError(f"{path}: not a readable .npz file ({type(exc).__name__}: {exc})") from exc
+        for key in keys:
             try:
                 arrays[key] = archive[key]
             except ValueError as exc:

@@ -198,8 +198,20 @@ def test_catalog_refresh_runs_the_checker_once(tmp_path):
     assert catalog.refresh("walk").findings == [finding]
     catalog.refresh("walk")
     assert calls == ["walk"] and catalog.pending() == []
-    assert catalog.get("walk").status_text() == "1 error"
+    assert catalog.get("walk").status_text() == "1 error" and catalog.get("walk").severity == "error"
     assert catalog.search("error")[0].name == "walk"
+
+
+def test_physical_checker_runs_the_check(tmp_path):
+    pytest.importorskip("motionref.validate.physical")
+    from motionref.viz.checks import physical_checker
+
+    motion = standing("walk", 30)
+    elbow = g1.JOINT_NAMES_ISAACLAB.index("left_elbow")
+    motion.joint_pos[10:20, elbow] = 2.5  # beyond 2.0944 rad
+    findings = physical_checker(self_collision=False)(motion)
+    limit = [f for f in findings if f.code == "joint_limit"]
+    assert limit and limit[0].frames == (10, 19) and limit[0].severity == "error"
 
 
 def test_catalog_reports_a_failing_checker(tmp_path):
@@ -323,3 +335,21 @@ def test_table_and_timeline_html(tmp_path):
     assert 'data-button="#1 frames 2-3 · tilt"' in timeline and 'data-frame="2"' in timeline
     assert "&quot;tilted&quot;" in timeline
     assert "motionref-playhead" in timeline
+
+
+# ---- without viser ------------------------------------------------------------------------------
+def test_serve_without_viser_says_how_to_install(monkeypatch, tmp_path):
+    import sys
+
+    from typer.testing import CliRunner
+
+    import motionref.viz
+    from motionref.cli import app
+
+    monkeypatch.setitem(sys.modules, "viser", None)  # as if not installed
+    monkeypatch.delitem(sys.modules, "motionref.viz.web", raising=False)
+    monkeypatch.delitem(sys.modules, "motionref.viz.web_scene", raising=False)
+    monkeypatch.delattr(motionref.viz, "web", raising=False)
+    result = CliRunner().invoke(app, ["serve", str(tmp_path)])
+    assert result.exit_code == 2
+    assert "pip install 'motionref[web]'" in result.output and "Traceback" not in result.output

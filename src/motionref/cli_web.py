@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 
 
 def serve_command(
@@ -23,8 +24,9 @@ def serve_command(
 ) -> None:
     """Serve a dataset in the browser: the G1 playing each motion at 50 Hz, with overlays.
 
-    Open the printed URL. Keys: Space play/pause, R restart, , and . step one frame, - and =
-    previous / next motion, [ and ] slower / faster. Nothing in the dataset is written.
+    Open the printed URL. Keys: Space play/pause, R restart, , and . step a frame, - and = previous / next motion, [ and ] slower / faster.
+
+    Binds to loopback by default. Serving only reads: nothing in the dataset is written.
     """
     from motionref.cli import err, fail, require_dir, run_user
 
@@ -36,7 +38,7 @@ def serve_command(
     try:
         from motionref.viz import web
     except ImportError as error:
-        fail(str(error))
+        fail(escape(str(error)))  # the message names the [web] extra
 
     def log(message: str) -> None:
         style = "yellow" if message.startswith("warning") else None
@@ -46,5 +48,5 @@ def serve_command(
         code = run_user(lambda: web.serve(dataset, host=host, port=port, model=model, check=check,
                                           compare=compare, log=log))
     except OSError as error:  # the address cannot be bound
-        fail(str(error))
+        fail(escape(str(error)))
     raise typer.Exit(code)

@@ -76,6 +76,13 @@ class MotionEntry:
     def playable(self) -> bool:
         return self.status != "invalid"
 
+    @property
+    def severity(self) -> str:
+        """``pending``, ``invalid``, then by the check: ``error``, ``warning`` or ``ok``."""
+        if self.status != "ok" or not self.findings:
+            return self.status
+        return "error" if any(f.severity == "error" for f in self.findings) else "warning"
+
     def status_text(self) -> str:
         """``pending``, ``invalid``, ``ok`` or, once checked, ``2 errors, 1 warning`` / ``clean``."""
         if self.status != "ok":

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from motionref import quat
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.contact import foot_heights
@@ -60,8 +61,11 @@ class PreparedMotion:
         return frozenset(int(j) + 1 for j in np.flatnonzero(self.violations[frame]))
 
     def foot_positions(self, frame: int) -> np.ndarray:
-        """(2, 3) world positions of the [left, right] ankle roll links at ``frame``."""
-        return self.body_pos[frame, list(g1.FOOT_BODIES)]
+        """(2, 3) world positions of the [left, right] sole centres at ``frame`` (the middle of
+        the foot contact points, in the ankle roll link frame)."""
+        feet = list(g1.FOOT_BODIES)
+        centre = np.asarray(g1.FOOT_CONTACT_POINTS).mean(axis=0)
+        return self.body_pos[frame, feet] + quat.rotate(self.body_quat[frame, feet], np.broadcast_to(centre, (2, 3)))
 
 
 def joint_limit_violations(

@@ -13,8 +13,9 @@ from html import escape
 from motionref.viz.catalog import MotionEntry
 from motionref.viz.checks import TimelineSpan
 
-STATUS_COLOURS = {"ok": "#2f9e44", "invalid": "#e03131", "pending": "#868e96"}
-"""Text colour of a motion's status."""
+STATUS_COLOURS = {"ok": "#2f9e44", "invalid": "#e03131", "pending": "#868e96", "error": "#e03131",
+                  "warning": "#e8590c"}
+"""Text colour of a motion's status, by `MotionEntry.severity`."""
 
 TABLE_HEIGHT_PX = 260
 
@@ -33,6 +34,7 @@ TABLE_CSS = (
     ".motionref-row td.n{text-align:right;white-space:nowrap}"
     ".motionref-row td.s{white-space:nowrap}"
     + "".join(f".motionref-row.{k} td.s{{color:{c}}}" for k, c in STATUS_COLOURS.items())
+    + ".motionref-row.invalid td.s{font-weight:600}"
     + ".motionref-error td{padding-top:0;color:#c92a2a;overflow-wrap:anywhere}"
     ".motionref-table tr:hover{background:#f1f3f5}"
 )
@@ -75,8 +77,9 @@ def motion_table_html(entries: list[MotionEntry], open_input_uuid: str) -> str:
         frames = "?" if e.frames is None else str(e.frames)
         duration = "?" if e.duration is None else f"{e.duration:.2f} s"
         name = escape(e.name, quote=True)
+        classes = " ".join(dict.fromkeys((e.status, e.severity)))
         rows.append(
-            f'<tr class="motionref-row {e.status}" data-name="{name}" data-status="{e.status}">'
+            f'<tr class="motionref-row {classes}" data-name="{name}" data-status="{e.status}">'
             f'<td>{escape(e.name)}</td><td class="n">{frames}</td><td class="n">{duration}</td>'
             f'<td class="s">{escape(e.status_text())}</td></tr>'
         )

@@ -28,11 +28,8 @@ import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
-
-import numpy as np
 
 try:
     import viser
@@ -46,8 +43,8 @@ from motionref.robot.model import KinematicTree, load_model
 from motionref.validate.check_findings import CheckFinding
 from motionref.viz.catalog import Checker, MotionCatalog, MotionEntry, MotionUnplayable
 from motionref.viz.checks import physical_checker, timeline_spans
-from motionref.viz.geometry import LinkMesh, cylinder, robot_meshes
-from motionref.viz.overlays import PreparedMotion, path_segments, prepare_motion
+from motionref.viz.geometry import LinkMesh, robot_meshes
+from motionref.viz.overlays import PreparedMotion, prepare_motion
 from motionref.viz.page import (
     current_row_html,
     finding_button_label,
@@ -55,20 +52,10 @@ from motionref.viz.page import (
     timeline_html,
 )
 from motionref.viz.playback import MAX_SPEED, MIN_SPEED, PlaybackState
+from motionref.viz.web_scene import RobotScene
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
-
-COMPARE_RGB = (240, 140, 40)
-COMPARE_OPACITY = 0.55
-LIMIT_RGB = (230, 30, 30)
-PATH_RGB = (30, 110, 220)
-COMPARE_PATH_RGB = (240, 140, 40)
-CONTACT_RGB = (40, 190, 70)
-CAMERA_OFFSET = np.array([2.0, -2.2, 0.45])
-"""Initial camera position relative to the point it looks at (m)."""
-LOOK_HEIGHT = 0.75
-"""Height of the camera's target above the root's floor point (m)."""
 
 MAX_FINDING_BUTTONS = 30
 """Findings listed as buttons (the rest are summarized)."""
@@ -115,24 +102,6 @@ def _quiet() -> Iterator[None]:
     """Swallow viser's own banner and status prints (the viewer prints its own)."""
     with contextlib.redirect_stdout(io.StringIO()):
         yield
-
-
-@dataclass
-class _Robot:
-    """The scene nodes of one robot: a frame per IsaacLab body and the meshes under them."""
-
-    frames: list[Any]
-    meshes: list[tuple[int, Any, tuple[int, int, int]]]
-    """(body, mesh handle, base colour)."""
-
-    def set_visible(self, visible: bool) -> None:
-        for frame in self.frames:
-            frame.visible = visible
-
-    def pose(self, body_pos: np.ndarray, body_quat: np.ndarray) -> None:
-        for b, frame in enumerate(self.frames):
-            frame.position = body_pos[b]
-            frame.wxyz = body_quat[b]
 
 
 class WebViewer:
@@ -199,14 +168,13 @@ class WebViewer:
         self._playhead_drawn_at = 0.0
         self._widgets_drawn_at = 0.0
         self._followed_at = 0.0
-        self._violating: frozenset[int] = frozenset()
         self._finding_buttons: list[Any] = []
         self._finding_labels: dict[int, str] = {}
         self._show_path = True
         self._show_contacts = True
         self._show_limits = True
         self._show_compare = True
-        self._follow = False
+        self._follow = True
         self._play_shows_pause = False
 
     # ---- lifecycle ------------------------------------------------------------------------------
@@ -230,7 +198,9 @@ class WebViewer:
         with _quiet():
             self.server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False)
         self._build_panel()  # first: the page shows the list before the meshes arrive
-        self._build_scene()
+        self.scene = RobotScene(self._server, self.link_meshes, self.tree.num_bodies, self.compare_catalog is not None)
+        self._server.on_client_connect(self._client_connected)
+        self._server.on_client_disconnect(self.scene.client_disconnected)
         self._open_first()
         for target, name in ((self._clock, "motionref-clock"), (self._validate_in_background, "motionref-validate")):
             thread = threading.Thread(target=target, name=name, daemon=True)
@@ -255,55 +225,6 @@ class WebViewer:
         except KeyboardInterrupt:
             pass
 
-    # ---- scene ----------------------------------------------------------------------------------
-    def _build_scene(self) -> None:
-        server = self._server
-        scene = server.scene
-        scene.set_up_direction("+z")
-        scene.add_grid("/floor", width=20.0, height=20.0, plane="xy", cell_size=0.5, section_size=1.0,
-                       cell_color=(210, 214, 220), section_color=(150, 156, 166), infinite_grid=True)
-        server.initial_camera.look_at = (0.0, 0.0, LOOK_HEIGHT)
-        server.initial_camera.position = tuple(CAMERA_OFFSET + [0.0, 0.0, LOOK_HEIGHT])
-        self._robot = self._add_robot("/robot", None, None)
-        self._compare_robot = _Robot([], [])
-        if self.compare_catalog is not None:
-            self._compare_robot = self._add_robot("/compare", COMPARE_RGB, COMPARE_OPACITY)
-            self._compare_robot.set_visible(False)
-        disc_vertices, disc_faces = cylinder(0.06, 0.002)
-        self._contact_markers = [
-            scene.add_mesh_simple(f"/overlays/contact_{side}", disc_vertices.astype(np.float32),
-                                  disc_faces.astype(np.uint32), color=CONTACT_RGB, opacity=0.9,
-                                  cast_shadow=False, visible=False)
-            for side in ("left", "right")
-        ]
-        self._path = None
-        self._compare_path = None
-
-    def _add_robot(self, root: str, rgb: tuple[int, int, int] | None, opacity: float | None) -> _Robot:
-        scene = self._server.scene
-        frames = [scene.add_frame(f"{root}/b{b:02d}", show_axes=False) for b in range(self.tree.num_bodies)]
-        meshes = []
-        for k, mesh in enumerate(self.link_meshes):
-            colour = rgb or mesh.rgb
-            alpha = opacity if opacity is not None else (None if mesh.opacity >= 1.0 else mesh.opacity)
-            handle = scene.add_mesh_simple(f"{root}/b{mesh.body:02d}/m{k}", mesh.vertices, mesh.faces,
-                                           color=colour, opacity=alpha, cast_shadow=opacity is None)
-            meshes.append((mesh.body, handle, colour))
-        return _Robot(frames, meshes)
-
-    def _set_path(self, attribute: str, name: str, prepared: PreparedMotion | None, rgb: tuple[int, int, int], visible: bool) -> None:
-        old = getattr(self, attribute)
-        if old is not None:
-            old.remove()
-            setattr(self, attribute, None)
-        if prepared is None:
-            return
-        segments = path_segments(prepared.path)
-        if len(segments) == 0:
-            return
-        handle = self._server.scene.add_line_segments(name, segments.astype(np.float32), rgb, thickness=0.015, visible=visible)
-        setattr(self, attribute, handle)
-
     # ---- panel ----------------------------------------------------------------------------------
     def _build_panel(self) -> None:
         gui = self._server.gui
@@ -313,7 +234,7 @@ class WebViewer:
         gui.add_markdown(f"**motionref** · `{name}` · {len(self.catalog)} motions{compare}")
         with gui.add_folder("Motions"):
             self._search = gui.add_text("Search", initial_value="", hint="Filter by name or status (ok, invalid, error, warning, pending)")
-            self._dropdown = gui.add_dropdown("Motion", options=(_NO_MATCH,), initial_value=_NO_MATCH)
+            self._dropdown = gui.add_dropdown("Motion", options=(_NO_MATCH,), initial_value=_NO_MATCH, hint="The motions matching the search (type here to narrow down); keys - and = pick the previous / next one")
             self._open = gui.add_text("Open", initial_value="", hint="Type a motion's exact name, or click its row below")
             self._counts = gui.add_markdown("")
             self._highlight = gui.add_html("")
@@ -324,7 +245,7 @@ class WebViewer:
             self._timeline = gui.add_html("", visible=self.checking)
             self._play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY, hint="Space")
             self._steps = gui.add_button_group("Step", ("Restart", "◀ Back", "Forward ▶"), hint="R , .")
-            self._speed = gui.add_slider("Speed", min=MIN_SPEED, max=MAX_SPEED, step=0.25, initial_value=1.0, hint="- =")
+            self._speed = gui.add_slider("Speed", min=MIN_SPEED, max=MAX_SPEED, step=0.25, initial_value=1.0, hint="[ ]")
             self._loop = gui.add_checkbox("Loop", initial_value=self.state.loop)
             self._follow_box = gui.add_checkbox("Follow camera", initial_value=self._follow)
         with gui.add_folder("Overlays"):
@@ -463,10 +384,7 @@ class WebViewer:
     def _set_flag(self, attribute: str, value: bool) -> None:
         with self._lock:
             setattr(self, attribute, bool(value))
-            if self._path is not None:
-                self._path.visible = self._show_path
-            if self._compare_path is not None:
-                self._compare_path.visible = self._show_path and self._show_compare
+            self.scene.set_path_visibility(self._show_path, self._show_compare)
             self._render(full=True)
 
     # ---- motion list ----------------------------------------------------------------------------
@@ -558,18 +476,11 @@ class WebViewer:
                 self.current = name
                 self.prepared = prepared
                 self.compare_prepared = compare
-                self._violating = frozenset()
-                for _body, handle, colour in self._robot.meshes:
-                    handle.color = colour
                 if prepared is None:
                     self.state.unload()
                 else:
                     self.state.load(prepared.frames, FPS)
-                self._robot.set_visible(prepared is not None)
-                self._compare_robot.set_visible(compare is not None and self._show_compare)
-                self._set_path("_path", "/overlays/path", prepared, PATH_RGB, self._show_path)
-                self._set_path("_compare_path", "/overlays/compare_path", compare, COMPARE_PATH_RGB,
-                               self._show_path and self._show_compare)
+                self.scene.show_motion(prepared, compare, self._show_path, self._show_compare)
                 frames = prepared.frames if prepared is not None else 0
                 self._slider.max = max(frames - 1, 1)
                 self._slider.disabled = frames <= 1
@@ -671,19 +582,11 @@ class WebViewer:
         prepared = self.prepared
         with server.atomic():
             if prepared is not None:
-                f = min(state.frame, prepared.frames - 1)
-                self._robot.pose(prepared.body_pos[f], prepared.body_quat[f])
-                self._draw_contacts(prepared, f)
-                self._draw_limits(prepared, f)
-                compare = self.compare_prepared
-                if compare is not None:
-                    self._compare_robot.set_visible(self._show_compare)
-                    c = min(state.frame, compare.frames - 1)
-                    self._compare_robot.pose(compare.body_pos[c], compare.body_quat[c])
-                self._follow_camera(prepared.body_pos[f, 0])
-            else:
-                for marker in self._contact_markers:
-                    marker.visible = False
+                self.scene.draw(prepared, state.frame, self.compare_prepared, contacts=self._show_contacts,
+                                limits=self._show_limits, show_compare=self._show_compare)
+                if self._follow and (full or time.monotonic() - self._followed_at >= FOLLOW_SECONDS):
+                    self._followed_at = time.monotonic()
+                    self.scene.follow(prepared.body_pos[min(state.frame, prepared.frames - 1), 0])
             if full or time.monotonic() - self._widgets_drawn_at >= WIDGET_SECONDS:
                 self._widgets_drawn_at = time.monotonic()
                 self._slider.value = state.frame
@@ -711,38 +614,12 @@ class WebViewer:
                 f"{state.time:.2f} s / {state.duration:.2f} s · {state.speed:g}x · {mode}"
                 + (" · loop" if state.loop else ""))
 
-    def _draw_contacts(self, prepared: PreparedMotion, frame: int) -> None:
-        feet = prepared.foot_positions(frame)
-        for side, marker in enumerate(self._contact_markers):
-            on = self._show_contacts and bool(prepared.contacts[frame, side])
-            if on:
-                marker.position = (float(feet[side, 0]), float(feet[side, 1]), 0.002)
-            if marker.visible != on:
-                marker.visible = on
-
-    def _draw_limits(self, prepared: PreparedMotion, frame: int) -> None:
-        violating = prepared.violating_bodies(frame) if self._show_limits else frozenset()
-        if violating == self._violating:
-            return
-        changed = violating ^ self._violating
-        for body, handle, colour in self._robot.meshes:
-            if body in changed:
-                handle.color = LIMIT_RGB if body in violating else colour
-        self._violating = violating
-
-    def _follow_camera(self, root: np.ndarray) -> None:
-        if not self._follow or time.monotonic() - self._followed_at < FOLLOW_SECONDS:
-            return
-        self._followed_at = time.monotonic()
-        target = np.array([root[0], root[1], LOOK_HEIGHT])
-        for client in self._server.get_clients().values():
-            camera = client.camera
-            offset = np.asarray(camera.position) - np.asarray(camera.look_at)
-            if np.linalg.norm(np.asarray(camera.look_at) - target) < 1e-3:
-                continue
-            with client.atomic():
-                camera.look_at = target
-                camera.position = target + offset
+    def _client_connected(self, client: Any) -> None:
+        """A new page: aim its camera at the robot."""
+        with self._lock:
+            prepared = self.prepared
+            root = None if prepared is None else prepared.body_pos[min(self.state.frame, prepared.frames - 1), 0]
+            self.scene.client_connected(client, root if self._follow else None)
 
     # ---- threads --------------------------------------------------------------------------------
     def _clock(self) -> None:

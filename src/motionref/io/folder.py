@@ -305,15 +305,26 @@ def save_dataset(
     *,
     force: bool = False,
     summary: bool = True,
+    workers: int | None = None,
 ) -> list[Path]:
-    """Write motions as folders of ``dataset`` (one atomic folder each) and ``motion_summary.txt``."""
+    """Write motions as folders of ``dataset`` (one atomic folder each) and ``motion_summary.txt``.
+
+    ``workers`` threads (default: one per CPU) format motions concurrently.
+    """
     root = Path(dataset)
     root.mkdir(parents=True, exist_ok=True)
-    written: list[Path] = []
-    entries: list[tuple[str, int, int, int]] = []
-    for motion in motions:
-        written.append(save_motion(motion, root / motion.name, precision, force=force))
-        entries.append((motion.name, motion.frames, motion.num_joints, motion.num_bodies))
+    motions = list(motions)
+    entries = [(m.name, m.frames, m.num_joints, m.num_bodies) for m in motions]
+    workers = workers or os.cpu_count() or 2
+
+    def _save(motion: Motion) -> Path:
+        return save_motion(motion, root / motion.name, precision, force=force)
+
+    if workers <= 1 or len(motions) < 2:
+        written = [_save(m) for m in motions]
+    else:
+        with ThreadPoolExecutor(max_workers=workers) as pool:  # numpy formatting releases the GIL
+            written = list(pool.map(_save, motions))
     if summary:
         write_file_atomically(root / SUMMARY_FILE, format_summary(entries).encode())
     return written

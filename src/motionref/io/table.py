@@ -94,22 +94,21 @@ def read_table(path: str | os.PathLike[str], data: bytes | None = None, limits: 
             data = path.read_bytes()
         elif len(data) > limits.max_file_bytes:
             raise ResourceLimitError(f"{path}: {len(data)} bytes is over the {limits.max_file_bytes}-byte limit")
-        lines = data.count(b"\n")
-        if lines > limits.max_frames + 1:
-            raise ResourceLimitError(f"{path}: {lines} lines is over the limit of {limits.max_frames} frames")
-        widest = max((len(x) for x in data.split(b"\n", 2)[:2]), default=0)
-        if data.count(b",") > (limits.max_row_values + 1) * (lines + 1) or widest > 40 * limits.max_row_values:
-            raise ResourceLimitError(f"{path}: rows wider than {limits.max_row_values} values")
+        newlines = data.count(b"\n")
+        if newlines > limits.max_frames + 1:
+            raise ResourceLimitError(f"{path}: {newlines} lines is over the limit of {limits.max_frames} frames")
+        # Rows wider than the limit are refused after splitting (fast path) or per line (exact
+        # path); memory stays proportional to the file either way.
     except ResourceLimitError as exc:
         return Table(path, [], None, ReaderView(0, 0), [Finding("resource_limit", path.name, None, None, str(exc))])
-    fast = _read_fast(path, data)
+    fast = _read_fast(path, data, newlines)
     if fast is not None and fast.values is not None and fast.values.shape[1] > limits.max_row_values:
         return Table(path, [], None, ReaderView(0, 0),
                      [Finding("resource_limit", path.name, None, None, f"rows wider than {limits.max_row_values} values")])
     return fast if fast is not None else _read_exact(path, data, limits)
 
 
-def _read_fast(path: Path, data: bytes) -> Table | None:
+def _read_fast(path: Path, data: bytes, newlines: int | None = None) -> Table | None:
     """Vectorized path for clean files (pyarrow compute kernels, GIL released).
 
     Returns None when the file needs the exact parser: blank lines, quotes, NUL bytes, ragged
@@ -133,7 +132,10 @@ def _read_fast(path: Path, data: bytes) -> Table | None:
         body = body[:-1]
     # Blank lines, quotes, NUL bytes, empty cells and text all fail the uniform-rows check or
     # the float cast below, and go to the exact parser.
-    rows = body.count(b"\n") + 1
+    if newlines is None:
+        newlines = data.count(b"\n")
+    # newlines of the body after dropping the header line and one final newline
+    rows = newlines - 1 - (1 if data.endswith(b"\n") else 0) + 1
     flat_text = body.replace(b"\n", b",")
     try:
         # zero-copy view of the bytes as one string; a non-UTF-8 byte fails the float cast
@@ -164,8 +166,6 @@ def _read_fast(path: Path, data: bytes) -> Table | None:
         # A zero may hide an underflow ("1e-400") that strtod drops: check large exponents.
         if any(len(e) >= 3 and int(e) >= _MAX_EXPONENT_SAFE for e in _EXPONENT.findall(body)):
             return None
-    if _line_count(data) - 1 != rows:
-        return None
     header = [c.strip(" \t\r") for c in header_cells]
     findings: list[Finding] = []
     if header and len(header) != values.shape[1]:

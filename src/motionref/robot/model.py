@@ -266,6 +266,27 @@ def _is_ancestor(model: mujoco.MjModel, ancestor: int, bodies: list[int]) -> boo
     return True
 
 
+def tree_distance(model: mujoco.MjModel, a: int, b: int) -> int:
+    """Number of parent links between bodies ``a`` and ``b`` of ``model``'s kinematic tree.
+
+    The path goes through their lowest common ancestor: 0 for the same body, 1 for a parent and
+    its child, 2 for siblings or a grandparent and its grandchild.
+    """
+
+    def chain(x: int) -> list[int]:
+        out = [x]
+        while x != 0:
+            x = int(model.body_parentid[x])
+            out.append(x)
+        return out
+
+    ca, cb = chain(a), chain(b)
+    common = set(ca) & set(cb)
+    da = next(i for i, x in enumerate(ca) if x in common)
+    db = next(i for i, x in enumerate(cb) if x in common)
+    return da + db
+
+
 @lru_cache(maxsize=1)
 def bundled_model() -> mujoco.MjModel:
     """The bundled model, compiled once (do not modify it; call `load_model()` for a copy)."""

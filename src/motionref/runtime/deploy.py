@@ -382,14 +382,10 @@ def _load_all(
     encoder: str | os.PathLike[str] | None,
     obs_config: str | os.PathLike[str],
 ) -> tuple[list[Motion], TrackingPolicy]:
-    if motions is None:
-        from motionref.io import load_dataset
+    from motionref.runtime.play import load_motions
 
-        motions = load_dataset(dataset_path)  # type: ignore[arg-type]
-    if not motions:
-        raise ValueError(f"{dataset_path}: no motions")
-    policy = TrackingPolicy(list(motions), obs_config, decoder, encoder)
-    return list(motions), policy
+    all_motions = load_motions(dataset_path, motions)
+    return all_motions, TrackingPolicy(all_motions, obs_config, decoder, encoder)
 
 
 def deploy(
@@ -418,6 +414,7 @@ def deploy(
     Returns 0 done, 2 bad arguments or inputs, 130 interrupted.
     """
     from motionref.runtime.observations import ObservationDataError, UnknownObservationError
+    from motionref.runtime.play import open_debug_publisher, usage_error
     from motionref.runtime.policy import PolicyInputError, PolicyModelError
     from motionref.runtime.policy_config import PolicyConfigError
     from motionref.runtime.states_csv import StatesFormatError, read_states
@@ -437,8 +434,7 @@ def deploy(
         rows = read_states(replay_states) if replay_states is not None else None
         all_motions, policy = _load_all(dataset_path, motions, decoder, encoder, obs_config)
     except input_errors as exc:
-        out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
-        return EXIT_USAGE
+        return usage_error(out, exc)
 
     deploy_log = DeployLog() if log is not None else None
     publisher = None
@@ -448,15 +444,10 @@ def deploy(
     ticks = 0
     try:
         if zmq_out is not None:
-            import zmq
-
-            from motionref.runtime.stream import DebugPublisher
-
             try:
-                publisher = DebugPublisher(zmq_out)
-            except (zmq.ZMQError, ValueError) as exc:
-                out.print(f"[red]error:[/red] --zmq-out {zmq_out}: {exc}", markup=True, highlight=False)
-                return EXIT_USAGE
+                publisher = open_debug_publisher(zmq_out)
+            except ValueError as exc:
+                return usage_error(out, exc)
         if record:
             from motionref.runtime.sim_recorder import SimRecorder
 
@@ -467,14 +458,12 @@ def deploy(
             try:
                 ticks = run_replay(runtime, rows)
             except input_errors as exc:
-                out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
-                return EXIT_USAGE
+                return usage_error(out, exc)
         else:
             try:
                 code, ticks = _run_sim(runtime, harness, model_path, viewer, seconds, realtime, out)
             except input_errors as exc:
-                out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
-                return EXIT_USAGE
+                return usage_error(out, exc)
     finally:
         if publisher is not None:
             publisher.close()

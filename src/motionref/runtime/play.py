@@ -19,9 +19,9 @@ import select
 import sys
 import time
 import warnings
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 from rich.console import Console
@@ -41,8 +41,12 @@ from motionref.runtime.session import (
     SessionFormatError,
     SessionRow,
     SessionWriter,
+    open_session_writer,
     read_session,
 )
+
+if TYPE_CHECKING:
+    from motionref.runtime.stream import DebugPublisher
 
 RATE_HZ = 50.0
 """The stack's control rate (Hz)."""
@@ -310,6 +314,41 @@ def run_realtime(
     status_every: int = 5,
 ) -> None:
     """Tick ``runtime`` at the pacer's rate until O is pressed or ``max_ticks`` ticks ran."""
+
+    def step(keys: str) -> TickState | None:
+        return runtime.step(keys, base_quat)
+
+    def show_status(state: TickState, note: str) -> None:
+        if on_status is not None:
+            on_status(status_text(runtime.player, state, note))
+
+    run_paced_ticks(
+        step,
+        read_keys,
+        pacer=pacer,
+        max_ticks=max_ticks,
+        on_status=show_status if on_status is not None else None,
+        status_every=status_every,
+    )
+
+
+def run_paced_ticks(
+    step: Callable[[str], TickState | None],
+    read_keys: Callable[[], str],
+    *,
+    pacer: Pacer,
+    max_ticks: int | None = None,
+    on_status: Callable[[TickState, str], None] | None = None,
+    status_every: int = 5,
+    after_tick: Callable[[], bool] | None = None,
+) -> None:
+    """The real-time loop core: each pacer tick, ``step(read_keys())``.
+
+    Stops when ``step`` returns None (O pressed), after ``max_ticks`` ticks, or when
+    ``after_tick`` (called after every tick) returns False; a Ctrl-C read as a character raises
+    KeyboardInterrupt. Warnings raised meanwhile are caught: the last one is the note passed
+    with the tick's state to ``on_status`` every ``status_every`` ticks.
+    """
     pacer.start()
     ticks = 0
     note = ""
@@ -322,30 +361,55 @@ def run_realtime(
             keys = read_keys()
             if "\x03" in keys:  # Ctrl-C delivered as a character
                 raise KeyboardInterrupt
-            state = runtime.step(keys, base_quat)
+            state = step(keys)
             if state is None:
                 break
             ticks += 1
+            if after_tick is not None and not after_tick():
+                break
             if caught:
                 note = str(caught[-1].message)
                 caught.clear()
             if on_status is not None and ticks % status_every == 0:
-                on_status(status_text(runtime.player, state, note))
+                on_status(state, note)
 
 
-def _load(dataset_path: str | os.PathLike[str]) -> list[Motion]:
-    from motionref.io import load_dataset
+def usage_error(out: Console, error: object) -> int:
+    """Print ``error: <error>`` (bad arguments or inputs) on ``out``; returns `EXIT_USAGE`."""
+    out.print(f"[red]error:[/red] {error}", markup=True, highlight=False)
+    return EXIT_USAGE
 
-    return load_dataset(dataset_path)
+
+def load_motions(
+    dataset_path: str | os.PathLike[str] | None, motions: Sequence[Motion] | None = None
+) -> list[Motion]:
+    """The motions to play: ``motions`` when given, else the dataset at ``dataset_path``.
+
+    Raises ValueError when there is no motion (and what `motionref.io.load_dataset` raises).
+    """
+    if motions is None:
+        from motionref.io import load_dataset
+
+        motions = load_dataset(dataset_path)  # type: ignore[arg-type]
+    if not motions:
+        raise ValueError(f"{dataset_path}: no motions to play")
+    return list(motions)
 
 
-@contextlib.contextmanager
-def _maybe_open(path: str | os.PathLike[str] | None) -> Iterator[TextIO | None]:
-    if path is None:
-        yield None
-        return
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        yield fh
+def open_debug_publisher(address: str) -> DebugPublisher:
+    """A ``g1_debug`` publisher bound on ``address`` (the ``--zmq-out`` option).
+
+    Raises ValueError ``"--zmq-out ADDRESS: reason"`` when the address is malformed or cannot
+    be bound.
+    """
+    import zmq
+
+    from motionref.runtime.stream import DebugPublisher
+
+    try:
+        return DebugPublisher(address)
+    except (zmq.ZMQError, ValueError) as exc:
+        raise ValueError(f"--zmq-out {address}: {exc}") from exc
 
 
 def play(
@@ -393,18 +457,14 @@ def play(
         names = parse_observation_names(observations)
         quat = parse_base_quat(base_quat)
         rows = read_session(playback_input) if playback_input is not None else None
-        if motions is None:
-            motions = _load(dataset_path)
-        if not motions:
-            raise ValueError(f"{dataset_path}: no motions to play")
+        motions = load_motions(dataset_path, motions)
         if rows is None and not sys.stdin.isatty():
             raise ValueError("interactive play needs a terminal on stdin (or use --playback-input FILE)")
         computer = ObservationComputer(motions, names)
         computer.check()  # every motion has the data the terms need
         log = ObservationLog(computer.dimensions) if log_observations else None
     except (UnknownObservationError, ObservationDataError, SessionFormatError, ValueError, OSError) as exc:
-        out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
-        return EXIT_USAGE
+        return usage_error(out, exc)
 
     publisher = None
     code = EXIT_OK
@@ -413,18 +473,12 @@ def play(
     recorder = Recorder(record_dir) if record else None
     try:
         if zmq_out is not None:
-            import zmq
-
-            from motionref.runtime.stream import DebugPublisher
-
             try:
-                publisher = DebugPublisher(zmq_out)
-            except (zmq.ZMQError, ValueError) as exc:
-                out.print(f"[red]error:[/red] --zmq-out {zmq_out}: {exc}", markup=True, highlight=False)
-                return EXIT_USAGE
+                publisher = open_debug_publisher(zmq_out)
+            except ValueError as exc:
+                return usage_error(out, exc)
             out.print(f"publishing g1_debug on {publisher.endpoint}", highlight=False)
-        with _maybe_open(record_input) as fh:
-            writer = SessionWriter(fh) if fh is not None else None
+        with open_session_writer(record_input) as writer:
             runtime = PlaybackRuntime(
                 motions, names, publisher=publisher, recorder=recorder, input_writer=writer, log=log
             )

@@ -133,7 +133,7 @@ class Recorder:
         if take is None or not take.frames:
             return None
         motion = take_motion(take.motion, take.frames, bodies=self.bodies)
-        folder = _unique(take_folder(self.base_dir, take.motion.name, take.started))
+        folder = unique_folder(take_folder(self.base_dir, take.motion.name, take.started))
         save_recorded_motion(motion, folder, precision=self.precision)
         self.saved.append(folder)
         return folder
@@ -150,8 +150,11 @@ class Recorder:
         self.close()
 
 
-def _unique(folder: Path) -> Path:
-    """``folder``, or ``folder_2``, ``folder_3``... if it exists (two takes in one second)."""
+def unique_folder(folder: Path) -> Path:
+    """``folder``, or ``folder_2``, ``folder_3``... if it exists (two takes in one second).
+
+    The first of these names that does not exist yet; nothing is created.
+    """
     if not folder.exists():
         return folder
     n = 2

@@ -13,11 +13,12 @@ a session through a `Player` and gathers the state and observation terms of ever
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -126,6 +127,19 @@ class SessionWriter:
         self.rows_written += 1
         if self._flush_every and self.rows_written % self._flush_every == 0:
             self._fh.flush()
+
+
+@contextlib.contextmanager
+def open_session_writer(path: str | os.PathLike[str] | None) -> Iterator[SessionWriter | None]:
+    """A `SessionWriter` on a new session CSV at ``path`` (``--record-input``), closed on exit.
+
+    Yields None when ``path`` is None (no input to record).
+    """
+    if path is None:
+        yield None
+        return
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        yield SessionWriter(fh)
 
 
 def run_session(

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from motionref.robot import g1
+from motionref.robot.model import tree_distance
 
 ROBOT_BIT = 1 << 3
 """contype / conaffinity bit the probe gives the robot geoms (robot-robot only)."""
@@ -87,7 +88,7 @@ class ContactMonitor:
         ignored: set[tuple[int, int]] = set()
         for a in self.robot:
             for b in self.robot:
-                if a < b and _tree_distance(pm, a, b) <= 2:
+                if a < b and tree_distance(pm, a, b) <= 2:
                     ignored.add((a, b))
         # pairs already touching in the rest poses are structural, not collisions
         for qpos in _rest_poses(pm):
@@ -152,23 +153,6 @@ def _subtree(model: mujoco.MjModel, root: int) -> set[int]:
         if x == root:
             bodies.add(b)
     return bodies
-
-
-def _tree_distance(model: mujoco.MjModel, a: int, b: int) -> int:
-    """Number of parent links between bodies a and b in the kinematic tree."""
-
-    def chain(x: int) -> list[int]:
-        out = [x]
-        while x != 0:
-            x = int(model.body_parentid[x])
-            out.append(x)
-        return out
-
-    ca, cb = chain(a), chain(b)
-    common = set(ca) & set(cb)
-    da = next(i for i, x in enumerate(ca) if x in common)
-    db = next(i for i, x in enumerate(cb) if x in common)
-    return da + db
 
 
 def _rest_poses(model: mujoco.MjModel) -> list[np.ndarray]:

@@ -21,18 +21,31 @@ import contextlib
 import os
 import sys
 import time
-import warnings
-from collections.abc import Callable, Iterator, Sequence
-from typing import TextIO
+from collections.abc import Callable, Sequence
 
 from rich.console import Console
 from rich.text import Text
 
 from motionref.motion import Motion
 from motionref.runtime import _fastquat as fq
-from motionref.runtime.play import HELP_KEYS, Pacer, RawKeyboard, status_text
+from motionref.runtime.play import (
+    HELP_KEYS,
+    Pacer,
+    RawKeyboard,
+    load_motions,
+    open_debug_publisher,
+    run_paced_ticks,
+    status_text,
+    usage_error,
+)
 from motionref.runtime.player import KEYS, Player, TickState
-from motionref.runtime.session import SessionFormatError, SessionRow, SessionWriter, read_session
+from motionref.runtime.session import (
+    SessionFormatError,
+    SessionRow,
+    SessionWriter,
+    open_session_writer,
+    read_session,
+)
 from motionref.runtime.sim import FEEDFORWARDS, HARNESSES, Harness, Simulator
 from motionref.runtime.sim_recorder import SimRecorder
 from motionref.runtime.sim_trace import (
@@ -146,32 +159,31 @@ def run_realtime_sim(
     status_every: int = 5,
 ) -> None:
     """Tick at the pacer's rate until O (or ``max_ticks``, or the viewer window closes)."""
-    pacer.start()
-    ticks = 0
-    note = ""
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            while max_ticks is None or ticks < max_ticks:
-                pacer.wait()
-                keys = read_keys() + (viewer.read() if viewer is not None else "")
-                if "\x03" in keys:
-                    raise KeyboardInterrupt
-                state = runtime.step(keys)
-                if state is None:
-                    break
-                ticks += 1
-                if viewer is not None:
-                    if viewer.error is None and not viewer.active:
-                        break  # the window was closed
-                    viewer.sync()
-                if caught:
-                    note = str(caught[-1].message)
-                    caught.clear()
-                if on_status is not None and ticks % status_every == 0:
-                    on_status(_status(runtime, state, note))
-    finally:
-        pacer.stop()
+
+    def read_all_keys() -> str:
+        return read_keys() + (viewer.read() if viewer is not None else "")
+
+    def sync_viewer() -> bool:
+        if viewer is None:
+            return True
+        if viewer.error is None and not viewer.active:
+            return False  # the window was closed
+        viewer.sync()
+        return True
+
+    def show_status(state: TickState, note: str) -> None:
+        if on_status is not None:
+            on_status(_status(runtime, state, note))
+
+    run_paced_ticks(
+        runtime.step,
+        read_all_keys,
+        pacer=pacer,
+        max_ticks=max_ticks,
+        on_status=show_status if on_status is not None else None,
+        status_every=status_every,
+        after_tick=sync_viewer,
+    )
 
 
 def play_sim(
@@ -201,12 +213,7 @@ def play_sim(
         if feedforward not in FEEDFORWARDS:
             raise ValueError(f"--feedforward must be one of {', '.join(FEEDFORWARDS)}, got {feedforward!r}")
         rows = read_session(playback_input) if playback_input is not None else None
-        if motions is None:
-            from motionref.io import load_dataset
-
-            motions = load_dataset(dataset_path)
-        if not motions:
-            raise ValueError(f"{dataset_path}: no motions to play")
+        motions = load_motions(dataset_path, motions)
         sim = Simulator(model_path=model_path, harness=harness, feedforward=feedforward)  # type: ignore[arg-type]
         if harness == "reference" and any(m.root_pos is None or m.root_quat is None for m in motions):
             raise ValueError("--harness reference needs every motion's root pose (body_pos, body_quat)")
@@ -215,8 +222,7 @@ def play_sim(
             window.close()
             raise ValueError("interactive play needs a terminal on stdin or a viewer (or use --playback-input FILE)")
     except (SessionFormatError, ValueError, OSError) as exc:
-        out.print(f"[red]error:[/red] {exc}", markup=True, highlight=False)
-        return EXIT_USAGE
+        return usage_error(out, exc)
     if window.error:
         out.print(window.error, highlight=False)
     for note in sim.notes:
@@ -228,18 +234,12 @@ def play_sim(
     t0 = time.perf_counter()
     try:
         if zmq_out is not None:
-            import zmq
-
-            from motionref.runtime.stream import DebugPublisher
-
             try:
-                publisher = DebugPublisher(zmq_out)
-            except (zmq.ZMQError, ValueError) as exc:
-                out.print(f"[red]error:[/red] --zmq-out {zmq_out}: {exc}", markup=True, highlight=False)
-                return EXIT_USAGE
+                publisher = open_debug_publisher(zmq_out)
+            except ValueError as exc:
+                return usage_error(out, exc)
             out.print(f"publishing g1_debug on {publisher.endpoint}", highlight=False)
-        with _maybe_open(record_input) as fh:
-            writer = SessionWriter(fh) if fh is not None else None
+        with open_session_writer(record_input) as writer:
             runtime = SimPlayback(motions, sim, publisher=publisher, recorder=recorder, input_writer=writer)
             if rows is not None:
                 for row in rows:
@@ -263,15 +263,6 @@ def play_sim(
     if record_input is not None:
         out.print(f"input recorded to {record_input}", highlight=False)
     return code
-
-
-@contextlib.contextmanager
-def _maybe_open(path: str | os.PathLike[str] | None) -> Iterator[TextIO | None]:
-    if path is None:
-        yield None
-        return
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        yield fh
 
 
 def _interactive(runtime: SimPlayback, window: Viewer, pacer: Pacer, max_ticks: int | None, out: Console) -> int:

@@ -20,7 +20,7 @@ import numpy as np
 
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
-from motionref.runtime.recorder import save_recorded_motion, take_folder
+from motionref.runtime.recorder import save_recorded_motion, take_folder, unique_folder
 from motionref.runtime.sim import Feedforward, Harness, Simulator
 from motionref.runtime.sim_contacts import ContactMonitor
 from motionref.runtime.sim_report import MotionSimReport, analyze
@@ -130,16 +130,6 @@ def trace_motion(trace: SimTrace, source: Motion, info: dict | None = None) -> M
     )
     motion.joint_vel = np.ascontiguousarray(g1.mujoco_to_isaaclab(a["dq"]))
     return motion
-
-
-def unique_folder(folder: Path) -> Path:
-    """``folder`` or ``folder_2``, ``folder_3``... (two takes in the same second)."""
-    if not folder.exists():
-        return folder
-    n = 2
-    while (candidate := folder.with_name(f"{folder.name}_{n}")).exists():
-        n += 1
-    return candidate
 
 
 def record_trace(

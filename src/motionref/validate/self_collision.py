@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from motionref.robot import g1
-from motionref.robot.model import BUNDLED_MODEL_PATH
+from motionref.robot.model import BUNDLED_MODEL_PATH, tree_distance
 from motionref.validate.check_findings import CheckFinding, frame_segments, frames_phrase
 
 EXCLUDED_TREE_HOPS = 2
@@ -30,19 +30,6 @@ class CollisionResult:
 
     frames: int
     depth: dict[tuple[str, str], np.ndarray] = field(default_factory=dict)
-
-
-def _tree_distance(model: mujoco.MjModel, a: int, b: int) -> int:
-    def chain(x: int) -> list[int]:
-        out = [x]
-        while x != 0:
-            x = int(model.body_parentid[x])
-            out.append(x)
-        return out
-
-    ca, cb = chain(a), chain(b)
-    common = set(ca) & set(cb)
-    return min(ca.index(c) + cb.index(c) for c in common)
 
 
 class SelfCollisionChecker:
@@ -64,7 +51,7 @@ class SelfCollisionChecker:
         # design), then let MuJoCo skip them altogether (<exclude> pairs)
         nb = self.model.nbody
         ignored = {(a, b) for a in range(1, nb) for b in range(a + 1, nb)
-                   if _tree_distance(self.model, a, b) <= EXCLUDED_TREE_HOPS}
+                   if tree_distance(self.model, a, b) <= EXCLUDED_TREE_HOPS}
         stand = self._contacts(np.array([[0.0, 0.0, g1.STANDING_PELVIS_HEIGHT]]),
                                np.array([[1.0, 0.0, 0.0, 0.0]]), g1.DEFAULT_JOINT_POS_ISAACLAB[None], 0)
         ignored |= {(a, b) for a, b, _ in stand}

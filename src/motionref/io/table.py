@@ -69,13 +69,6 @@ _MAX_EXPONENT_SAFE = 300
 _EXPONENT = re.compile(rb"[eE][+-]?0*([0-9]+)")
 
 
-def _line_count(data: bytes) -> int:
-    """Number of lines ``std::getline`` yields (a final unterminated line counts)."""
-    if not data:
-        return 0
-    return data.count(b"\n") + (0 if data.endswith(b"\n") else 1)
-
-
 def _looks_like_data(header_cells: list[str]) -> bool:
     cells = [c for c in header_cells if c.strip(" \t\r") != ""]
     return bool(cells) and all(strict_number(c)[1] is None for c in cells)
@@ -134,8 +127,8 @@ def _read_fast(path: Path, data: bytes, newlines: int | None = None) -> Table | 
     # the float cast below, and go to the exact parser.
     if newlines is None:
         newlines = data.count(b"\n")
-    # newlines of the body after dropping the header line and one final newline
-    rows = newlines - 1 - (1 if data.endswith(b"\n") else 0) + 1
+    # one row per line after the header; a final newline ends the last row, it adds none
+    rows = newlines - (1 if data.endswith(b"\n") else 0)
     flat_text = body.replace(b"\n", b",")
     try:
         # zero-copy view of the bytes as one string; a non-UTF-8 byte fails the float cast

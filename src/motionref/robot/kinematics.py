@@ -453,6 +453,16 @@ def finite_difference(values: np.ndarray, fps: float = FPS) -> np.ndarray:
     return _filtered_blocks(_difference_fn(values, fps), values.shape[0], out, False, _KERNEL)
 
 
+def _differentiate(values: np.ndarray, method: VelocityMethod, fps: float) -> np.ndarray:
+    """Per-frame rates of ``values`` along axis 0: differences, then the Gaussian if filtered."""
+    _check_method(method)
+    values = np.ascontiguousarray(values, dtype=np.float64)  # the block filter assumes C order
+    out = np.empty_like(values)
+    if values.shape[0] == 0:
+        return out
+    return _filtered_blocks(_difference_fn(values, fps), values.shape[0], out, method == "filtered", _KERNEL)
+
+
 def linear_velocity(
     body_pos: np.ndarray, method: VelocityMethod = "filtered", fps: float = FPS
 ) -> np.ndarray:
@@ -461,14 +471,7 @@ def linear_velocity(
     Central differences inside, one-frame differences at the ends (`finite_difference`), then
     for ``method="filtered"`` the stack's Gaussian (sigma 2 frames, radius 8, ends clamped).
     """
-    _check_method(method)
-    body_pos = np.ascontiguousarray(body_pos, dtype=np.float64)  # the block filter assumes C order
-    out = np.empty_like(body_pos)
-    if body_pos.shape[0] == 0:
-        return out
-    return _filtered_blocks(
-        _difference_fn(body_pos, fps), body_pos.shape[0], out, method == "filtered", _KERNEL
-    )
+    return _differentiate(body_pos, method, fps)
 
 
 def angular_velocity(
@@ -513,14 +516,7 @@ def joint_velocities(
     joint_pos: np.ndarray, method: VelocityMethod = "filtered", fps: float = FPS
 ) -> np.ndarray:
     """(T, J) joint velocities (rad/s) from (T, J) joint angles (rad), as `linear_velocity`."""
-    _check_method(method)
-    joint_pos = np.ascontiguousarray(joint_pos, dtype=np.float64)  # the block filter assumes C order
-    out = np.empty_like(joint_pos)
-    if joint_pos.shape[0] == 0:
-        return out
-    return _filtered_blocks(
-        _difference_fn(joint_pos, fps), joint_pos.shape[0], out, method == "filtered", _KERNEL
-    )
+    return _differentiate(joint_pos, method, fps)
 
 
 # ---- resampling --------------------------------------------------------------------------------

@@ -23,7 +23,7 @@ from motionref.io import load_dataset, save_dataset
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
-from motionref.runtime.simulate import SimOptions, run_one, simulate_dataset
+from motionref.sim.simulate import SimOptions, run_one, simulate_dataset
 
 
 def wave(seconds: float, name: str = "wave", phase: float = 0.0) -> Motion:

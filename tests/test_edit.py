@@ -389,7 +389,8 @@ def test_cli_edit_dataset(folders):
         (["mirror", "{d}", "{d}/o"], "--dataset"),
         (["concat", "{d}/squat", "{d}/o", "{d}/noroot"], "no root pose"),
         (["speed", "{d}/squat", "{d}/o", "--factor", "-2"], "factor"),
-        (["trim", "{d}/squat", "{d}/wave"], "already exists"),
+        (["trim", "{d}/squat", "{d}/wave", "--start", "1"], "already exists"),
+        (["trim", "{d}/squat", "{d}/o"], "nothing to trim"),
         (["trim", "{d}/squat", "{d}/o", "--start", "1", "--end-s", "2"], "not both"),
     ],
 )

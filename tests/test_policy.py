@@ -316,8 +316,8 @@ def test_deploy_sim_runs_the_fixture_models_10_s_headless(tmp_path):
 @needs_shared
 def test_deploy_sim_band_hangs_and_stops_on_fast_joints(tmp_path):
     from motionref.io import load_dataset
-    from motionref.runtime.deploy import DeployRuntime, SimDeploy
-    from motionref.runtime.sim import Simulator
+    from motionref.sim.deploy import DeployRuntime, SimDeploy
+    from motionref.sim.simulator import Simulator
 
     motions = load_dataset(DATASET)
     policy = TrackingPolicy(motions, POLICY / "observation_config.yaml", POLICY / "decoder.onnx",

@@ -15,7 +15,7 @@ from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
 from motionref.robot.model import load_model
 from motionref.runtime.session import SessionRow, write_session
-from motionref.runtime.sim import (
+from motionref.sim.simulator import (
     PHYSICS_DT,
     SUBSTEPS,
     Simulator,
@@ -23,9 +23,9 @@ from motionref.runtime.sim import (
     rotation_vector,
     tilt_angle,
 )
-from motionref.runtime.sim_play import play_sim
-from motionref.runtime.sim_report import runs
-from motionref.runtime.simulate import SimOptions, record_trace, run_one, simulate_dataset
+from motionref.sim.play import play_sim
+from motionref.sim.report import runs
+from motionref.sim.simulate import SimOptions, record_trace, run_one, simulate_dataset
 from motionref.validate import validate
 from tests.conftest import shared_path
 
@@ -288,7 +288,7 @@ def test_play_sim_publishes_measured_state():
     import threading
     import time
 
-    from motionref.runtime.sim_play import SimPlayback
+    from motionref.sim.play import SimPlayback
     from motionref.runtime.stream import DebugPublisher, decode_message
 
     sub = zmq.Context.instance().socket(zmq.SUB)

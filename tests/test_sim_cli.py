@@ -105,8 +105,8 @@ def test_play_sim_without_terminal_or_session_is_exit_2(dataset, monkeypatch):
 
 
 def test_viewer_is_headless_without_a_display(monkeypatch):
-    from motionref.runtime.sim import Simulator
-    from motionref.runtime.sim_viewer import Viewer, has_display
+    from motionref.sim.simulator import Simulator
+    from motionref.sim.viewer import Viewer, has_display
 
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)

@@ -10,7 +10,7 @@ import motionref
 from motionref.cli import app
 from motionref.robot import g1
 from motionref.robot.model import bundled_model
-from motionref.runtime import SimulationRecorder
+from motionref.sim import SimulationRecorder
 
 runner = CliRunner()
 

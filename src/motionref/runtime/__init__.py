@@ -1,6 +1,7 @@
 """Playback runtime: the deployment stack's keyboard playback state machine, its motion
-observation terms, session files, the ``g1_debug`` ZMQ stream, the take recorder and the
-interactive ``motionref play`` loop.
+observation terms, the tracking policy, session files, the ``g1_debug`` ZMQ stream, the take
+recorder and the interactive ``motionref play`` loop. The MuJoCo simulation (and sim2sim with a
+policy) lives in `motionref.sim`, which builds on this package; nothing here imports it.
 
 ``stream`` (pyzmq, msgpack) and ``play`` (terminal, rich) are imported on use, not here.
 """
@@ -27,7 +28,6 @@ from motionref.runtime.session import (
     run_session,
     write_session,
 )
-from motionref.runtime.sim_sampler import SimulationRecorder
 
 __all__ = [
     "HEADING_STEP",
@@ -39,7 +39,6 @@ __all__ = [
     "ObservationSpec",
     "Player",
     "Recorder",
-    "SimulationRecorder",
     "SessionFormatError",
     "SessionRow",
     "TickState",

@@ -4,15 +4,26 @@ The reader checks files in a fixed order and skips the motion at the first faili
 frame counts come from line counts (blank lines included, header always skipped) and its value
 counts from lenient cell parsing, so the verdict and the shapes it reports can differ from what a
 strict parser sees. This module only answers "would the stack load it, and with which shapes".
+
+Two inputs make the reader throw an exception nothing catches, so the deployment program aborts
+while loading and *no* motion of the dataset loads: a metadata body index beyond ``int`` range
+(``std::stoi`` throws ``std::out_of_range``) and a 0-byte 3-D CSV that sets the frame count to -1
+(``resize(size_t(-1))`` throws ``std::length_error``). `reader_verdict` reports such a motion with
+a ``reader_abort`` reason (`ReaderVerdict.aborts`); `dataset_verdicts` then turns every other
+motion of the dataset into "not loaded" (``dataset_aborted``), as the stack would.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from motionref.findings import Finding
 from motionref.io.folder import FolderScan
 from motionref.io.table import ReaderView
+
+ABORT_CODE = "reader_abort"  #: the motion aborts the whole C++ program
+DATASET_ABORTED_CODE = "dataset_aborted"  #: not loaded because another motion aborts the program
 
 
 @dataclass
@@ -29,11 +40,29 @@ class ReaderVerdict:
     body_part_indexes: list[int] = field(default_factory=list)
     reason: Finding | None = None
     warnings: list[Finding] = field(default_factory=list)
+    #: the uncaught C++ exception when this motion aborts the reader (e.g. ``std::length_error``)
+    abort_exception: str | None = None
+    #: for a motion not loaded only because another motion aborts the reader: its own verdict
+    standalone: ReaderVerdict | None = None
+
+    @property
+    def aborts(self) -> bool:
+        """True when loading this motion aborts the whole C++ program (so the dataset loads nothing)."""
+        return self.abort_exception is not None
+
 
 
 class _Skip(Exception):
     def __init__(self, code: str, file: str | None, message: str):
         self.finding = Finding(code, file, None, None, f"the C++ reader skips this motion: {message}")
+
+
+class _Abort(Exception):
+    def __init__(self, file: str | None, line: int | None, exception: str, message: str):
+        self.exception = exception
+        self.finding = Finding(ABORT_CODE, file, line, None,
+                               f"{message}; nothing catches it: the C++ program aborts, so no motion of "
+                               "this dataset loads")
 
 
 def _view(scan: FolderScan, filename: str) -> ReaderView | None:
@@ -64,21 +93,51 @@ def _csv3d(view: ReaderView, coords: int) -> tuple[int, int]:
 def reader_verdict(scan: FolderScan) -> ReaderVerdict:
     """Predict the C++ reader's verdict and shapes for one motion folder."""
     indexes = list(scan.metadata.reader_indexes) if scan.metadata is not None else []
-    if scan.metadata is not None and scan.metadata.reader_aborts:
-        return ReaderVerdict(
-            False,
-            reason=Finding("reader_abort", "metadata.txt", scan.metadata.index_line, None,
-                           "a body index is beyond int range: std::stoi throws and the C++ program aborts"),
-        )
     try:
+        if scan.metadata is not None and scan.metadata.reader_aborts:
+            raise _Abort("metadata.txt", scan.metadata.index_line, "std::out_of_range",
+                         "a body part index does not fit an int: std::stoi throws std::out_of_range")
         return _verdict(scan, indexes)
     except _Skip as skip:
         return ReaderVerdict(False, reason=skip.finding)
+    except _Abort as abort:
+        return ReaderVerdict(False, reason=abort.finding, abort_exception=abort.exception)
+
+
+def dataset_verdicts(verdicts: Mapping[str, ReaderVerdict]) -> dict[str, ReaderVerdict]:
+    """The reader's verdicts for a whole dataset, from each motion's own `reader_verdict`.
+
+    When any motion aborts the reader, the program terminates while loading: the aborting
+    motions keep their ``reader_abort`` reason and every other motion becomes not loaded, with a
+    ``dataset_aborted`` reason naming the aborting motion(s) (its own verdict kept in
+    ``standalone``). Otherwise the verdicts are returned unchanged. Pure: the inputs are not modified.
+    """
+    aborting = [name for name, v in verdicts.items() if v.aborts]
+    if not aborting:
+        return dict(verdicts)
+    causes = ", ".join(f"'{name}' ({_where(verdicts[name])})" for name in aborting)
+    plural = "s" if len(aborting) > 1 else ""
+    out: dict[str, ReaderVerdict] = {}
+    for name, v in verdicts.items():
+        if v.aborts:
+            out[name] = v
+            continue
+        reason = Finding(DATASET_ABORTED_CODE, None, None, None,
+                         f"not loaded: the C++ reader aborts the whole program on motion{plural} {causes}, "
+                         "so no motion of this dataset loads")
+        out[name] = ReaderVerdict(False, reason=reason, standalone=v)
+    return out
+
+
+def _where(verdict: ReaderVerdict) -> str:
+    where = verdict.reason.where() if verdict.reason is not None else ""
+    return ": ".join(p for p in (where, verdict.abort_exception) if p)
 
 
 def _verdict(scan: FolderScan, indexes: list[int]) -> ReaderVerdict:
     missing: list[str] = []
     frames = 0
+    source: str | None = None  # the file that set the frame count (for the -1 abort)
     joints_pos = joints_vel = 0
 
     for filename in ("joint_pos.csv", "joint_vel.csv"):
@@ -107,6 +166,7 @@ def _verdict(scan: FolderScan, indexes: list[int]) -> ReaderVerdict:
         missing.append("body_pos.csv")
     elif frames == 0:
         frames, body_entries = _csv3d(view, 3)
+        source = "body_pos.csv"
     else:
         body_frames, body_entries = _csv3d(view, 3)
         if frames != body_frames:
@@ -121,7 +181,7 @@ def _verdict(scan: FolderScan, indexes: list[int]) -> ReaderVerdict:
     else:
         quat_frames, quat_entries = _csv3d(view, 4)
         if frames == 0:
-            frames = quat_frames
+            frames, source = quat_frames, "body_quat.csv"
         elif frames != quat_frames:
             raise _Skip("frame_count_mismatch", "body_quat.csv",
                         f"frame count mismatch in body_quat.csv (expected {frames}, got {quat_frames})")
@@ -152,12 +212,20 @@ def _verdict(scan: FolderScan, indexes: list[int]) -> ReaderVerdict:
             raise _Skip("frame_count_mismatch", filename,
                         f"frame count mismatch in {filename} (expected {frames}, got {smpl_frames})")
         if frames == 0:
-            frames = smpl_frames
+            frames, source = smpl_frames, filename
         if smpl_frames > 0:
             smpl_counts[filename] = smpl_entries // smpl_frames
 
     if frames == 0:
         raise _Skip("no_valid_data", None, "no valid data (no file with frames)")
+    if frames < 0:
+        # only a file with no line at all gives -1 (a 0-byte file, or a directory): the checks
+        # above let it through, the frame count becomes -1 and the per-frame buffer resize throws
+        table = scan.tables.get(source) if source is not None else None
+        empty = table is not None and any(f.code == "empty_file" for f in table.findings)
+        what = "is empty (0 bytes, not even a header line)" if empty else "yields no line at all"
+        raise _Abort(source, None, "std::length_error",
+                     f"{source} {what}: the reader counts -1 frames and resize(size_t(-1)) throws std::length_error")
 
     has_robot = joints > 0 or bodies > 0 or body_quats > 0
     has_smpl = smpl_counts["smpl_joint.csv"] > 0 or smpl_counts["smpl_pose.csv"] > 0

@@ -19,7 +19,7 @@ import numpy as np
 from motionref.findings import Finding
 from motionref.io.folder import FolderScan, discover_motions, is_motion_folder, scan_folder
 from motionref.io.layout import CSV_SPECS, METADATA_FILE, ROBOT_FILES, SPEC_BY_FILE
-from motionref.validate.compat import ReaderVerdict, reader_verdict
+from motionref.validate.compat import ReaderVerdict, dataset_verdicts, reader_verdict
 
 NUM_JOINTS = 29
 NUM_BODIES = 30  # IsaacLab bodies of the G1: pelvis + one per joint
@@ -211,11 +211,32 @@ def validate_folder(folder: str | os.PathLike[str]) -> MotionReport:
     return validate_scan(scan_folder(folder))
 
 
+def apply_dataset_verdicts(reports: list[MotionReport]) -> list[MotionReport]:
+    """The dataset-level step: when one motion aborts the C++ reader (`ReaderVerdict.aborts`),
+    no motion of the dataset loads, so every other report becomes not compatible with a
+    ``dataset_aborted`` error naming the aborting motion (see `dataset_verdicts`). New reports
+    are returned; the inputs are not modified."""
+    verdicts = dataset_verdicts({r.name: r.verdict for r in reports})
+    out = []
+    for r in reports:
+        v = verdicts[r.name]
+        if v is r.verdict:
+            out.append(r)
+            continue
+        errors = [v.reason, *r.errors] if v.reason is not None else list(r.errors)
+        out.append(MotionReport(r.name, r.path, v, errors, list(r.warnings)))
+    return out
+
+
 def validate(path: str | os.PathLike[str]) -> list[MotionReport]:
-    """Validate a dataset folder (every motion, sorted by name) or a single motion folder."""
+    """Validate a dataset folder (every motion, sorted by name) or a single motion folder.
+
+    For a dataset the reports are the reader's verdict on the whole dataset: a motion that
+    aborts the C++ program makes every motion not compatible (`apply_dataset_verdicts`).
+    """
     path = Path(path)
     folders = [path] if is_motion_folder(path) else discover_motions(path)
-    return [validate_folder(f) for f in folders]
+    return apply_dataset_verdicts([validate_folder(f) for f in folders])
 
 
-__all__ = ["CSV_SPECS", "MotionReport", "validate", "validate_folder", "validate_scan"]
+__all__ = ["CSV_SPECS", "MotionReport", "apply_dataset_verdicts", "validate", "validate_folder", "validate_scan"]

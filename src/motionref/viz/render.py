@@ -2,7 +2,9 @@
 
 Rendering is offscreen: ``MUJOCO_GL`` defaults to ``egl`` (set before MuJoCo is imported when this
 module is the first to import it; the GL context is chosen from ``MUJOCO_GL`` either way), which
-runs on the CPU with Mesa's llvmpipe when there is no GPU. ``osmesa`` works too.
+runs on the CPU with Mesa's llvmpipe when there is no GPU. ``osmesa`` works too. When the chosen
+backend cannot give an OpenGL context (``osmesa`` without OSMesa installed, ``glfw`` without a
+display, no libEGL...), `RenderBackendError` says what to install or which ``MUJOCO_GL`` to use.
 
 Each image shows the motion name, the frame number and the time (s, at 50 Hz) in the top-left
 corner and, when findings are given, the codes flagged at that frame at the bottom. The camera
@@ -19,12 +21,59 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import math  # noqa: E402
+import sys  # noqa: E402
+import warnings  # noqa: E402
 from collections.abc import Callable, Iterable, Iterator, Sequence  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
-import mujoco  # noqa: E402
+
+class RenderError(RuntimeError):
+    """Rendering cannot run (no OpenGL backend, bad size, unknown output type)."""
+
+
+class RenderBackendError(RenderError, ValueError):
+    """The ``MUJOCO_GL`` backend cannot give an OpenGL context; the message says what to install or
+    which ``MUJOCO_GL`` to use. A `RenderError` and (so that command lines treat it as a user
+    problem, not a crash) a `ValueError`."""
+
+
+_HEADLESS = ("egl", "osmesa")
+_DISABLED = ("disable", "disabled", "off", "false", "0")
+_INSTALL = {
+    "egl": "install EGL with Mesa (Debian/Ubuntu: apt install libegl1 libgl1-mesa-dri; CPU rendering works)",
+    "osmesa": "install OSMesa (Debian/Ubuntu: apt install libosmesa6)",
+    "glfw": "run with a display (DISPLAY or WAYLAND_DISPLAY set; Debian/Ubuntu: apt install libglfw3)",
+}
+
+
+def backend_help(backend: str | None = None) -> str:
+    """What to do when ``backend`` (default: ``MUJOCO_GL``) cannot render: what to install or which
+    ``MUJOCO_GL`` to use instead."""
+    backend = _backend_name(os.environ.get("MUJOCO_GL", "egl") if backend is None else backend)
+    others = [f"MUJOCO_GL={b} ({'headless' if b in _HEADLESS else 'with a display'})"
+              for b in ("egl", "osmesa", "glfw") if b != backend]
+    fix = _INSTALL.get(backend)
+    return (f"{fix}, or set {' or '.join(others)}" if fix else f"set {' or '.join(others)}") + (
+        "; MUJOCO_GL=egl is the headless default (GPU or CPU)")
+
+
+def _backend_name(value: str) -> str:
+    value = value.strip().lower()
+    if value in ("egl", "osmesa") or value in _DISABLED:
+        return value
+    return "glfw" if value in ("", "glfw", "glx", "enable", "enabled", "on", "true", "1") else value
+
+
+def _backend_error(backend: str, problem: str) -> RenderBackendError:
+    return RenderBackendError(f"no OpenGL context with MUJOCO_GL={backend}: {problem}. To render, {backend_help(backend)}.")
+
+
+try:
+    import mujoco  # noqa: E402
+except RuntimeError as _error:  # MuJoCo rejects an unknown MUJOCO_GL value when imported
+    raise _backend_error(os.environ.get("MUJOCO_GL", ""), str(_error)) from _error
 import numpy as np  # noqa: E402
 
 from motionref.motion import FPS, Motion  # noqa: E402
@@ -45,12 +94,9 @@ FOLLOW_SMOOTHING = 10.0
 """Gaussian sigma (frames) of the following camera's look-at point (steadies jitter)."""
 
 
-class RenderError(RuntimeError):
-    """Rendering cannot run (no OpenGL backend, bad size, unknown output type)."""
-
-
-def _gl_context_class() -> Any:
-    backend = os.environ.get("MUJOCO_GL", "egl").strip().lower()
+def _gl_context_class(backend: str) -> Any:
+    if backend in _DISABLED:
+        raise _backend_error(backend, "rendering is disabled")
     try:
         if backend == "osmesa":
             from mujoco.osmesa import GLContext
@@ -59,8 +105,46 @@ def _gl_context_class() -> Any:
         else:
             from mujoco.glfw import GLContext
     except Exception as error:  # ImportError, or the backend's own errors (no libEGL...)
-        raise RenderError(f"cannot load the OpenGL backend MUJOCO_GL={backend!r}: {error}") from error
+        raise _backend_error(backend, f"cannot load it ({_short(error)})") from error
     return GLContext
+
+
+def _short(error: BaseException) -> str:
+    text = str(error).strip().splitlines()
+    return f"{type(error).__name__}: {text[0]}" if text else type(error).__name__
+
+
+def open_gl_context(width: int, height: int) -> Any:
+    """A current offscreen OpenGL context of the ``MUJOCO_GL`` backend (``free()`` it when done);
+    raises `RenderBackendError` (what to install / which ``MUJOCO_GL``) when it cannot be made."""
+    backend = _backend_name(os.environ.get("MUJOCO_GL", "egl"))
+    cls = _gl_context_class(backend)
+    if backend == "glfw" and sys.platform.startswith("linux") and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise _backend_error(backend, "no display (DISPLAY is not set)")
+    # MuJoCo's context classes free themselves in __del__, which fails on an instance whose
+    # __init__ raised before setting _context (noise on stderr): preset it
+    context = cls.__new__(cls)
+    context._context = None
+    try:
+        with warnings.catch_warnings(record=True) as caught:  # glfw reports failures as warnings
+            warnings.simplefilter("always")
+            cls.__init__(context, width, height)
+            if not context._context:
+                problem = "; ".join(str(w.message) for w in caught) or "the context was not created"
+                raise RuntimeError(problem)
+            context.make_current()
+    except Exception as error:  # NullFunctionError (no libOSMesa), EGL / GLFW errors...
+        _free_quietly(context)
+        raise _backend_error(backend, _short(error)) from error
+    return context
+
+
+def _free_quietly(context: Any) -> None:
+    try:
+        context.free()
+    except Exception:
+        pass
 
 
 # ---- camera ------------------------------------------------------------------------------------
@@ -126,8 +210,7 @@ class MotionRenderer:
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
         self.data = mujoco.MjData(model)
         self.pose = PoseWriter(model)
-        self._context = _gl_context_class()(self.width, self.height)
-        self._context.make_current()
+        self._context = open_gl_context(self.width, self.height)
         self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 4 * model.ngeom))
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(shadows)
         self._scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
@@ -137,7 +220,13 @@ class MotionRenderer:
         self._perturb = mujoco.MjvPerturb()
         scale = (mujoco.mjtFontScale.mjFONTSCALE_50 if self.width < 280 else
                  mujoco.mjtFontScale.mjFONTSCALE_100 if self.width < 560 else mujoco.mjtFontScale.mjFONTSCALE_150)
-        self._mjr = mujoco.MjrContext(model, scale)
+        try:
+            self._mjr = mujoco.MjrContext(model, scale)
+        except mujoco.FatalError as error:  # the context exists but is not a usable OpenGL one
+            context, self._context = self._context, None
+            _free_quietly(context)
+            backend = _backend_name(os.environ.get("MUJOCO_GL", "egl"))
+            raise _backend_error(backend, _short(error)) from error
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._mjr)
         self._viewport = mujoco.MjrRect(0, 0, self.width, self.height)
         self._pixels = np.empty((self.height, self.width, 3), dtype=np.uint8)
@@ -392,11 +481,14 @@ __all__ = [
     "CAMERA_MODES",
     "CameraTrack",
     "MotionRenderer",
+    "RenderBackendError",
     "RenderError",
     "RenderResult",
+    "backend_help",
     "camera_track",
     "contact_sheet",
     "frames_to_render",
+    "open_gl_context",
     "png_bytes",
     "render_motions",
     "sheet_frames",

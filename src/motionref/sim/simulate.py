@@ -21,10 +21,10 @@ import numpy as np
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.runtime.recorder import save_recorded_motion, take_folder, unique_folder
-from motionref.runtime.sim import Feedforward, Harness, Simulator
-from motionref.runtime.sim_contacts import ContactMonitor
-from motionref.runtime.sim_report import MotionSimReport, analyze
-from motionref.runtime.sim_trace import SimTrace, simulate_motion
+from motionref.sim.simulator import Feedforward, Harness, Simulator
+from motionref.sim.contacts import ContactMonitor
+from motionref.sim.report import MotionSimReport, analyze
+from motionref.sim.trace import SimTrace, simulate_motion
 
 
 @dataclass(frozen=True)

@@ -1,12 +1,12 @@
 """Tracking report of a simulated motion: per-joint errors and torques, contacts, findings.
 
-Computed from a `motionref.runtime.sim_trace.SimTrace` (one sample per 50 Hz tick; the error of
+Computed from a `motionref.sim.trace.SimTrace` (one sample per 50 Hz tick; the error of
 a tick is the measured angle after the tick minus the tick's target):
 
 - per joint: RMSE and max |error| (rad), max |total torque| (N·m) against the effort limit, and the
   fraction of ticks in which the torque hit the limit;
 - contact events: runs of ticks in which a non-foot body touches the ground, and self-collisions
-  (physical or from the probe of `motionref.runtime.sim_contacts`);
+  (physical or from the probe of `motionref.sim.contacts`);
 - ``fell``: the pelvis went below 0.4 m.
 
 Findings (``frames`` = [first, last] frame of the run, inclusive):
@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 
 from motionref.robot import g1
-from motionref.runtime.sim import FALL_HEIGHT
-from motionref.runtime.sim_trace import SimTrace
+from motionref.sim.simulator import FALL_HEIGHT
+from motionref.sim.trace import SimTrace
 
 SATURATION_TICKS = 5
 """A run of more than this many saturated ticks is a ``torque_saturation`` finding."""

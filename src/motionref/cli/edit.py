@@ -1,4 +1,4 @@
-"""``motionref generate`` and ``motionref edit ...``: thin command wrappers, registered by `motionref.cli`.
+"""Create commands: ``generate`` and ``edit ...`` (registered by `motionref.cli.app`).
 
 ``generate KIND OUT``: OUT is the motion folder to write (its name becomes the motion name);
 with ``--dataset`` OUT is a dataset folder and the motion goes to ``OUT/<name>`` (name: ``--name``,
@@ -6,8 +6,9 @@ else the kind with ``-`` as ``_``).
 
 ``edit OP SRC OUT``: SRC is a motion folder and OUT the new motion folder (named after OUT); with
 ``--dataset`` SRC and OUT are dataset folders and every motion of SRC is edited into
-``OUT/<same name>``. ``edit concat SRC OUT SRC2 [SRC3 ...]`` plays SRC, SRC2, SRC3... in that order
-(with ``--dataset``: motions of the same name in each dataset). Exit 0 ok, 1 some motions of a
+``OUT/<same name>``. ``edit concat SRC SRC2 [SRC3 ...] OUT`` plays SRC, SRC2, SRC3... in that order
+(with ``--dataset``: motions of the same name in each dataset); the old order ``SRC OUT SRC2 ...``
+still works, with a deprecation note. Exit 0 ok, 1 some motions of a
 dataset failed (the others are written), 2 usage or I/O error.
 """
 
@@ -19,7 +20,10 @@ from typing import Annotated
 
 import typer
 
+from motionref.cli.options import Force, Precision
 from motionref.motion import Motion
+
+PANEL = "Create"
 
 edit_app = typer.Typer(
     name="edit",
@@ -32,8 +36,8 @@ edit_app = typer.Typer(
 )
 
 DatasetOpt = Annotated[bool, typer.Option("--dataset", help="SRC and OUT are datasets: edit every motion of SRC.")]
-ForceOpt = Annotated[bool, typer.Option("--force", help="Overwrite existing motion folders.")]
-PrecisionOpt = Annotated[int, typer.Option("--precision", min=0, max=17, help="Decimals per value.")]
+ForceOpt = Force
+PrecisionOpt = Precision
 SrcArg = Annotated[Path, typer.Argument(help="Source motion folder (a dataset with --dataset).")]
 OutArg = Annotated[Path, typer.Argument(help="Output motion folder (a dataset with --dataset).")]
 
@@ -51,7 +55,7 @@ def generate_command(
     precision: PrecisionOpt = 6,
 ) -> None:
     """Write a procedural G1 motion (50 Hz, FK bodies, feet on the floor) as one motion folder."""
-    from motionref.cli import err, fail, run_user
+    from motionref.cli.console import err, fail, run_user
     from motionref.io.folder import discover_motions, save_dataset, save_motion
     from motionref.io.names import check_motion_name
     from motionref.robot.g1 import parse_body_set
@@ -87,7 +91,7 @@ def _run_edit(
     edit: Callable[[list[Motion]], Motion], label: str,
 ) -> None:
     """Load ``sources`` (motion folders, or datasets matched by motion name), edit, write ``out_dir``."""
-    from motionref.cli import err, fail, progress_bar, require_dir, run_user
+    from motionref.cli.console import err, fail, progress_bar, require_dir, run_user
     from motionref.io.folder import (
         MotionFormatError,
         discover_motions,
@@ -143,7 +147,7 @@ def _run_edit(
 
 
 # ---- edit commands -------------------------------------------------------------------------------
-@edit_app.command("trim")
+@edit_app.command("trim", epilog="Examples:  motionref edit trim walk walk_short --start 10 --end 200  ·  motionref edit trim walk walk_1s --end-s 1.0")
 def trim_command(
     src: SrcArg,
     out_dir: OutArg,
@@ -157,10 +161,12 @@ def trim_command(
 ) -> None:
     """Keep frames START..END (both included), or the frames in START_S..END_S seconds."""
     from motionref import edit
-    from motionref.cli import fail
+    from motionref.cli.console import fail
 
     if (start is not None or end is not None) and (start_s is not None or end_s is not None):
         fail("give frames (--start/--end) or seconds (--start-s/--end-s), not both")
+    if start is None and end is None and start_s is None and end_s is None:
+        fail("nothing to trim: give --start/--end (frames) or --start-s/--end-s (seconds)")
     if start_s is not None or end_s is not None:
         def run(ms: list[Motion]) -> Motion:
             m = ms[0]
@@ -172,24 +178,36 @@ def trim_command(
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision, edit=run, label="trim")
 
 
-@edit_app.command("concat")
+@edit_app.command("concat", epilog="Example:  motionref edit concat walk turn walk_turn --blend 0.2")
 def concat_command(
-    src: SrcArg,
-    out_dir: OutArg,
-    more: Annotated[list[Path], typer.Argument(help="SRC2 [SRC3 ...]: the motions played after SRC, in order.")],
+    paths: Annotated[list[Path], typer.Argument(help="SRC SRC2 [SRC3 ...] OUT: the motions in play order, then the output.")],
     blend: Annotated[float, typer.Option("--blend", min=0.0, help="Cross-fade at each seam (s).")] = 0.0,
     dataset: DatasetOpt = False,
     force: ForceOpt = False,
     precision: PrecisionOpt = 6,
 ) -> None:
-    """Play SRC, SRC2, SRC3... in a row, each re-based to continue where the previous ends."""
+    """Play SRC, SRC2, SRC3... in a row, each re-based to continue where the previous ends; write OUT."""
     from motionref import edit
+    from motionref.cli.console import fail, say, text
 
-    _run_edit([src, *more], out_dir, dataset=dataset, force=force, precision=precision,
+    if len(paths) < 3:
+        fail("concat needs at least two sources and the output: SRC SRC2 [SRC3 ...] OUT")
+    sources, out_dir = concat_arguments(paths)
+    if out_dir != paths[-1]:
+        say(f"[yellow]deprecated:[/] the order SRC OUT SRC2 ...; write {text(' '.join(map(str, [*sources, out_dir])))}")
+    _run_edit(sources, out_dir, dataset=dataset, force=force, precision=precision,
               edit=lambda ms: edit.concat(ms, blend), label="concat")  # fmt: skip
 
 
-@edit_app.command("mirror")
+def concat_arguments(paths: list[Path]) -> tuple[list[Path], Path]:
+    """(sources, output) of ``concat``: the output is last, unless the paths follow the old order
+    ``SRC OUT SRC2 ...`` (the second path is new while the last one exists)."""
+    if not paths[1].exists() and paths[-1].exists():
+        return [paths[0], *paths[2:]], paths[1]
+    return list(paths[:-1]), paths[-1]
+
+
+@edit_app.command("mirror", epilog="Example:  motionref edit mirror wave wave_left")
 def mirror_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, force: ForceOpt = False,
                    precision: PrecisionOpt = 6) -> None:  # fmt: skip
     """Swap left and right (reflection in the XZ plane)."""
@@ -199,7 +217,7 @@ def mirror_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, fo
               edit=lambda ms: edit.mirror(ms[0]), label="mirror")  # fmt: skip
 
 
-@edit_app.command("ground")
+@edit_app.command("ground", epilog="Example:  motionref edit ground jump jump_grounded")
 def ground_command(
     src: SrcArg,
     out_dir: OutArg,
@@ -215,7 +233,7 @@ def ground_command(
               edit=lambda ms: edit.ground(ms[0], per_frame=per_frame), label="ground")  # fmt: skip
 
 
-@edit_app.command("recenter")
+@edit_app.command("recenter", epilog="Example:  motionref edit recenter walk walk_origin")
 def recenter_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, force: ForceOpt = False,
                      precision: PrecisionOpt = 6) -> None:  # fmt: skip
     """Move the motion rigidly: first root at x = y = 0, heading 0."""
@@ -225,7 +243,7 @@ def recenter_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, 
               edit=lambda ms: edit.recenter(ms[0]), label="recenter")  # fmt: skip
 
 
-@edit_app.command("speed")
+@edit_app.command("speed", epilog="Example:  motionref edit speed walk walk_fast --factor 1.5")
 def speed_command(
     src: SrcArg,
     out_dir: OutArg,
@@ -241,7 +259,7 @@ def speed_command(
               edit=lambda ms: edit.speed(ms[0], factor), label="speed")  # fmt: skip
 
 
-@edit_app.command("pad")
+@edit_app.command("pad", epilog="Example:  motionref edit pad squat squat_padded --start-s 1 --end-s 1")
 def pad_command(
     src: SrcArg,
     out_dir: OutArg,
@@ -256,3 +274,10 @@ def pad_command(
 
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
               edit=lambda ms: edit.pad(ms[0], before, after), label="pad")  # fmt: skip
+
+
+def register(app: typer.Typer) -> None:
+    app.command("generate", rich_help_panel=PANEL, epilog=(
+        "Examples:  motionref generate squat my_squat --seconds 4  ·  "
+        "motionref generate wave my_dataset --dataset --seed 3"))(generate_command)
+    app.add_typer(edit_app, name="edit", rich_help_panel=PANEL)

@@ -1,7 +1,7 @@
 """``motionref play DATASET --sim``: the playback loop with the robot simulated in real time.
 
 The `Player` ticks at 50 Hz with the *simulated* pelvis orientation; each tick the reference
-frame becomes the PD targets of the simulated G1 (`motionref.runtime.sim_trace.step_tick`).
+frame becomes the PD targets of the simulated G1 (`motionref.sim.trace.step_tick`).
 The robot starts on the first motion's first frame. Keys: the playback keys (T R N P Q E I O,
 from the terminal or the viewer window) and
 
@@ -46,15 +46,15 @@ from motionref.runtime.session import (
     open_session_writer,
     read_session,
 )
-from motionref.runtime.sim import FEEDFORWARDS, HARNESSES, Harness, Simulator
-from motionref.runtime.sim_recorder import SimRecorder
-from motionref.runtime.sim_trace import (
+from motionref.sim.simulator import FEEDFORWARDS, HARNESSES, Harness, Simulator
+from motionref.sim.session_recorder import SimRecorder
+from motionref.sim.trace import (
     MotionTargets,
     ReferenceRoot,
     start_at_first_frame,
     step_tick,
 )
-from motionref.runtime.sim_viewer import Viewer
+from motionref.sim.viewer import Viewer
 
 EXIT_OK = 0
 EXIT_USAGE = 2

@@ -20,6 +20,8 @@ from typing import Any
 
 import typer
 
+from motionref.cli import console
+from motionref.cli.console import text
 from motionref.robot import g1
 from motionref.sources import registry
 from motionref.sources.common import ImportOptions, SourceError, read_joint_names_file
@@ -29,14 +31,9 @@ MAX_LISTED = 30
 """Failures / warnings printed one per line before the rest are only counted."""
 
 
-def _cli() -> Any:
-    from motionref import cli
-
-    return cli
-
-
 def _print(message: str) -> None:
-    _cli().err.print(message, highlight=False)
+    """A message on stderr: rich markup, with every user-supplied part escaped by `text`."""
+    console.say(message)
 
 
 # ---- convert -----------------------------------------------------------------------------------
@@ -62,7 +59,7 @@ def run_convert(
     resume: bool = False,
 ) -> None:
     """The ``convert`` command (raises ``typer.Exit`` with the exit code)."""
-    cli = _cli()
+    cli = console
     fail = cli.fail
     if not input_path.exists():
         fail(f"{input_path}: no such file")
@@ -84,7 +81,7 @@ def run_convert(
                                                 ("--body-indexes", body_indexes), ("--joint-names", joint_names))
                        if value is not None]
             if ignored:
-                _print(f"[yellow]warning:[/] {', '.join(ignored)} ignored: upstream pickles are converted as stored")
+                _print(f"[yellow]warning:[/] {text(', '.join(ignored))} ignored: upstream pickles are converted as stored")
             _convert_sonic_legacy(input_path, output, source_format, force, precision,
                                   allow_unsafe_pickle, rename_unsafe)
             return
@@ -116,7 +113,7 @@ def _convert_sonic_legacy(input_path: Path, output: Path | None, source_format: 
     """One upstream pickle, converted byte-identically to the upstream converter."""
     from motionref.sources.sonic_pkl import convert_sonic_pickle
 
-    cli = _cli()
+    cli = console
     err = cli.err
     err.print(f"format: sonic-pkl (upstream joblib pickle){' (detected)' if source_format == 'auto' else ''}")
     if allow_unsafe_pickle:
@@ -133,10 +130,10 @@ def _convert_sonic_legacy(input_path: Path, output: Path | None, source_format: 
     except cli.USER_ERRORS as exc:
         cli.fail(str(exc))
     for w in result.warnings:
-        err.print(f"[yellow]warning:[/] {w}", highlight=False)
+        err.print(f"[yellow]warning:[/] {text(w)}", highlight=False)
     for name, why in result.skipped.items():
-        err.print(f"[red]skipped[/] {name!r}: {why}", highlight=False)
-    err.print(f"wrote {len(result.written)} motion(s) to {result.output}"
+        err.print(f"[red]skipped[/] {text(repr(name))}: {text(why)}", highlight=False)
+    err.print(f"wrote {len(result.written)} motion(s) to {text(result.output)}"
               + (f", skipped {len(result.skipped)}" if result.skipped else ""))
     raise typer.Exit(1 if result.skipped else 0)
 
@@ -153,7 +150,7 @@ def _convert_generic(input_path: Path, output: Path | None, source_format: str, 
                      ray_address: str | None, resume: bool) -> None:
     from motionref.sources import batch
 
-    cli = _cli()
+    cli = console
     out = output if output is not None else default_output(input_path)
     if out.exists() and not out.is_dir():
         cli.fail(f"{out}: exists and is not a folder")
@@ -196,7 +193,7 @@ def _print_plan(tasks: list[Any], source_format: str, single: bool) -> None:
             _print("format: decided by the pickle's content")
         else:
             how = "detected: " + task.reason if source_format == "auto" else "--from"
-            _print(f"format: {task.format} ({how})")
+            _print(f"format: {text(task.format)} ({text(how)})")
             _print(f"  layout: {registry.description(task.format)}")
         return
     counts = Counter(t.format for t in tasks)
@@ -218,32 +215,32 @@ def _print_results(results: list[Any], rows: list[Any], out: Path, single: bool)
     if single:
         for note in [n for r in results for n in r.notes]:
             if not note.startswith("format ") or "pickle" in note:
-                _print(f"  {note}")
+                _print(f"  {text(note)}")
     else:
         for note, n in sorted(detected.items()):
             if "pickle" in note:
-                _print(f"  {note} [{n} file(s)]")
+                _print(f"  {text(note)} [{n} file(s)]")
         for note, n in notes.most_common(12):
-            _print(f"  {note} [{n} file(s)]")
+            _print(f"  {text(note)} [{n} file(s)]")
     warned = [w for r in results for w in r.warnings]
     for w in warned[:MAX_LISTED]:
-        _print(f"[yellow]warning:[/] {w}")
+        _print(f"[yellow]warning:[/] {text(w)}")
     if len(warned) > MAX_LISTED:
         _print(f"[yellow]warning:[/] ... and {len(warned) - MAX_LISTED} more warning(s)")
     failed = [r for r in rows if r.status == "failed"]
     for r in failed[:MAX_LISTED]:
-        _print(f"[red]failed[/] {r.source} [{r.name}]: {r.note.splitlines()[0] if r.note else ''}")
+        _print(f"[red]failed[/] {text(r.source)} [{text(r.name)}]: {text(r.note.splitlines()[0] if r.note else '')}")
     if len(failed) > MAX_LISTED:
         _print(f"[red]failed[/] ... and {len(failed) - MAX_LISTED} more (see manifest.csv)")
     converted = sum(r.status == "converted" for r in rows)
     existing = sum(r.status == "existing" for r in rows)
     frames = sum(r.frames or 0 for r in rows if r.status != "failed")
-    summary = f"wrote {converted} motion(s) to {out}"
+    summary = f"wrote {converted} motion(s) to {text(out)}"
     if existing:
         summary += f", kept {existing} complete from an earlier run"
     if failed:
         summary += f", [red]{len(failed)} failed[/]"
-    summary += f"; {frames / 50.0 / 60.0:.1f} min of motion; manifest: {out / 'manifest.csv'}"
+    summary += f"; {frames / 50.0 / 60.0:.1f} min of motion; manifest: {text(out / 'manifest.csv')}"
     _print(summary)
 
 
@@ -282,7 +279,7 @@ def run_export(source: Path, output: Path, to: str, force: bool = False) -> None
     """The ``export`` command (raises ``typer.Exit``)."""
     from motionref.io.folder import discover_motions, is_motion_folder, load_motion
 
-    cli = _cli()
+    cli = console
     exporters = _exporters()
     if to not in exporters:
         cli.fail(f"unknown --to {to!r} (known: {', '.join(EXPORT_FORMATS)})")
@@ -328,7 +325,7 @@ def run_export(source: Path, output: Path, to: str, force: bool = False) -> None
         except (ValueError, OSError) as exc:
             cli.fail(str(exc))
     for name, why in failed[:MAX_LISTED]:
-        _print(f"[red]failed[/] {name}: {why}")
+        _print(f"[red]failed[/] {text(name)}: {text(why)}")
     written = len(folders) - len(failed)
-    _print(f"exported {written} motion(s) to {output} as {to}" + (f", {len(failed)} failed" if failed else ""))
+    _print(f"exported {written} motion(s) to {text(output)} as {text(to)}" + (f", {len(failed)} failed" if failed else ""))
     raise typer.Exit(1 if failed else 0)

@@ -1,7 +1,7 @@
 """Mutation fuzzing of every parser that reads untrusted files.
 
-    python -m motionref.fuzz --minutes 10        # a long run
-    python -m motionref.fuzz --inputs 10000      # the CI budget
+    python -m tests.fuzz --minutes 10        # a long run
+    python -m tests.fuzz --inputs 10000      # the CI budget
 
 Each target starts from valid seed files and feeds random mutations (bit flips, byte insertions,
 interesting tokens, truncations, duplicated chunks) to one parser. Every input must end in a
@@ -325,7 +325,7 @@ def run_fuzz(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m motionref.fuzz", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m tests.fuzz", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--minutes", type=float, default=None, help="run for this long")
     parser.add_argument("--inputs", type=int, default=None, help="run this many inputs (default 10000)")

@@ -47,10 +47,10 @@ class ContactSample:
 
 
 class ContactMonitor:
-    """Classifies the contacts of a `motionref.runtime.sim.Simulator`'s model and data.
+    """Classifies the contacts of a `motionref.sim.simulator.Simulator`'s model and data.
 
     Args:
-        model: the simulation model (after `motionref.runtime.sim.prepare_model`).
+        model: the simulation model (after `motionref.sim.simulator.prepare_model`).
         root_body: the pelvis body id.
         probe: also run the self-collision probe (see the module doc).
     """

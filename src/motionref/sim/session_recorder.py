@@ -4,7 +4,7 @@ Like `motionref.runtime.recorder.Recorder`, a take is one uninterrupted run of p
 one motion (it starts at the first playing tick and ends when playback stops, the motion changes
 or completes, or the recorder closes), but the folder holds what the *simulated robot* did: the
 measured joint angles and velocities and the measured root pose after each tick, with body poses
-and velocities by FK (`motionref.runtime.simulate.trace_motion`).
+and velocities by FK (`motionref.sim.simulate.trace_motion`).
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from pathlib import Path
 
 from motionref.motion import Motion
 from motionref.runtime.player import TickState
-from motionref.runtime.sim import Simulator, TickResult
-from motionref.runtime.sim_trace import SimTrace
-from motionref.runtime.simulate import record_trace
+from motionref.sim.simulator import Simulator, TickResult
+from motionref.sim.trace import SimTrace
+from motionref.sim.simulate import record_trace
 
 
 class SimRecorder:

@@ -1,10 +1,13 @@
-"""``motionref check``, ``render`` and ``view``: thin command wrappers, registered by `motionref.cli`.
+"""Verify commands: ``check``, ``render``, ``view``, ``serve``, ``simulate``.
 
 - ``check DIR [--json] [--report REPORT.html] [--model PATH]``: physical plausibility of every
   motion (`motionref.validate.physical`). Exit 0 no findings, 1 findings, 2 usage / I/O error.
 - ``render DIR_OR_MOTION --out FILE``: headless rendering to .mp4 / .gif / .png
-  (`motionref.viz.render`). Exit 0, or 2 (usage, I/O, no OpenGL backend).
+  (`motionref.viz.render`). Exit 0, 1 when motions were skipped, 2 (usage, I/O, no OpenGL backend).
 - ``view DIR_OR_MOTION``: the interactive MuJoCo viewer (`motionref.viz.viewer`).
+- ``serve DATASET``: the browser viewer (`motionref.viz.web`), until Ctrl-C.
+- ``simulate DATASET``: every motion through the PD simulation of the G1 (`motionref.sim.simulate`);
+  exit 0 when no motion has a finding, 1 otherwise, 2 usage or I/O error.
 """
 
 from __future__ import annotations
@@ -16,12 +19,23 @@ from typing import Annotated, Any
 
 import typer
 
-ModelOpt = Annotated[Path | None, typer.Option("--model", help="A G1 MJCF with the 29 joints (default: the bundled model).")]
+from motionref.cli.options import (
+    Feedforward,
+    Harness,
+    Model,
+    Record,
+    RecordDir,
+    ZmqOut,
+    check_choice,
+)
+
+PANEL = "Verify"
+
 
 
 def _load_motions(path: Path) -> tuple[list[Any], list[str]]:
     """Motions of a motion folder or dataset, and messages for the ones that do not load."""
-    from motionref.cli import run_user
+    from motionref.cli.console import run_user
     from motionref.io.folder import MotionFormatError, load_motion
     from motionref.validate.physical import motion_folders
 
@@ -34,6 +48,7 @@ def _load_motions(path: Path) -> tuple[list[Any], list[str]]:
     return motions, problems
 
 
+
 # ---------------------------------------------------------------------------------------------
 # check
 # ---------------------------------------------------------------------------------------------
@@ -43,7 +58,7 @@ def check_command(
     path: Annotated[Path, typer.Argument(help="A dataset folder (one motion per subfolder) or one motion folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout: {\"motions\": [{\"name\", \"findings\"}]}.")] = False,
     report: Annotated[Path | None, typer.Option("--report", help="Write a self-contained HTML report (plots, rendered frames).")] = None,
-    model: ModelOpt = None,
+    model: Model = None,
     self_collision: Annotated[bool, typer.Option("--self-collision/--no-self-collision", help="Check link interpenetration (bundled primitive model).")] = True,
 ) -> None:
     """Check that motions are physically plausible: joint limits, floor, jumps, FK, velocities, frame rate.
@@ -52,7 +67,15 @@ def check_command(
     message, the measured value and the limit. Exit 0 when no motion has findings, 1 otherwise,
     2 for a bad path or model.
     """
-    from motionref.cli import err, fail, load_tree, print_json, progress_bar, require_dir, run_user
+    from motionref.cli.console import (
+        err,
+        fail,
+        load_tree,
+        print_json,
+        progress_bar,
+        require_dir,
+        run_user,
+    )
     from motionref.validate.physical import iter_check, motion_folders
 
     require_dir(path)
@@ -92,7 +115,7 @@ def _print_checks(path: Path, checks: list[Any]) -> None:
     from rich.markup import escape
     from rich.table import Table
 
-    from motionref.cli import out
+    from motionref.cli.console import out
     from motionref.motion import FPS
 
     table = Table(title=f"{path} — {len(checks)} motion(s)", title_justify="left")
@@ -128,7 +151,7 @@ def render_command(
     width: Annotated[int, typer.Option("--width", min=16, max=8192, help="Image width in pixels.")] = 640,
     height: Annotated[int, typer.Option("--height", min=16, max=8192, help="Image height in pixels.")] = 480,
     camera: Annotated[str, typer.Option("--camera", help="follow (the root) or fixed.")] = "follow",
-    model: ModelOpt = None,
+    model: Model = None,
     shadows: Annotated[bool, typer.Option("--shadows", help="Render shadows (slower on the CPU).")] = False,
     findings: Annotated[bool, typer.Option("--findings", help="Run the check and print flagged codes on the frames.")] = False,
 ) -> None:
@@ -137,7 +160,7 @@ def render_command(
     Each image shows the motion name, frame and time; the camera follows the root by default.
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from motionref.cli import err, fail, progress_bar, run_user
+    from motionref.cli.console import err, fail, progress_bar, run_user
     from motionref.viz.render import (
         CAMERA_MODES,
         OUTPUT_SUFFIXES,
@@ -185,7 +208,7 @@ def render_command(
 
 def view_command(
     path: Annotated[Path, typer.Argument(help="A motion folder or a dataset folder.")],
-    model: ModelOpt = None,
+    model: Model = None,
     check: Annotated[bool, typer.Option("--check/--no-check", help="Run the check and show flagged codes per frame.")] = True,
     seconds: Annotated[float | None, typer.Option("--seconds", hidden=True, help="Close after this many seconds (tests).")] = None,
 ) -> None:
@@ -193,7 +216,7 @@ def view_command(
 
     Keys: Space pause/resume, R restart, , and . step one frame, - and = previous / next motion.
     """
-    from motionref.cli import err, fail, run_user
+    from motionref.cli.console import err, fail, run_user
 
     if not path.exists():
         fail(f"{path}: no such file or directory")
@@ -215,3 +238,149 @@ def view_command(
 
     err.print(f"{len(motions)} motion(s); keys: {KEY_HELP}")
     run_user(lambda: run_viewer(motions, flagged, model, max_seconds=seconds))
+
+
+# ---------------------------------------------------------------------------------------------
+# serve
+# ---------------------------------------------------------------------------------------------
+
+
+def serve_command(
+    dataset: Annotated[Path, typer.Argument(help="The dataset folder to serve (one motion per subfolder).")],
+    host: Annotated[str, typer.Option("--host", help="Address to bind. The default is loopback only; 0.0.0.0 serves every network this machine is on.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", min=0, max=65535, help="TCP port (0 = any free port; a busy port moves to the next free one).")] = 8080,
+    model: Annotated[Path | None, typer.Option("--model", help="A G1 MJCF with the 29 joints to draw, meshes included (default: the bundled primitive model).")] = None,
+    check: Annotated[bool, typer.Option("--check", help="Run the physical checks on every motion; findings as a clickable timeline under the frame slider.")] = False,
+    compare: Annotated[Path | None, typer.Option("--compare", help="A second dataset: its motion of the same name plays on a second (orange) robot.")] = None,
+) -> None:
+    """Serve a dataset in the browser: the G1 playing each motion at 50 Hz, with overlays.
+
+    Open the printed URL. Keys: Space play/pause, R restart, , and . step a frame, - and = previous / next motion, [ and ] slower / faster.
+
+    Binds to loopback by default. Serving only reads: nothing in the dataset is written.
+    """
+    from motionref.cli.console import err, fail, require_dir, run_user
+
+    require_dir(dataset)
+    if compare is not None:
+        require_dir(compare)
+    if model is not None and not model.exists():
+        fail(f"{model}: no such model file")
+    try:
+        from motionref.viz import web
+    except ImportError as error:
+        fail(str(error))  # the message names the [web] extra
+
+    def log(message: str) -> None:
+        style = "yellow" if message.startswith("warning") else None
+        err.print(message, style=style, highlight=False, markup=False)
+
+    try:
+        code = run_user(lambda: web.serve(dataset, host=host, port=port, model=model, check=check,
+                                          compare=compare, log=log))
+    except OSError as error:  # the address cannot be bound
+        fail(str(error))
+    raise typer.Exit(code)
+
+
+# ---- simulate ------------------------------------------------------------------------------------
+def simulate_command(
+    dataset: Annotated[Path, typer.Argument(help="A dataset folder (one motion per subfolder) or one motion folder.")],
+    motion: Annotated[list[str] | None, typer.Option("--motion", help="Simulate only this motion (repeatable).")] = None,
+    no_harness: Annotated[bool, typer.Option("--no-harness", help="No harness: the robot stands on PD alone (same as --harness none).")] = False,
+    harness: Harness = None,
+    feedforward: Feedforward = "bias",
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")] = False,
+    report: Annotated[Path | None, typer.Option("--report", help="Also write an HTML report to this file.")] = None,
+    record: Record = False,
+    record_dir: RecordDir = Path("reference"),
+    model: Model = None,
+    jobs: Annotated[int, typer.Option("--jobs", min=1, help="Motions simulated in parallel (processes).")] = 1,
+    zmq_out: ZmqOut = None,
+) -> None:
+    """Simulate each motion from its first frame to its end under the stack's PD (200 Hz physics, 50 Hz
+    targets) and report tracking error, torques against limits, contacts, falls and findings."""
+    from motionref.cli.console import (
+        err,
+        fail,
+        out,
+        print_json,
+        progress_bar,
+        require_dir,
+        run_user,
+    )
+    from motionref.io.folder import discover_motions, is_motion_folder, load_motion
+    from motionref.sim.report import format_html, format_text
+    from motionref.sim.simulate import SimOptions, record_trace, simulate_dataset
+    from motionref.sim.simulator import FEEDFORWARDS, HARNESSES
+
+    if no_harness and harness not in (None, "none"):
+        fail("--no-harness contradicts --harness " + str(harness))
+    chosen = "none" if no_harness else (harness or "reference")
+    check_choice(chosen, HARNESSES, "--harness")
+    check_choice(feedforward, FEEDFORWARDS, "--feedforward")
+    if model is not None and not model.exists():
+        fail(f"{model}: no such model file")
+    require_dir(dataset)
+    folders = [dataset] if is_motion_folder(dataset) else run_user(lambda: discover_motions(dataset))
+    if motion:
+        known = {f.name: f for f in folders}
+        unknown = [m for m in motion if m not in known]
+        if unknown:
+            fail(f"no motion named {', '.join(map(repr, unknown))} in {dataset}; known: {', '.join(sorted(known))}")
+        folders = [known[m] for m in motion]
+    if not folders:
+        fail(f"{dataset}: no motions")
+    motions = [run_user(lambda f=f: load_motion(f)) for f in folders]
+    options = SimOptions(harness=chosen, feedforward=feedforward, model_path=None if model is None else str(model))  # type: ignore[arg-type]
+    publisher = None
+    if zmq_out is not None:
+        import zmq
+
+        from motionref.runtime.stream import DebugPublisher
+
+        try:
+            publisher = DebugPublisher(zmq_out)
+        except (zmq.ZMQError, ValueError) as exc:
+            fail(f"--zmq-out {zmq_out}: {exc}")
+    try:
+        with progress_bar(len(motions), "simulate") as advance:
+            results = run_user(lambda: simulate_dataset(
+                motions, options, jobs=jobs, keep_traces=record, publisher=publisher, on_done=advance
+            ))
+    finally:
+        if publisher is not None:
+            publisher.close()
+    reports = [r for r, _ in results]
+    if record:
+        info = {"harness": chosen, "feedforward": feedforward}
+        for source, (_, trace) in zip(motions, results, strict=True):
+            assert trace is not None
+            folder = run_user(lambda t=trace, s=source: record_trace(t, s, record_dir, info={"simulated_from": s.name, **info}))
+            err.print(f"recorded {folder}", highlight=False)
+    if report is not None:
+        run_user(lambda: report.write_text(format_html(reports, f"motionref simulate {dataset}"), encoding="utf-8"))
+        err.print(f"report written to {report}", highlight=False)
+    if as_json:
+        print_json({"motions": [r.to_json() for r in reports]})
+    else:
+        for r in reports:
+            out.print(format_text(r), highlight=False, markup=False, soft_wrap=True)
+        bad = sum(not r.ok for r in reports)
+        err.print(f"{len(reports)} motion(s) simulated, {bad} with findings", highlight=False)
+    raise typer.Exit(0 if all(r.ok for r in reports) else 1)
+
+
+EXAMPLES = {
+    "check": "Examples:  motionref check motionref_demo  ·  motionref check my_dataset --report report.html -j 2",
+    "render": "Examples:  motionref render motionref_demo/squat --out squat.mp4  ·  motionref render motionref_demo --out sheet.png --check",
+    "view": "Examples:  motionref view motionref_demo  ·  motionref view motionref_demo/wave --check",
+    "serve": "Examples:  motionref serve motionref_demo  ·  motionref serve retargeted --compare original --check",
+    "simulate": "Examples:  motionref simulate motionref_demo  ·  motionref simulate my_dataset --json -j 2 --report sim.html",
+}
+
+
+def register(app: typer.Typer) -> None:
+    for name, command in (("check", check_command), ("render", render_command), ("view", view_command),
+                          ("serve", serve_command), ("simulate", simulate_command)):
+        app.command(name, rich_help_panel=PANEL, epilog=EXAMPLES[name])(command)

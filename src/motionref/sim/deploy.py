@@ -9,7 +9,7 @@ Robot states come from
 
 - ``--replay-states STATES.csv`` (`motionref.runtime.states_csv`): recorded states and keys, as
   fast as possible; or
-- ``--sim``: the G1 simulated in MuJoCo (`motionref.runtime.sim.Simulator`, 200 Hz physics, PD at
+- ``--sim``: the G1 simulated in MuJoCo (`motionref.sim.simulator.Simulator`, 200 Hz physics, PD at
   the stack's gains, no feedforward: ``tau = kp (q_target - q) - kd dq``, clipped to the effort
   limits). The robot starts in the model's initial pose (joints at zero; with ``--harness band``
   hanging 1 m above the ground, key ``9`` drops it); a 3 s linear ramp takes the PD targets from
@@ -44,8 +44,8 @@ from motionref.runtime import _fastquat as fq
 from motionref.runtime.player import Player, TickState
 from motionref.runtime.policy import PolicyStep, TrackingPolicy
 from motionref.runtime.robot_state import RobotState
-from motionref.runtime.sim import FALL_HEIGHT, HARNESSES, Simulator
-from motionref.runtime.sim_trace import MotionTargets, ReferenceRoot
+from motionref.sim.simulator import FALL_HEIGHT, HARNESSES, Simulator
+from motionref.sim.trace import MotionTargets, ReferenceRoot
 from motionref.runtime.states_csv import StateRow
 
 SAFETY_JOINT_SPEED = 35.0
@@ -449,7 +449,7 @@ def deploy(
             except ValueError as exc:
                 return usage_error(out, exc)
         if record:
-            from motionref.runtime.sim_recorder import SimRecorder
+            from motionref.sim.session_recorder import SimRecorder
 
             recorder = SimRecorder(record_dir, info={"policy": str(decoder), "harness": harness})
         runtime = DeployRuntime(all_motions, policy, log=deploy_log, publisher=publisher, recorder=recorder,
@@ -483,7 +483,7 @@ def deploy(
 def _run_sim(runtime: DeployRuntime, harness: str, model_path: str | os.PathLike[str] | None, viewer: bool,
              seconds: float | None, realtime: bool, out: Console) -> tuple[int, int]:
     from motionref.runtime.play import Pacer, RawKeyboard
-    from motionref.runtime.sim_viewer import Viewer
+    from motionref.sim.viewer import Viewer
 
     sim = Simulator(model_path=model_path, harness=harness, feedforward="none")  # type: ignore[arg-type]
     for note in sim.notes:

@@ -1,0 +1,159 @@
+"""Everything the command line prints, and how it ends: the one module every command uses.
+
+- ``out`` (stdout: tables, reports, ``--json``) and ``err`` (stderr: messages, progress);
+- `text` escapes user text (names, keys, paths, messages from files) once, here, so that it
+  prints verbatim and is never read as rich markup; `say` / `warn` / `fail` print messages;
+- `fail` ends a command with exit 2 (usage or I/O); `run_user` turns user-caused exceptions
+  into that, never a traceback; `finish` maps "findings or skipped motions" to exit 1;
+- `check_new_output` refuses to overwrite an existing file or folder without ``--force``;
+- `progress_bar` is the one progress bar; `print_json` the one JSON printer (exactly one object).
+
+It imports none of the command modules (they all import it).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, NoReturn, TypeVar
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TaskProgressColumn,
+    TextColumn,
+    TimeRemainingColumn,
+)
+
+from motionref.io.folder import MotionFormatError, MotionIOError
+from motionref.io.safe_pickle import PickleLoadError, UnsafePickleError
+
+EXIT_OK = 0
+EXIT_FINDINGS = 1
+"""Findings, or motions skipped / failed (the others were processed)."""
+EXIT_USAGE = 2
+"""Usage or I/O error: nothing (more) could be done."""
+EXIT_INTERRUPTED = 130
+
+err = Console(stderr=True, soft_wrap=True, highlight=False)
+out = Console(highlight=False)
+
+T = TypeVar("T")
+
+USER_ERRORS: tuple[type[BaseException], ...] = (
+    MotionIOError,
+    MotionFormatError,
+    UnsafePickleError,
+    PickleLoadError,
+    FileNotFoundError,
+    NotADirectoryError,
+    IsADirectoryError,
+    PermissionError,
+    ValueError,
+)
+
+
+def text(value: object) -> str:
+    """``value`` as rich text that prints exactly as it is (``take[#zz]``, ``[/red]``, ``%``)."""
+    return escape(str(value))
+
+
+def say(message: str) -> None:
+    """A message on stderr; ``message`` is rich markup: escape user parts with `text`."""
+    err.print(message, highlight=False)
+
+
+def warn(message: str) -> None:
+    """A warning on stderr (``message`` is plain text, printed verbatim)."""
+    err.print(f"[yellow]warning:[/] {text(message)}", highlight=False)
+
+
+def fail(message: str, code: int = EXIT_USAGE) -> NoReturn:
+    """End the command: ``error: message`` (plain text, printed verbatim) and exit ``code``."""
+    err.print(f"[bold red]error:[/] {text(message)}", highlight=False)
+    raise typer.Exit(code)
+
+
+def finish(ok: bool) -> NoReturn:
+    """Exit 0 when ``ok``, else 1 (findings or skipped motions)."""
+    raise typer.Exit(EXIT_OK if ok else EXIT_FINDINGS)
+
+
+def run_user(fn: Callable[[], T]) -> T:
+    """Run ``fn``; a user mistake (bad path, bad file) becomes a message and exit 2, not a traceback."""
+    try:
+        return fn()
+    except USER_ERRORS as exc:
+        fail(str(exc))
+
+
+def check_new_output(path: Path, force: bool, what: str = "") -> None:
+    """Refuse (exit 2) to replace an existing ``path`` unless ``force``; its folder must exist."""
+    if path.exists() and not force:
+        fail(f"{path}: already exists (use --force to overwrite)")
+    if not path.parent.resolve().is_dir():
+        fail(f"{path.parent}: no such directory{' for ' + what if what else ''}")
+
+
+@contextmanager
+def progress_bar(total: int, label: str) -> Iterator[Callable[[str], None]]:
+    """The progress bar on stderr (done / total, rate, ETA); yields ``advance(name)``.
+
+    Hidden for tiny jobs and when stderr is not a terminal-like console that can redraw.
+    """
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TaskProgressColumn(),
+        TimeRemainingColumn(),
+        TextColumn("{task.fields[item]}", markup=False),
+        console=err,
+        transient=True,
+        disable=total < 2,
+    ) as progress:
+        task = progress.add_task(label, total=total, item="")
+
+        def advance(name: str) -> None:
+            progress.update(task, advance=1, item=str(name))
+
+        yield advance
+
+
+def print_json(data: Any) -> None:
+    """Exactly one JSON object on stdout."""
+    sys.stdout.write(json.dumps(data, indent=1, allow_nan=False, default=_json_default) + "\n")
+    sys.stdout.flush()
+
+
+def _json_default(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"not JSON serializable: {type(value).__name__}")
+
+
+def require_dir(path: Path) -> Path:
+    """``path`` when it is an existing folder, else exit 2."""
+    if not path.exists():
+        fail(f"{path}: no such directory")
+    if not path.is_dir():
+        fail(f"{path}: not a directory")
+    return path
+
+
+def load_tree(model: Path | None) -> Any:
+    """The kinematic tree of the bundled G1 model, or of a user MJCF (29 joint names checked)."""
+    from motionref.robot.model import KinematicTree, default_tree, load_model
+
+    if model is None:
+        return default_tree()
+    if not model.exists():
+        fail(f"{model}: no such model file")
+    return run_user(lambda: KinematicTree.from_model(load_model(model)))

@@ -1,0 +1,172 @@
+"""One executor for every batch job: serial, a process pool, or Ray — same results in item order.
+
+`run_batch(fn, items)` calls ``fn(item)`` for every item and returns one `Outcome` per item, in
+item order, whatever ran them. Work is sent in chunks (a chunk is a few items, so the per-task
+overhead stays small against the work and a worker holds one chunk, not the dataset). An
+exception inside ``fn`` becomes that item's ``error`` (a one-line message); the other items go
+on. ``fn`` and the items must be picklable for ``jobs > 1`` or Ray: a top-level function, or a
+`functools.partial` of one.
+
+Nothing about the run (timings, worker ids, completion order) reaches the outcomes, so a JSON
+report or a written file built from them is byte-identical across executors and job counts.
+
+With Ray on a cluster (``ray_address``), inputs and outputs must be on a file system every node
+sees.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+EXECUTORS = ("process", "ray")
+
+
+class ExecutorError(ValueError):
+    """The executor cannot run (unknown name, Ray missing or unreachable): a usage error."""
+
+
+@dataclass(frozen=True)
+class Outcome(Generic[R]):
+    """What one item gave: its ``value``, or ``error`` (a message) when ``fn`` raised."""
+
+    name: str
+    value: R | None = None
+    error: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
+def error_message(exc: BaseException) -> str:
+    """One line for a failed item: the message of the user-facing errors, else type and message."""
+    text = str(exc).strip() or type(exc).__name__
+    if not isinstance(exc, (ValueError, OSError, KeyError, LookupError)):
+        text = f"{type(exc).__name__}: {text}"
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _run_chunk(fn: Callable[[Any], Any], chunk: list[tuple[int, str, Any]]) -> list[tuple[int, Outcome[Any]]]:
+    """Run one chunk in a worker (or in this process); never raises for an item's failure."""
+    done: list[tuple[int, Outcome[Any]]] = []
+    for index, name, item in chunk:
+        try:
+            done.append((index, Outcome(name, value=fn(item))))
+        except Exception as exc:  # one bad item never stops the others
+            done.append((index, Outcome(name, error=error_message(exc))))
+    return done
+
+
+def chunk_items(count: int, workers: int, chunk_size: int | None = None) -> list[range]:
+    """Index ranges of the chunks: ``chunk_size`` items each, or about 4 chunks per worker
+    (at most 64 items) so that the pool balances and progress moves."""
+    if count == 0:
+        return []
+    size = chunk_size or max(1, min(64, math.ceil(count / (max(1, workers) * 4))))
+    return [range(start, min(count, start + size)) for start in range(0, count, size)]
+
+
+def run_batch(
+    fn: Callable[[T], R],
+    items: Sequence[T],
+    *,
+    names: Sequence[str] | None = None,
+    jobs: int = 1,
+    executor: str = "process",
+    ray_address: str | None = None,
+    chunk_size: int | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[Outcome[R]]:
+    """``fn(item)`` for every item; returns the outcomes in item order.
+
+    ``executor``: ``process`` (``jobs`` worker processes; ``jobs=1`` runs here, in order) or
+    ``ray`` (``ray.init(address=ray_address)``, or a local Ray with ``jobs`` CPUs when no address
+    is given). ``names`` label the items in outcomes and progress (default: their index).
+    ``progress(name)`` is called in this process once per finished item.
+    """
+    if executor not in EXECUTORS:
+        raise ExecutorError(f"unknown executor {executor!r}; use 'process' or 'ray'")
+    if jobs < 1:
+        raise ExecutorError(f"--jobs must be at least 1 (got {jobs})")
+    labels = [str(i) for i in range(len(items))] if names is None else [str(n) for n in names]
+    if len(labels) != len(items):
+        raise ExecutorError(f"{len(labels)} names for {len(items)} items")
+    tagged = [(i, labels[i], item) for i, item in enumerate(items)]
+    outcomes: list[Outcome[R] | None] = [None] * len(items)
+
+    def collect(done: list[tuple[int, Outcome[Any]]]) -> None:
+        for index, outcome in done:
+            outcomes[index] = outcome
+            if progress is not None:
+                progress(outcome.name)
+
+    if executor == "ray":
+        _run_ray(fn, tagged, jobs, ray_address, chunk_size, collect)
+    elif jobs == 1 or len(items) <= 1:
+        for entry in tagged:
+            collect(_run_chunk(fn, [entry]))
+    else:
+        _run_processes(fn, tagged, jobs, chunk_size, collect)
+    return [o for o in outcomes if o is not None]
+
+
+def _run_processes(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]], jobs: int,
+                   chunk_size: int | None, collect: Callable[[list[tuple[int, Outcome[Any]]]], None]) -> None:
+    # forkserver: workers start from a clean interpreter (no inherited threads or GL contexts),
+    # with motionref imported once in the server.
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["motionref"])
+    workers = min(jobs, len(tagged))
+    chunks = chunk_items(len(tagged), workers, chunk_size)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        futures = [pool.submit(_run_chunk, fn, [tagged[i] for i in chunk]) for chunk in chunks]
+        try:
+            for future in as_completed(futures):
+                collect(future.result())
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def _run_ray(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]], jobs: int,
+             address: str | None, chunk_size: int | None,
+             collect: Callable[[list[tuple[int, Outcome[Any]]]], None]) -> None:
+    try:
+        import ray
+    except ImportError as exc:
+        raise ExecutorError("--executor ray needs Ray: pip install 'motionref[ray]'") from exc
+    started = False
+    if not ray.is_initialized():
+        kwargs: dict[str, Any] = {"log_to_driver": False, "logging_level": "ERROR"}
+        if address:
+            kwargs["address"] = address
+        else:
+            kwargs["include_dashboard"] = False
+            kwargs["num_cpus"] = jobs if jobs > 1 else None
+        try:
+            ray.init(**kwargs)
+        except Exception as exc:  # connection refused, bad address...
+            raise ExecutorError(f"cannot start Ray ({type(exc).__name__}: {exc})") from exc
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(_run_chunk)
+        cpus = max(1, int(ray.cluster_resources().get("CPU", jobs)))
+        fn_ref = ray.put(fn)
+        pending = [remote.remote(fn_ref, [tagged[i] for i in chunk])
+                   for chunk in chunk_items(len(tagged), cpus, chunk_size)]
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            for ref in ready:
+                collect(ray.get(ref))
+    finally:
+        if started:
+            ray.shutdown()

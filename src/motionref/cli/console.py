@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
@@ -157,3 +157,24 @@ def load_tree(model: Path | None) -> Any:
     if not model.exists():
         fail(f"{model}: no such model file")
     return run_user(lambda: KinematicTree.from_model(load_model(model)))
+
+
+def report_outcomes(outcomes: Sequence[Any], done: str) -> NoReturn:
+    """Print the failed motions of a batch job and a summary (``done`` is markup), then exit:
+    0 when every motion succeeded, 1 when some failed (the others were done)."""
+    failed = [o for o in outcomes if not o.ok]
+    existing = sum(1 for o in outcomes if o.ok and _kept(o.value))
+    for o in failed:
+        err.print(f"[red]failed[/] {text(o.name)}: {text(o.error)}", highlight=False)
+    summary = f"{len(outcomes) - len(failed) - existing} motion(s) {done}"
+    if existing:
+        summary += f", {existing} kept from an earlier run"
+    if failed:
+        summary += f", [red]{len(failed)} failed[/]"
+    err.print(summary, highlight=False)
+    finish(not failed)
+
+
+def _kept(value: Any) -> bool:
+    """A batch value that says "already complete, kept" (``existing``, or a row ending with it)."""
+    return value == "existing" or (isinstance(value, tuple) and bool(value) and value[-1] == "existing")

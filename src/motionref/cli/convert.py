@@ -50,6 +50,7 @@ def run_convert(
     bodies: str | None = None,
     body_indexes: str | None = None,
     joint_names: Path | None = None,
+    layout: str | None = None,
     joint_order: str = "auto",
     up_axis: str = "auto",
     length_unit: str | None = None,
@@ -74,8 +75,8 @@ def run_convert(
 
     if input_path.is_file() and not resume:
         fmt = source_format
-        if fmt == "auto" and input_path.suffix.lower() not in (".csv", ".npz"):
-            fmt = registry.peek_pickle(input_path) or "sonic-pkl"
+        if fmt == "auto" and input_path.suffix.lower() in registry.PICKLE_EXTENSIONS:
+            fmt = _single_pickle_format(input_path, allow_unsafe_pickle)
         if fmt == "sonic-pkl":
             ignored = [flag for flag, value in (("--input-fps", input_fps), ("--bodies", bodies),
                                                 ("--body-indexes", body_indexes), ("--joint-names", joint_names))
@@ -92,6 +93,7 @@ def run_convert(
             bodies=None if bodies is None else tuple(g1.parse_body_set(bodies)),
             body_indexes=None if body_indexes is None else tuple(g1.parse_body_set(body_indexes)),
             joint_names=None if joint_names is None else read_joint_names_file(joint_names),
+            layout=layout,
             joint_order=joint_order,
             up_axis=up_axis,
             length_unit=length_unit,
@@ -106,6 +108,18 @@ def run_convert(
     _convert_generic(input_path, output, source_format, options, force=force, precision=precision,
                      rename_unsafe=rename_unsafe, jobs=jobs, executor=executor,
                      ray_address=ray_address, resume=resume)
+
+
+def _single_pickle_format(path: Path, allow_unsafe: bool) -> str:
+    """``sonic-pkl`` when one input pickle is an upstream pickle (then converted byte-identically),
+    else ``auto`` (the generic path reads and names its layout, or says "unknown layout")."""
+    if registry.peek_pickle(path) not in ("sonic-pkl", None):
+        return "auto"
+    try:
+        data = registry.load_input_pickle(path, ImportOptions(allow_unsafe_pickle=allow_unsafe))
+        return registry.detect_pickle(data, path.name).format
+    except (SourceError, ValueError, OSError):
+        return "auto"  # the generic path reports it
 
 
 def _convert_sonic_legacy(input_path: Path, output: Path | None, source_format: str, force: bool,
@@ -182,7 +196,7 @@ def _convert_generic(input_path: Path, output: Path | None, source_format: str, 
         cli.fail(results[0].error)
     rows = batch.collect_rows(results)
     batch.finish_dataset(out, rows)
-    _print_results(results, rows, out, single)
+    _print_results(results, rows, out, single, pending=tasks[0].format in registry.PENDING)
     raise typer.Exit(1 if any(r.status == "failed" for r in rows) else 0)
 
 
@@ -191,37 +205,51 @@ def _print_plan(tasks: list[Any], source_format: str, single: bool) -> None:
         task = tasks[0]
         if task.format == registry.PICKLE:
             _print("format: decided by the pickle's content")
+        elif task.format == registry.HEADERLESS_CSV:
+            _print(f"format: headerless CSV ({text(task.reason)}): the root quaternion order decides "
+                   "between lafan-csv (x y z w) and kimodo-csv (w x y z), from the data")
         else:
             how = "detected: " + task.reason if source_format == "auto" else "--from"
             _print(f"format: {text(task.format)} ({text(how)})")
             _print(f"  layout: {registry.description(task.format)}")
         return
     counts = Counter(t.format for t in tasks)
-    parts = ", ".join(f"{n} {fmt if fmt != registry.PICKLE else 'pickle (by content)'}"
-                      for fmt, n in sorted(counts.items()) if fmt != "error")
+    pending = {registry.PICKLE: "pickle (by content)", registry.HEADERLESS_CSV: "headerless CSV (by data)"}
+    parts = ", ".join(f"{n} {pending.get(fmt, fmt)}" for fmt, n in sorted(counts.items()) if fmt != "error")
     bad = counts.get("error", 0)
     _print(f"inputs: {len(tasks)} file(s): {parts or 'none readable'}"
            + (f"; {bad} not recognized" if bad else "")
            + (" (detected)" if source_format == "auto" else ""))
     for fmt in sorted(counts):
         if fmt not in ("error", registry.PICKLE):
-            _print(f"  {fmt}: {registry.description(fmt)}")
+            _print(f"  {text(pending.get(fmt, fmt))}: {text(registry.description(fmt))}")
 
 
-def _print_results(results: list[Any], rows: list[Any], out: Path, single: bool) -> None:
-    notes = Counter(re.sub(r"; FK residual[^)]*", "", n) if not single else n
-                    for r in results for n in r.notes if not n.startswith("format "))
-    detected = Counter(n for r in results for n in r.notes if n.startswith("format ") and "(detected" in n)
+def _note_group(note: str) -> str:
+    """Notes that differ only in their numbers (margins, counts) are one line for a dataset."""
+    return re.sub(r"-?\d+(\.\d+)?%?", "#", re.sub(r"; FK residual[^)]*", "", note))
+
+
+def _print_results(results: list[Any], rows: list[Any], out: Path, single: bool, pending: bool = False) -> None:
+    """Notes (what was detected, decided, assumed), warnings, failures and the summary; every
+    user-supplied part (names, keys, paths, messages quoting files) printed verbatim."""
     if single:
         for note in [n for r in results for n in r.notes]:
-            if not note.startswith("format ") or "pickle" in note:
+            if not note.startswith("format ") or pending:
                 _print(f"  {text(note)}")
     else:
-        for note, n in sorted(detected.items()):
-            if "pickle" in note:
-                _print(f"  {text(note)} [{n} file(s)]")
-        for note, n in notes.most_common(12):
-            _print(f"  {text(note)} [{n} file(s)]")
+        groups: dict[str, list[str]] = {}
+        for r in results:
+            for n in r.notes:
+                if n.startswith("format ") and "(detected" not in n:
+                    continue
+                groups.setdefault(_note_group(n), []).append(n)
+        ranked = sorted(groups.values(), key=lambda v: -len(v))
+        for notes in ranked[:16]:
+            more = f" (and {len(notes) - 1} like it)" if len(notes) > 1 else ""
+            _print(f"  {text(notes[0])}{more}")
+        if len(ranked) > 16:
+            _print(f"  ... and {len(ranked) - 16} more kinds of notes")
     warned = [w for r in results for w in r.warnings]
     for w in warned[:MAX_LISTED]:
         _print(f"[yellow]warning:[/] {text(w)}")

@@ -7,8 +7,16 @@ from typing import Annotated
 
 import typer
 
-from motionref.cli.console import err, fail, load_tree, progress_bar, require_dir, run_user
-from motionref.io.folder import MotionFormatError
+from motionref.cli.console import (
+    err,
+    fail,
+    load_tree,
+    progress_bar,
+    report_outcomes,
+    run_user,
+    text,
+)
+from motionref.cli.options import Executor, Force, Jobs, Model, Precision, RayAddress, Resume
 
 PANEL = "Create"
 
@@ -18,8 +26,8 @@ def record(
     out: Annotated[Path, typer.Argument(help="The motion folder to write.")],
     input_fps: Annotated[float | None, typer.Option("--input-fps", help="The log's frame rate (CSV logs carry none; default 50).")] = None,
     bodies: Annotated[str | None, typer.Option("--bodies", help="tracking (default), all, root or IsaacLab indexes.")] = None,
-    precision: Annotated[int, typer.Option("--precision", min=0, max=17, help="Decimals per value.")] = 6,
-    force: Annotated[bool, typer.Option("--force", help="Replace an existing folder.")] = False,
+    precision: Precision = 6,
+    force: Force = False,
 ) -> None:
     """Turn a recorded MuJoCo simulation (qpos log) into one 50 Hz motion folder, atomically.
 
@@ -40,10 +48,10 @@ def record(
     except SourceError as exc:
         fail(str(exc))
     for note in result.notes:
-        err.print(note, highlight=False)
+        err.print(text(note), highlight=False)
     (motion,) = result.motions
     run_user(lambda: save_motion(motion, out, precision, force=force))
-    err.print(f"wrote {out} ({motion.frames} frames at 50 Hz)")
+    err.print(f"wrote {text(out)} ({motion.frames} frames at 50 Hz)")
 
 
 def fk(
@@ -51,48 +59,34 @@ def fk(
     out_dir: Annotated[Path, typer.Argument(help="Output dataset folder.")],
     bodies: Annotated[str | None, typer.Option("--bodies", help="tracking, all, root or IsaacLab indexes like 0,4,10 (default: each motion's metadata indexes, else tracking).")] = None,
     velocities: Annotated[str, typer.Option("--velocities", help="filtered (the stack's), central, or keep.")] = "filtered",
-    model: Annotated[Path | None, typer.Option("--model", help="A G1 MJCF (e.g. your SONIC checkout's g1/g1_29dof.xml).")] = None,
-    precision: Annotated[int, typer.Option("--precision", min=0, max=17, help="Decimals per value.")] = 6,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite existing motion folders.")] = False,
+    model: Model = None,
+    precision: Precision = 6,
+    force: Force = False,
+    resume: Resume = False,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
 ) -> None:
-    """Recompute body poses and velocities from joints and root with the deployment stack's FK."""
-    from motionref.io.folder import discover_motions, is_motion_folder, load_motion, save_motion
-    from motionref.io.layout import SUMMARY_FILE
-    from motionref.io.metadata import format_summary
+    """Recompute body poses and velocities from joints and root with the deployment stack's FK.
+
+    Every motion folder is written atomically; `--resume` keeps the ones an interrupted run
+    finished. Exit 1 when some motions failed (the others are written).
+    """
+    from motionref.cli.format import motion_folders_or_fail
+    from motionref.jobs import fk_dataset
     from motionref.robot.g1 import parse_body_set
-    from motionref.robot.kinematics import KinematicsError, recompute_bodies
 
     if velocities not in ("filtered", "central", "keep"):
         fail(f"--velocities must be filtered, central or keep (got {velocities!r})")
     body_set = run_user(lambda: parse_body_set(bodies)) if bodies is not None else None
-    require_dir(in_dir)
-    tree = load_tree(model)
-    folders = [in_dir] if is_motion_folder(in_dir) else run_user(lambda: discover_motions(in_dir))
-    if not force:
-        existing = [f.name for f in folders if (out_dir / f.name).exists()]
-        if existing:
-            fail(f"{out_dir}: {len(existing)} motion folder(s) already exist ({', '.join(existing[:3])}); use --force")
-    failures: dict[str, str] = {}
-    summary: list[tuple[str, int, int, int]] = []
+    folders = motion_folders_or_fail(in_dir)
+    load_tree(model)  # a bad model is a usage error before any work
     with progress_bar(len(folders), "fk") as advance:
-        for folder in folders:
-            try:
-                motion = load_motion(folder)
-                result = recompute_bodies(motion, body_set, velocities=velocities, tree=tree)  # type: ignore[arg-type]
-                save_motion(result, out_dir / folder.name, precision, force=force)
-                summary.append((result.name, result.frames, result.num_joints, result.num_bodies))
-            except (MotionFormatError, KinematicsError, ValueError) as exc:
-                failures[folder.name] = str(exc)
-            advance(folder.name)
-    if summary:
-        from motionref.io.folder import write_file_atomically
-
-        write_file_atomically(out_dir / SUMMARY_FILE, format_summary(summary).encode())
-    for name, why in failures.items():
-        err.print(f"[red]failed[/] {name}: {why}", highlight=False)
-    err.print(f"wrote {len(summary)} motion(s) to {out_dir}" + (f", {len(failures)} failed" if failures else ""))
-    raise typer.Exit(1 if failures else 0)
-
+        outcomes = run_user(lambda: fk_dataset(
+            in_dir, out_dir, bodies=body_set, velocities=velocities, model_path=model,  # type: ignore[arg-type]
+            precision=precision, force=force, resume=resume, jobs=jobs, executor=executor,
+            ray_address=ray_address, progress=advance))
+    report_outcomes(outcomes, f"written to {text(out_dir)}")
 
 
 EXAMPLES = {

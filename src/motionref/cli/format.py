@@ -8,7 +8,18 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
-from motionref.cli.console import out, print_json, require_dir, run_user
+from motionref.cli.console import (
+    fail,
+    finish,
+    out,
+    print_json,
+    progress_bar,
+    report_outcomes,
+    require_dir,
+    run_user,
+    text,
+)
+from motionref.cli.options import Executor, Force, Jobs, Json, Precision, RayAddress, Resume
 from motionref.motion import FPS
 
 PANEL = "Format"
@@ -16,45 +27,72 @@ PANEL = "Format"
 
 def validate(
     path: Annotated[Path, typer.Argument(help="A dataset folder (one motion per subfolder) or one motion folder.")],
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")] = False,
+    as_json: Json = False,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
 ) -> None:
     """Predict the C++ reader's verdict for every motion, then list what it lets through.
 
     `compatible` = the deployment stack loads the motion (with the shapes shown); `errors` =
     damage a careful reader refuses (NaN, shifted rows, missing header, non-unit quaternions...).
-    Exit 0 when every motion is compatible and error-free, 1 otherwise, 2 for a bad path.
+    A motion that aborts the C++ program (a 0-byte CSV, an index past int) makes the whole dataset
+    load nothing, and every motion says so. Exit 0 when every motion is compatible and error-free,
+    1 otherwise, 2 for a bad path or a folder without motions.
     """
     from motionref.validate import validate as run_validate
 
-    require_dir(path)
-    reports = run_user(lambda: run_validate(path))
+    folders = motion_folders_or_fail(path)
+    with progress_bar(len(folders), "validate") as advance:
+        reports = run_user(lambda: run_validate(path, jobs=jobs, executor=executor, ray_address=ray_address,
+                                                progress=advance))
     if as_json:
         print_json({"motions": [r.to_json() for r in reports]})
     else:
         _print_validate_table(path, reports)
-    raise typer.Exit(0 if all(r.ok for r in reports) else 1)
+    finish(all(r.ok for r in reports))
+
+
+def motion_folders_or_fail(path: Path) -> list[Path]:
+    """The motion folders of ``path`` (itself when it is one); exit 2 when there are none."""
+    from motionref.io.folder import discover_motions, is_motion_folder
+
+    require_dir(path)
+    folders = [path] if is_motion_folder(path) else run_user(lambda: discover_motions(path))
+    if not folders:
+        fail(f"{path}: no motion folders found (a dataset holds one motion folder per subfolder)")
+    return folders
 
 
 def _print_validate_table(path: Path, reports: list[Any]) -> None:
-    table = Table(title=f"{path} — {len(reports)} motion(s)", title_justify="left")
-    table.add_column("motion", overflow="fold", min_width=12)
-    table.add_column("C++ reader")
-    table.add_column("frames", justify="right")
-    table.add_column("duration", justify="right")
-    table.add_column("errors", justify="right")
-    table.add_column("warnings", justify="right")
-    table.add_column("first reasons", overflow="fold")
+    table = Table(title=f"{text(path)} — {len(reports)} motion(s)", title_justify="left")
+    table.add_column("motion", overflow="fold", ratio=1, min_width=12)
+    table.add_column("C++ reader", no_wrap=True)
+    table.add_column("frames", justify="right", no_wrap=True)
+    table.add_column("duration", justify="right", no_wrap=True)
+    table.add_column("errors", justify="right", no_wrap=True)
+    table.add_column("warnings", justify="right", no_wrap=True)
     for r in reports:
         v = r.verdict
         verdict = "[green]loads[/]" if v.compatible else "[red]skips[/]"
         frames = str(v.frames) if v.compatible else "-"
         duration = f"{v.frames / FPS:.2f} s" if v.compatible and v.frames and v.frames > 0 else "-"
-        reasons = "; ".join(f"{f.code} ({f.where()})" if f.where() else f.code for f in (r.errors or r.warnings)[:2])
-        table.add_row(r.name, verdict, frames, duration,
+        table.add_row(text(r.name), verdict, frames, duration,
                       f"[red]{len(r.errors)}[/]" if r.errors else "0",
-                      f"[yellow]{len(r.warnings)}[/]" if r.warnings else "0",
-                      reasons)
+                      f"[yellow]{len(r.warnings)}[/]" if r.warnings else "0")
     out.print(table)
+    # Reasons below the table, one line each, so that an 80-column terminal shows them whole.
+    for r in reports:
+        first = (r.errors or r.warnings)[:2]
+        if not first and r.compatible:
+            continue
+        if not first and r.verdict.reason is not None:
+            first = [r.verdict.reason]
+        reasons = "; ".join(f"{f.code} ({f.where()}): {f.message}" if f.where() else f"{f.code}: {f.message}"
+                            for f in first)
+        more = len(r.errors) + len(r.warnings) - len(first)
+        out.print(f"[bold]{text(r.name)}[/]: {text(reasons)}" + (f" [dim](+{more} more)[/]" if more > 0 else ""),
+                  highlight=False)
     bad = sum(not r.ok for r in reports)
     if bad:
         out.print(f"[red]{bad} motion(s) with errors or skipped by the C++ reader[/]")
@@ -64,14 +102,13 @@ def _print_validate_table(path: Path, reports: list[Any]) -> None:
 
 def info(
     path: Annotated[Path, typer.Argument(help="A dataset folder or one motion folder.")],
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")] = False,
+    as_json: Json = False,
 ) -> None:
     """Per motion: frames, duration at 50 Hz, joints, bodies, files."""
-    from motionref.io.folder import discover_motions, is_motion_folder, scan_folder
+    from motionref.io.folder import scan_folder
     from motionref.validate.compat import reader_verdict
 
-    require_dir(path)
-    folders = [path] if is_motion_folder(path) else run_user(lambda: discover_motions(path))
+    folders = motion_folders_or_fail(path)
     rows = []
     for folder in folders:
         scan = run_user(lambda folder=folder: scan_folder(folder))
@@ -91,14 +128,14 @@ def info(
     if as_json:
         print_json({"motions": rows})
         return
-    table = Table(title=f"{path} — {len(rows)} motion(s)", title_justify="left")
+    table = Table(title=f"{text(path)} — {len(rows)} motion(s)", title_justify="left")
     for col, just in (("motion", "left"), ("frames", "right"), ("duration", "right"), ("joints", "right"),
                       ("bodies", "right"), ("quats", "right"), ("files", "left")):
         table.add_column(col, justify=just, overflow="fold")  # type: ignore[arg-type]
     for r in rows:
-        table.add_row(r["name"], "-" if r["frames"] is None else str(r["frames"]),
+        table.add_row(text(r["name"]), "-" if r["frames"] is None else str(r["frames"]),
                       "-" if r["duration_s"] is None else f"{r['duration_s']:.2f} s",
-                      str(r["joints"]), str(r["bodies"]), str(r["body_quaternions"]), " ".join(r["files"]))
+                      str(r["joints"]), str(r["bodies"]), str(r["body_quaternions"]), text(" ".join(r["files"])))
     out.print(table)
 
 
@@ -111,8 +148,8 @@ def convert(
     input: Annotated[Path, typer.Argument(help="An input file, or a folder (tree) of them: one dataset.")],
     output: Annotated[Path | None, typer.Argument(help="Output dataset folder (default: next to the input, named after it).")] = None,
     source_format: Annotated[str, typer.Option("--from", help="Input format: auto, sonic-pkl, beyondmimic-npz, lafan-csv, gmr-pkl, phc-pkl, motion-lib, qpos, bones-csv.")] = "auto",
-    force: Annotated[bool, typer.Option("--force", help="Overwrite existing motion folders.")] = False,
-    precision: Annotated[int, typer.Option("--precision", min=0, max=17, help="Decimals per value (6 = upstream; 17 = exact).")] = 6,
+    force: Force = False,
+    precision: Precision = 6,
     allow_unsafe_pickle: Annotated[bool, typer.Option("--allow-unsafe-pickle", help="Load pickles with joblib (runs any code in the file). Only for files you trust.")] = False,
     rename_unsafe: Annotated[bool, typer.Option("--rename-unsafe", help="Map unsafe motion names to safe folder names instead of skipping them.")] = False,
     input_fps: Annotated[float | None, typer.Option("--input-fps", help="Source frame rate (Hz), overriding the file's or the format's default; resampled to 50 Hz.")] = None,
@@ -122,10 +159,10 @@ def convert(
     joint_order: Annotated[str, typer.Option("--joint-order", help="npz joint (and body) order: auto (FK check), isaaclab, mujoco.")] = "auto",
     up_axis: Annotated[str, typer.Option("--up-axis", help="The source's up axis: auto (Z; a Y-up looking source is refused), z, or y (rotated onto +Z).")] = "auto",
     length_unit: Annotated[str | None, typer.Option("--length-unit", help="Source length unit: m, cm or mm (default: the format's).")] = None,
-    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Worker processes for a folder of inputs.")] = 1,
-    executor: Annotated[str, typer.Option("--executor", help="process (default) or ray.")] = "process",
-    ray_address: Annotated[str | None, typer.Option("--ray-address", help="Ray cluster address for --executor ray (default: a local Ray).")] = None,
-    resume: Annotated[bool, typer.Option("--resume", help="Keep motions already complete in OUTPUT; convert the rest.")] = False,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
+    resume: Resume = False,
 ) -> None:
     """Convert motions into the format: resampled to 50 Hz, IsaacLab order, FK bodies, velocities.
 
@@ -147,13 +184,25 @@ def export(
     source: Annotated[Path, typer.Argument(help="A dataset folder or one motion folder.")],
     output: Annotated[Path, typer.Argument(help="Output folder (one file per motion), or file for sonic-pkl / phc-pkl.")],
     to: Annotated[str, typer.Option("--to", help="beyondmimic-npz, sonic-pkl, qpos, lafan-csv, gmr-pkl, bones-csv, phc-pkl, motion-lib.")] = "beyondmimic-npz",
-    force: Annotated[bool, typer.Option("--force", help="Overwrite existing output files.")] = False,
+    force: Force = False,
+    resume: Resume = False,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
 ) -> None:
-    """Export motions to another format (`convert` reads every one of them back)."""
-    from motionref.cli.convert import run_export
+    """Export motions to another format (`convert` reads every one of them back).
 
-    run_export(source, output, to, force)
+    One file per motion (written atomically; `--resume` keeps finished files), or one file for
+    the formats that hold every motion (sonic-pkl, phc-pkl, motion-lib). Exit 1 when some motions
+    could not be exported (the others are written).
+    """
+    from motionref.jobs import export_dataset
 
+    folders = motion_folders_or_fail(source)
+    with progress_bar(len(folders), "export") as advance:
+        outcomes = run_user(lambda: export_dataset(source, output, to, force=force, resume=resume, jobs=jobs,
+                                                   executor=executor, ray_address=ray_address, progress=advance))
+    report_outcomes(outcomes, f"exported to {text(output)} as {text(to)}")
 
 
 EXAMPLES = {

@@ -9,11 +9,17 @@ import typer
 
 from motionref.cli.console import err, fail, out, require_dir, run_user
 from motionref.cli.options import (
+    Feedforward,
+    Force,
+    Harness,
     Model,
+    Realtime,
     Record,
     RecordDir,
+    Viewer,
     ZmqOut,
     check_choice,
+    harness_or_default,
 )
 
 PANEL = "Play and deploy"
@@ -32,15 +38,15 @@ def play(
     playback_input: Annotated[Path | None, typer.Option("--playback-input", help="Replay a session CSV headless, as fast as possible.")] = None,
     observations: Annotated[str | None, typer.Option("--observations", help="Observation names, comma separated.")] = None,
     log_observations: Annotated[Path | None, typer.Option("--log-observations", help="Write per-tick state and observations (.npz).")] = None,
-    zmq_out: Annotated[str | None, typer.Option("--zmq-out", help="Publish each tick on topic g1_debug, e.g. tcp://127.0.0.1:5557.")] = None,
-    record: Annotated[bool, typer.Option("--record", help="Record what was played into the stack's recorder layout.")] = False,
-    record_dir: Annotated[Path, typer.Option("--record-dir", help="Base folder of --record (recorded_motion/YYYYMMDD/... inside).")] = Path("reference"),
-    realtime: Annotated[bool, typer.Option("--realtime/--no-realtime", help="Ask the OS for SCHED_FIFO scheduling while playing in real time, for a steady 50 Hz (skipped silently when not permitted; restored on exit).")] = True,
+    zmq_out: ZmqOut = None,
+    record: Record = False,
+    record_dir: RecordDir = Path("reference"),
+    realtime: Realtime = True,
     sim: Annotated[bool, typer.Option("--sim", help="Simulate the robot (MuJoCo, the stack's PD) in real time; its pelvis orientation feeds the player.")] = False,
-    viewer: Annotated[bool, typer.Option("--viewer", help="With --sim: show the MuJoCo viewer when a display exists (else headless).")] = False,
-    harness: Annotated[str, typer.Option("--harness", help="With --sim: reference, band (key 9 drops it) or none.")] = "reference",
-    feedforward: Annotated[str, typer.Option("--feedforward", help="With --sim: bias (gravity/Coriolis feedforward) or none.")] = "bias",
-    model: Annotated[Path | None, typer.Option("--model", help="With --sim: a G1 MJCF instead of the bundled model.")] = None,
+    viewer: Viewer = False,
+    harness: Harness = None,
+    feedforward: Feedforward = "bias",
+    model: Model = None,
 ) -> None:
     """Play a dataset at 50 Hz with the stack's keys: T play, N/P next/previous, R restart, Q/E heading, I re-init, O quit."""
     from motionref.runtime.play import play as run_play
@@ -48,7 +54,7 @@ def play(
     require_dir(dataset)
     if sim:
         raise typer.Exit(play_sim_command(
-            dataset, harness=harness, feedforward=feedforward, model=model, viewer=viewer,
+            dataset, harness=harness_or_default(harness, with_policy=False), feedforward=feedforward, model=model, viewer=viewer,
             playback_input=playback_input, record_input=record_input, zmq_out=zmq_out, record=record,
             record_dir=record_dir, realtime=realtime, observations=observations, log_observations=log_observations,
         ))
@@ -67,7 +73,7 @@ def play(
 
 def demo(
     out_dir: Annotated[Path, typer.Argument(help="Where to copy the demo dataset.")] = Path("motionref_demo"),
-    force: Annotated[bool, typer.Option("--force", help="Replace an existing copy.")] = False,
+    force: Force = False,
 ) -> None:
     """Copy the bundled demo dataset, validate it, recompute its kinematics and show it."""
     from motionref.demo import copy_demo, run_demo
@@ -120,16 +126,16 @@ def deploy_command(
     encoder: Annotated[Path | None, typer.Option("--encoder", help="The encoder ONNX model (needed when token_state is enabled).")] = None,
     replay_states: Annotated[Path | None, typer.Option("--replay-states", help="Feed recorded robot states (CSV: tick,keys,imu_q*,gyro_*,q_*,dq_*) instead of a simulator.")] = None,
     sim: Annotated[bool, typer.Option("--sim", help="Run the policy on the simulated G1 (MuJoCo, the stack's PD).")] = False,
-    harness: Annotated[str, typer.Option("--harness", help="With --sim: none (default), band (start hanging; key 9 drops) or reference.")] = "none",
+    harness: Harness = None,
     model: Model = None,
-    viewer: Annotated[bool, typer.Option("--viewer", help="With --sim: show the MuJoCo viewer when a display exists.")] = False,
+    viewer: Viewer = False,
     zmq_out: ZmqOut = None,
     record: Record = False,
     record_dir: RecordDir = Path("reference"),
     log: Annotated[Path | None, typer.Option("--log", help="Write per-tick encoder_input, policy_input, action, q_target, motion_index, frame, playing (.npz).")] = None,
     seconds: Annotated[float | None, typer.Option("--seconds", help="With --sim: stop after this many seconds of control (after the 3 s ramp).")] = None,
     autoplay: Annotated[bool, typer.Option("--autoplay", help="Press T when control starts and N, T whenever a motion completes.")] = False,
-    realtime: Annotated[bool, typer.Option("--realtime", help="Ask for SCHED_FIFO scheduling in real-time runs.")] = False,
+    realtime: Realtime = True,
 ) -> None:
     """Run your tracking policy (ONNX) on a dataset as the deployment stack feeds it: sim2sim with
     --sim, or on recorded robot states with --replay-states. Keys: T play, N/P next/previous,
@@ -144,7 +150,7 @@ def deploy_command(
             fail(f"{option} {path}: no such file")
     code = run_user(lambda: deploy(
         dataset, decoder=policy, obs_config=obs_config, encoder=encoder, replay_states=replay_states, sim=sim,
-        harness=harness, model_path=model, viewer=viewer, zmq_out=zmq_out, record=record, record_dir=record_dir,
+        harness=harness_or_default(harness, with_policy=True), model_path=model, viewer=viewer, zmq_out=zmq_out, record=record, record_dir=record_dir,
         log=log, seconds=seconds, autoplay=autoplay, realtime=realtime, console=err,
     ))
     raise typer.Exit(code)

@@ -19,14 +19,23 @@ from typing import Annotated, Any
 
 import typer
 
+from motionref.cli.console import check_new_output
 from motionref.cli.options import (
+    Check,
+    Executor,
     Feedforward,
+    Force,
     Harness,
+    Jobs,
+    Json,
     Model,
+    RayAddress,
     Record,
     RecordDir,
+    Resume,
     ZmqOut,
     check_choice,
+    harness_or_default,
 )
 
 PANEL = "Verify"
@@ -60,50 +69,44 @@ def check_command(
     report: Annotated[Path | None, typer.Option("--report", help="Write a self-contained HTML report (plots, rendered frames).")] = None,
     model: Model = None,
     self_collision: Annotated[bool, typer.Option("--self-collision/--no-self-collision", help="Check link interpenetration (bundled primitive model).")] = True,
+    force: Force = False,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
 ) -> None:
     """Check that motions are physically plausible: joint limits, floor, jumps, FK, velocities, frame rate.
 
     Each finding has a code, a severity (error / warning), a 0-based inclusive frame range, a
-    message, the measured value and the limit. Exit 0 when no motion has findings, 1 otherwise,
-    2 for a bad path or model.
+    message, the measured value and the limit. A motion that does not load is a `load_error`
+    finding (the others are checked). Exit 0 when no motion has findings, 1 otherwise, 2 for a
+    bad path or model.
     """
-    from motionref.cli.console import (
-        err,
-        fail,
-        load_tree,
-        print_json,
-        progress_bar,
-        require_dir,
-        run_user,
-    )
-    from motionref.validate.physical import iter_check, motion_folders
+    from motionref.cli.console import err, fail, load_tree, print_json, progress_bar, run_user, text
+    from motionref.cli.format import motion_folders_or_fail
+    from motionref.validate.physical import check_dataset
 
-    require_dir(path)
+    folders = motion_folders_or_fail(path)
     tree = load_tree(model)
-    folders = run_user(lambda: motion_folders(path))
-    if not folders:
-        fail(f"{path}: no motion folders found")
-    if report is not None and not report.parent.resolve().is_dir():
-        fail(f"{report.parent}: no such directory for --report")
-    builder = None
     if report is not None:
+        check_new_output(report, force, "--report")
+    with progress_bar(len(folders), "check") as advance:
+        results = run_user(lambda: check_dataset(
+            path, model_path=model, self_collision=self_collision, keep_motions=report is not None,
+            jobs=jobs, executor=executor, ray_address=ray_address, progress=advance))
+    checks = [c for c, _ in results]
+    if report is not None:
+        if report.exists() and not force:  # appeared while checking
+            fail(f"{report}: already exists (use --force to overwrite)")
         from motionref.viz.report import CheckReport
 
         builder = CheckReport(str(path), tree=tree, model=model)
-    checks = []
-    try:
-        with progress_bar(len(folders), "check") as advance:
-            for check, motion in run_user(lambda: iter_check(path, tree=tree, self_collision=self_collision)):
-                checks.append(check)
-                if builder is not None:
-                    builder.add(check, motion)
-                advance(check.name)
-        if builder is not None:
+        try:
+            for check, motion in results:
+                builder.add(check, motion)
             written = run_user(lambda: builder.write(report))
-            err.print(f"report: {written}")
-    finally:
-        if builder is not None:
+        finally:
             builder.close()
+        err.print(f"report: {text(written)}")
     if as_json:
         print_json({"motions": [c.to_json() for c in checks]})
     else:
@@ -118,7 +121,7 @@ def _print_checks(path: Path, checks: list[Any]) -> None:
     from motionref.cli.console import out
     from motionref.motion import FPS
 
-    table = Table(title=f"{path} — {len(checks)} motion(s)", title_justify="left")
+    table = Table(title=f"{escape(str(path))} — {len(checks)} motion(s)", title_justify="left")
     for col, just in (("motion", "left"), ("frames", "right"), ("duration", "right"), ("errors", "right"),
                       ("warnings", "right"), ("codes", "left")):
         table.add_column(col, justify=just, overflow="fold")  # type: ignore[arg-type]
@@ -131,7 +134,7 @@ def _print_checks(path: Path, checks: list[Any]) -> None:
     for c in checks:
         if not c.findings:
             continue
-        out.print(f"[bold]{c.name}[/]", highlight=False)
+        out.print(f"[bold]{escape(c.name)}[/]", highlight=False)
         for f in c.findings:
             color = "red" if f.severity == "error" else "yellow"
             where = f" ({f.frames_text()})" if f.frames is not None else ""
@@ -147,20 +150,30 @@ def _print_checks(path: Path, checks: list[Any]) -> None:
 
 def render_command(
     path: Annotated[Path, typer.Argument(help="A motion folder, or a dataset folder (all its motions, in name order).")],
-    out_file: Annotated[Path, typer.Option("--out", help="Output file: .mp4 (H.264, 50 fps), .gif, or .png (contact sheet).")],
+    out_file: Annotated[Path, typer.Option("--out", help="Output: FILE.mp4 (H.264, 50 fps), FILE.gif or FILE.png (contact sheet) for all motions in one file, or a FOLDER (no suffix) for one file per motion (see --as).")],
+    as_type: Annotated[str, typer.Option("--as", help="With --out FOLDER: the file type per motion, mp4, gif or png.")] = "mp4",
     width: Annotated[int, typer.Option("--width", min=16, max=8192, help="Image width in pixels.")] = 640,
     height: Annotated[int, typer.Option("--height", min=16, max=8192, help="Image height in pixels.")] = 480,
     camera: Annotated[str, typer.Option("--camera", help="follow (the root) or fixed.")] = "follow",
     model: Model = None,
     shadows: Annotated[bool, typer.Option("--shadows", help="Render shadows (slower on the CPU).")] = False,
-    findings: Annotated[bool, typer.Option("--findings", help="Run the check and print flagged codes on the frames.")] = False,
+    check: Check = False,
+    findings: Annotated[bool, typer.Option("--findings", hidden=True, help="Old name of --check.")] = False,
+    force: Force = False,
+    resume: Resume = False,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
 ) -> None:
     """Render motions offscreen (MUJOCO_GL=egl by default, CPU is fine) to a video, GIF or contact sheet.
 
     Each image shows the motion name, frame and time; the camera follows the root by default.
+    With --out FOLDER every motion gets its own file, rendered in parallel with --jobs and
+    resumable. A motion that does not load is skipped and the exit code is 1.
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from motionref.cli.console import err, fail, progress_bar, run_user
+    from motionref.cli.console import err, fail, progress_bar, report_outcomes, run_user, text
+    from motionref.cli.format import motion_folders_or_fail
     from motionref.viz.render import (
         CAMERA_MODES,
         OUTPUT_SUFFIXES,
@@ -169,28 +182,39 @@ def render_command(
         render_motions,
     )
 
-    if camera not in CAMERA_MODES:
-        fail(f"--camera must be one of {', '.join(CAMERA_MODES)} (got {camera!r})")
-    if out_file.suffix.lower() not in OUTPUT_SUFFIXES:
-        fail(f"{out_file}: --out must end in {', '.join(OUTPUT_SUFFIXES)}")
-    if not out_file.parent.resolve().is_dir():
-        fail(f"{out_file.parent}: no such directory")
-    if not path.exists():
-        fail(f"{path}: no such file or directory")
+    check = check or findings
+    check_choice(camera, CAMERA_MODES, "--camera")
     if model is not None and not model.exists():
         fail(f"{model}: no such model file")
+    if not path.exists():
+        fail(f"{path}: no such file or directory")
+    suffix = out_file.suffix.lower()
+    if not suffix:  # a folder: one file per motion, on the executor
+        from motionref.jobs import render_dataset
+
+        check_choice(as_type, tuple(s.lstrip(".") for s in OUTPUT_SUFFIXES), "--as")
+        folders = motion_folders_or_fail(path)
+        with progress_bar(len(folders), "render") as advance:
+            outcomes = run_user(lambda: render_dataset(
+                path, out_file, "." + as_type, width=width, height=height, camera=camera, model_path=model,
+                shadows=shadows, check=check, force=force, resume=resume, jobs=jobs, executor=executor,
+                ray_address=ray_address, progress=advance))
+        report_outcomes(outcomes, f"rendered into {text(out_file)}")
+    if suffix not in OUTPUT_SUFFIXES:
+        fail(f"{out_file}: --out must end in {', '.join(OUTPUT_SUFFIXES)}, or be a folder")
+    check_new_output(out_file, force, "--out")
     motions, problems = _load_motions(path)
     for problem in problems:
-        err.print(f"[yellow]skipped[/] {problem}", highlight=False)
+        err.print(f"[yellow]skipped[/] {text(problem)}", highlight=False)
     motions = [m for m in motions if m.frames > 0]
     if not motions:
         fail(f"{path}: no motion with frames to render")
     flagged = None
-    if findings:
+    if check:
         from motionref.validate.physical import check_motion
 
         flagged = {m.name: check_motion(m) for m in motions}
-    total = frames_to_render(motions, out_file.suffix.lower())
+    total = frames_to_render(motions, suffix)
     try:
         with progress_bar(total, "render") as advance:
             result = run_user(lambda: render_motions(
@@ -198,7 +222,9 @@ def render_command(
                 findings=flagged, shadows=shadows, progress=lambda n: advance(out_file.name)))
     except RenderError as error:
         fail(str(error))
-    err.print(f"wrote {result.path} ({result.frames} frame(s), {result.width}x{result.height})")
+    err.print(f"wrote {text(result.path)} ({result.frames} frame(s), {result.width}x{result.height})"
+              + (f"; [yellow]{len(problems)} motion(s) skipped[/]" if problems else ""))
+    raise typer.Exit(1 if problems else 0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -209,14 +235,14 @@ def render_command(
 def view_command(
     path: Annotated[Path, typer.Argument(help="A motion folder or a dataset folder.")],
     model: Model = None,
-    check: Annotated[bool, typer.Option("--check/--no-check", help="Run the check and show flagged codes per frame.")] = True,
+    check: Check = False,
     seconds: Annotated[float | None, typer.Option("--seconds", hidden=True, help="Close after this many seconds (tests).")] = None,
 ) -> None:
     """Play motions in the interactive MuJoCo viewer at 50 Hz.
 
     Keys: Space pause/resume, R restart, , and . step one frame, - and = previous / next motion.
     """
-    from motionref.cli.console import err, fail, run_user
+    from motionref.cli.console import err, fail, run_user, text
 
     if not path.exists():
         fail(f"{path}: no such file or directory")
@@ -226,7 +252,7 @@ def view_command(
         fail("no display: the viewer needs a window (set DISPLAY), or use 'motionref render' headless")
     motions, problems = _load_motions(path)
     for problem in problems:
-        err.print(f"[yellow]skipped[/] {problem}", highlight=False)
+        err.print(f"[yellow]skipped[/] {text(problem)}", highlight=False)
     if not motions:
         fail(f"{path}: no motion to view")
     flagged = None
@@ -250,7 +276,7 @@ def serve_command(
     host: Annotated[str, typer.Option("--host", help="Address to bind. The default is loopback only; 0.0.0.0 serves every network this machine is on.")] = "127.0.0.1",
     port: Annotated[int, typer.Option("--port", min=0, max=65535, help="TCP port (0 = any free port; a busy port moves to the next free one).")] = 8080,
     model: Annotated[Path | None, typer.Option("--model", help="A G1 MJCF with the 29 joints to draw, meshes included (default: the bundled primitive model).")] = None,
-    check: Annotated[bool, typer.Option("--check", help="Run the physical checks on every motion; findings as a clickable timeline under the frame slider.")] = False,
+    check: Check = False,
     compare: Annotated[Path | None, typer.Option("--compare", help="A second dataset: its motion of the same name plays on a second (orange) robot.")] = None,
 ) -> None:
     """Serve a dataset in the browser: the G1 playing each motion at 50 Hz, with overlays.
@@ -290,48 +316,46 @@ def simulate_command(
     no_harness: Annotated[bool, typer.Option("--no-harness", help="No harness: the robot stands on PD alone (same as --harness none).")] = False,
     harness: Harness = None,
     feedforward: Feedforward = "bias",
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")] = False,
+    as_json: Json = False,
     report: Annotated[Path | None, typer.Option("--report", help="Also write an HTML report to this file.")] = None,
     record: Record = False,
     record_dir: RecordDir = Path("reference"),
     model: Model = None,
-    jobs: Annotated[int, typer.Option("--jobs", min=1, help="Motions simulated in parallel (processes).")] = 1,
+    force: Force = False,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
     zmq_out: ZmqOut = None,
 ) -> None:
-    """Simulate each motion from its first frame to its end under the stack's PD (200 Hz physics, 50 Hz
-    targets) and report tracking error, torques against limits, contacts, falls and findings."""
-    from motionref.cli.console import (
-        err,
-        fail,
-        out,
-        print_json,
-        progress_bar,
-        require_dir,
-        run_user,
-    )
-    from motionref.io.folder import discover_motions, is_motion_folder, load_motion
+    """Simulate each motion under the stack's PD (200 Hz physics, 50 Hz targets) and report tracking, torques, contacts and falls.
+
+    Each motion starts on its first frame and runs to its end. A motion that does not load is
+    reported and skipped (exit 1); the others are simulated. A reference whose first frame is no
+    pose a robot can start from is reported as infeasible.
+    """
+    from motionref.cli.console import err, fail, out, print_json, progress_bar, run_user, text
+    from motionref.cli.format import motion_folders_or_fail
+    from motionref.io.folder import load_motion
     from motionref.sim.report import format_html, format_text
-    from motionref.sim.simulate import SimOptions, record_trace, simulate_dataset
+    from motionref.sim.simulate import SimOptions, record_trace, simulate_dataset, simulate_folders
     from motionref.sim.simulator import FEEDFORWARDS, HARNESSES
 
     if no_harness and harness not in (None, "none"):
         fail("--no-harness contradicts --harness " + str(harness))
-    chosen = "none" if no_harness else (harness or "reference")
+    chosen = "none" if no_harness else harness_or_default(harness, with_policy=False)
     check_choice(chosen, HARNESSES, "--harness")
     check_choice(feedforward, FEEDFORWARDS, "--feedforward")
     if model is not None and not model.exists():
         fail(f"{model}: no such model file")
-    require_dir(dataset)
-    folders = [dataset] if is_motion_folder(dataset) else run_user(lambda: discover_motions(dataset))
+    folders = motion_folders_or_fail(dataset)
     if motion:
         known = {f.name: f for f in folders}
         unknown = [m for m in motion if m not in known]
         if unknown:
             fail(f"no motion named {', '.join(map(repr, unknown))} in {dataset}; known: {', '.join(sorted(known))}")
         folders = [known[m] for m in motion]
-    if not folders:
-        fail(f"{dataset}: no motions")
-    motions = [run_user(lambda f=f: load_motion(f)) for f in folders]
+    if report is not None:
+        check_new_output(report, force, "--report")
     options = SimOptions(harness=chosen, feedforward=feedforward, model_path=None if model is None else str(model))  # type: ignore[arg-type]
     publisher = None
     if zmq_out is not None:
@@ -343,32 +367,53 @@ def simulate_command(
             publisher = DebugPublisher(zmq_out)
         except (zmq.ZMQError, ValueError) as exc:
             fail(f"--zmq-out {zmq_out}: {exc}")
+    results: list[tuple[str, Any, Any, str | None]] = []  # name, report, trace, error
     try:
-        with progress_bar(len(motions), "simulate") as advance:
-            results = run_user(lambda: simulate_dataset(
-                motions, options, jobs=jobs, keep_traces=record, publisher=publisher, on_done=advance
-            ))
+        with progress_bar(len(folders), "simulate") as advance:
+            if publisher is not None:  # streams from this process: one motion after the other, here
+                for folder in folders:
+                    try:
+                        loaded = load_motion(folder)
+                    except (ValueError, OSError) as exc:
+                        results.append((folder.name, None, None, str(exc).splitlines()[0]))
+                        continue
+                    ((rep, trace),) = run_user(lambda m=loaded: simulate_dataset(
+                        [m], options, keep_traces=record, publisher=publisher))
+                    results.append((folder.name, rep, trace, None))
+                    advance(folder.name)
+            else:
+                outcomes = run_user(lambda: simulate_folders(
+                    folders, options, keep_traces=record, jobs=jobs, executor=executor,
+                    ray_address=ray_address, progress=advance))
+                results = [(o.name, *(o.value if o.value is not None else (None, None)), o.error) for o in outcomes]
     finally:
         if publisher is not None:
             publisher.close()
-    reports = [r for r, _ in results]
+    reports = [r for _, r, _, _ in results if r is not None]
+    failed = [(name, error) for name, r, _, error in results if r is None]
     if record:
         info = {"harness": chosen, "feedforward": feedforward}
-        for source, (_, trace) in zip(motions, results, strict=True):
-            assert trace is not None
-            folder = run_user(lambda t=trace, s=source: record_trace(t, s, record_dir, info={"simulated_from": s.name, **info}))
-            err.print(f"recorded {folder}", highlight=False)
+        for folder, (_, _rep, trace, _) in zip(folders, results, strict=True):
+            if trace is None:
+                continue
+            source = load_motion(folder)
+            written = run_user(lambda t=trace, s=source: record_trace(t, s, record_dir, info={"simulated_from": s.name, **info}))
+            err.print(f"recorded {text(written)}", highlight=False)
     if report is not None:
         run_user(lambda: report.write_text(format_html(reports, f"motionref simulate {dataset}"), encoding="utf-8"))
-        err.print(f"report written to {report}", highlight=False)
+        err.print(f"report written to {text(report)}", highlight=False)
+    for name, error in failed:
+        err.print(f"[red]skipped[/] {text(name)}: {text(error)}", highlight=False)
     if as_json:
-        print_json({"motions": [r.to_json() for r in reports]})
+        print_json({"motions": [r.to_json() for r in reports],
+                    "skipped": [{"name": name, "error": error} for name, error in failed]})
     else:
         for r in reports:
             out.print(format_text(r), highlight=False, markup=False, soft_wrap=True)
         bad = sum(not r.ok for r in reports)
-        err.print(f"{len(reports)} motion(s) simulated, {bad} with findings", highlight=False)
-    raise typer.Exit(0 if all(r.ok for r in reports) else 1)
+        err.print(f"{len(reports)} motion(s) simulated, {bad} with findings"
+                  + (f", [red]{len(failed)} skipped[/]" if failed else ""), highlight=False)
+    raise typer.Exit(0 if all(r.ok for r in reports) and not failed else 1)
 
 
 EXAMPLES = {

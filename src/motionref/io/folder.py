@@ -69,8 +69,13 @@ def discover_motions(dataset: str | os.PathLike[str]) -> list[Path]:
 
 
 def is_motion_folder(path: Path) -> bool:
-    """True when ``path`` holds at least one file of the format (so it is one motion, not a dataset)."""
-    return path.is_dir() and any((path / s.filename).is_file() for s in CSV_SPECS)
+    """True when ``path`` is one motion, not a dataset: it holds at least one CSV file of the
+    format, or a ``metadata.txt`` and no subfolder (a motion whose data files are all missing)."""
+    if not path.is_dir():
+        return False
+    if any((path / s.filename).is_file() for s in CSV_SPECS):
+        return True
+    return (path / METADATA_FILE).is_file() and not any(p.is_dir() for p in path.iterdir())
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,8 +1,8 @@
 """``motionref simulate``: every motion of a dataset through the PD simulation, as fast as possible.
 
 Each motion starts on its first frame (robot initialised to that pose and velocity) and runs to
-its end (one 50 Hz tick per frame); the result is a `MotionSimReport`. ``jobs > 1`` simulates
-motions in parallel processes (joblib), one simulator per process. ``record`` writes each
+its end (one 50 Hz tick per frame); the result is a `MotionSimReport`. ``jobs > 1`` / Ray simulate
+motions in parallel (`motionref.executor`), one simulator per process. ``record`` writes each
 simulated motion — measured joints, measured root, bodies by FK — into the stack's recorder
 layout ``<record_dir>/recorded_motion/YYYYMMDD/<name>_HHMMSS/``.
 """
@@ -13,17 +13,18 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import datetime
-from functools import lru_cache
+from functools import lru_cache, partial
 from pathlib import Path
 
 import numpy as np
 
+from motionref.executor import Outcome
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.runtime.recorder import save_recorded_motion, take_folder, unique_folder
-from motionref.sim.simulator import Feedforward, Harness, Simulator
 from motionref.sim.contacts import ContactMonitor
 from motionref.sim.report import MotionSimReport, analyze
+from motionref.sim.simulator import Feedforward, Harness, Simulator
 from motionref.sim.trace import SimTrace, simulate_motion
 
 
@@ -68,36 +69,64 @@ def _run_for_pool(motion: Motion, options: SimOptions, keep_trace: bool) -> tupl
     return report, (trace if keep_trace else None)
 
 
+def simulate_folder(folder: Path, options: SimOptions, keep_trace: bool = False) -> tuple[MotionSimReport, SimTrace | None]:
+    """Load one motion folder and simulate it (raises `MotionFormatError` when it does not load)."""
+    from motionref.io.folder import load_motion
+
+    return _run_for_pool(load_motion(folder), options, keep_trace)
+
+
 def simulate_dataset(
     motions: Sequence[Motion],
     options: SimOptions = SimOptions(),
     *,
     jobs: int = 1,
+    executor: str = "process",
+    ray_address: str | None = None,
     keep_traces: bool = False,
     publisher: object | None = None,
     on_done: Callable[[str], None] | None = None,
 ) -> list[tuple[MotionSimReport, SimTrace | None]]:
-    """Simulate every motion (in order); ``jobs`` processes (``publisher`` forces one)."""
+    """Simulate every motion (in order) on `motionref.executor.run_batch` (``publisher``, which
+    streams from this process, forces one job here)."""
+    from motionref.executor import run_batch
+
     if jobs < 1:
         raise ValueError(f"--jobs must be at least 1, got {jobs}")
-    results: list[tuple[MotionSimReport, SimTrace | None]] = []
-    if jobs == 1 or len(motions) < 2 or publisher is not None:
+    if publisher is not None:
+        results: list[tuple[MotionSimReport, SimTrace | None]] = []
         for motion in motions:
             report, trace = run_one(motion, options, publisher)
             results.append((report, trace if keep_traces else None))
             if on_done is not None:
                 on_done(motion.name)
         return results
-    from joblib import Parallel, delayed
+    outcomes = run_batch(partial(_run_for_pool, options=options, keep_trace=keep_traces), list(motions),
+                         names=[m.name for m in motions], jobs=jobs, executor=executor,
+                         ray_address=ray_address, progress=on_done)
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        raise RuntimeError(f"simulation of {failed[0].name} failed: {failed[0].error}")
+    return [o.value for o in outcomes if o.value is not None]
 
-    parallel = Parallel(n_jobs=jobs, return_as="generator", batch_size=1)
-    for motion, result in zip(
-        motions, parallel(delayed(_run_for_pool)(m, options, keep_traces) for m in motions), strict=True
-    ):
-        results.append(result)
-        if on_done is not None:
-            on_done(motion.name)
-    return results
+
+def simulate_folders(
+    folders: Sequence[Path],
+    options: SimOptions = SimOptions(),
+    *,
+    jobs: int = 1,
+    executor: str = "process",
+    ray_address: str | None = None,
+    keep_traces: bool = False,
+    progress: Callable[[str], None] | None = None,
+) -> list[Outcome[tuple[MotionSimReport, SimTrace | None]]]:
+    """Load and simulate every motion folder on `motionref.executor.run_batch`; one outcome per
+    folder in order (a motion that does not load is an outcome with an ``error``, the others run)."""
+    from motionref.executor import run_batch
+
+    return run_batch(partial(simulate_folder, options=options, keep_trace=keep_traces), list(folders),
+                     names=[f.name for f in folders], jobs=jobs, executor=executor,
+                     ray_address=ray_address, progress=progress)
 
 
 # ---- recording ---------------------------------------------------------------------------------

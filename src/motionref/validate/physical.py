@@ -12,6 +12,10 @@ Codes (``severity``; thresholds are `CheckLimits` fields):
 - ``floating`` (warning): no foot contact point or link origin within ``floating_height`` of the
   floor for more than ``floating_seconds``.
 - ``tilt`` (warning): the pelvis z axis tilted beyond ``tilt`` from vertical.
+- ``start_pose`` (error): at frame 0 the pelvis is tilted beyond ``start_tilt`` (or upside
+  down): no pose a robot starts a clip from — the typical sign of a misread root quaternion
+  (x y z w read as w x y z or back). A clip that falls later (tilt mid-clip) stays a ``tilt``
+  warning.
 - ``joint_jump`` / ``root_jump`` / ``root_rotation_jump`` (error): one-frame changes beyond the
   limits (rad, m, rad).
 - ``fk_mismatch`` (error): body columns disagree with FK of the joints and root
@@ -31,8 +35,9 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from functools import lru_cache, partial
 from pathlib import Path
 from typing import Any
 
@@ -78,6 +83,8 @@ class CheckLimits:
     """s without floor contact."""
     tilt: float = math.radians(60.0)
     """rad between the pelvis z axis and vertical."""
+    start_tilt: float = math.radians(60.0)
+    """rad between the pelvis z axis and vertical at frame 0 (``start_pose``)."""
     joint_jump: float = 0.35
     """rad in one frame."""
     root_jump: float = 0.2
@@ -287,6 +294,26 @@ def _root_findings(root_pos: np.ndarray, root_quat: np.ndarray, limits: CheckLim
     return findings
 
 
+def start_pose_finding(root_quat: np.ndarray, limits: CheckLimits | None = None) -> CheckFinding | None:
+    """The ``start_pose`` error when the pelvis at frame 0 is tilted past ``limits.start_tilt``.
+
+    ``root_quat`` (T, 4) w x y z, world frame. None when the first frame is a pose to start from.
+    """
+    limits = CheckLimits() if limits is None else limits
+    if root_quat.shape[0] == 0:
+        return None
+    tilt0 = float(root_tilt(root_quat[:1])[0])
+    if tilt0 <= limits.start_tilt:
+        return None
+    how = "upside down" if tilt0 > math.radians(120.0) else "lying or toppling"
+    return CheckFinding(
+        "start_pose", "error", (0, 0),
+        f"the first frame is no pose a robot can start from: the pelvis is tilted {math.degrees(tilt0):.0f} deg "
+        f"from upright ({how}; limit {math.degrees(limits.start_tilt):.0f} deg at frame 0). A root quaternion "
+        "read in the wrong order (x y z w vs w x y z) looks like this: reconvert with the right --from",
+        tilt0, limits.start_tilt)
+
+
 def _tilt_findings(root_quat: np.ndarray, limits: CheckLimits) -> list[CheckFinding]:
     tilt = root_tilt(root_quat)
     findings = []
@@ -409,6 +436,8 @@ def check_motion(
     if root is not None:
         root_pos, root_quat = root
         findings += _root_findings(root_pos, root_quat, limits)
+        start = start_pose_finding(root_quat, limits)
+        findings += [start] if start is not None else []
         findings += _tilt_findings(root_quat, limits)
         findings += _floor_findings(root_pos, root_quat, data.joint_pos, tree, limits, FPS)
         if data.joint_pos is not None and data.indexes is not None:
@@ -473,6 +502,66 @@ def iter_check(
         yield MotionCheck(motion.name, findings, motion.frames, folder), motion
 
 
+@lru_cache(maxsize=4)
+def tree_for(model_path: str | None) -> KinematicTree:
+    """The kinematic tree of ``model_path`` (None: the bundled model), built once per process."""
+    from motionref.robot.model import load_model
+
+    return default_tree() if model_path is None else KinematicTree.from_model(load_model(model_path))
+
+
+@lru_cache(maxsize=2)
+def _collision_checker(depth: float) -> SelfCollisionChecker:
+    return SelfCollisionChecker(depth)
+
+
+def check_folder(
+    folder: Path,
+    *,
+    model_path: str | None = None,
+    limits: CheckLimits | None = None,
+    self_collision: bool = True,
+    keep_motion: bool = False,
+) -> tuple[MotionCheck, Motion | None]:
+    """Check one motion folder: ``(check, motion)`` (``motion`` only when ``keep_motion`` and it
+    loaded). A motion that cannot be loaded gives one ``load_error`` finding. Picklable with
+    `functools.partial`, so `motionref.executor.run_batch` can run it anywhere."""
+    limits = CheckLimits() if limits is None else limits
+    try:
+        motion = motion_from_scan(scan_folder(folder))
+    except (MotionFormatError, OSError, ValueError) as error:
+        return load_error_check(folder, error), None
+    collisions = _collision_checker(limits.self_collision_depth) if self_collision else False
+    findings = check_motion(motion, tree=tree_for(model_path), limits=limits, collisions=collisions)
+    return MotionCheck(motion.name, findings, motion.frames, folder), (motion if keep_motion else None)
+
+
+def check_dataset(
+    path: str | os.PathLike[str],
+    *,
+    model_path: str | os.PathLike[str] | None = None,
+    limits: CheckLimits | None = None,
+    self_collision: bool = True,
+    keep_motions: bool = False,
+    jobs: int = 1,
+    executor: str = "process",
+    ray_address: str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[tuple[MotionCheck, Motion | None]]:
+    """Check every motion of a dataset (or one motion folder) on `motionref.executor.run_batch`:
+    ``(check, motion)`` in name order, the same whatever runs them (``motion`` only with
+    ``keep_motions``). Raises `MotionIOError` when ``path`` is missing or not a directory."""
+    from motionref.executor import run_batch
+
+    folders = motion_folders(path)
+    work = partial(check_folder, model_path=None if model_path is None else str(model_path), limits=limits,
+                   self_collision=self_collision, keep_motion=keep_motions)
+    outcomes = run_batch(work, folders, names=[f.name for f in folders], jobs=jobs, executor=executor,
+                         ray_address=ray_address, progress=progress)
+    return [o.value if o.value is not None else (load_error_check(f, RuntimeError(o.error)), None)
+            for f, o in zip(folders, outcomes, strict=True)]
+
+
 def check_path(path: str | os.PathLike[str], **options: Any) -> list[MotionCheck]:
     """`iter_check` collected into a list (motions are not kept)."""
     return [check for check, _ in iter_check(path, **options)]
@@ -483,9 +572,12 @@ __all__ = [
     "CheckLimits",
     "MotionCheck",
     "check_motion",
+    "check_dataset",
+    "check_folder",
     "check_path",
     "iter_check",
     "motion_folders",
     "resolve_body_indexes",
     "root_tilt",
+    "start_pose_finding",
 ]

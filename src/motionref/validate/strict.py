@@ -10,6 +10,7 @@ line or recommended files; a missing ``body_quat.csv`` stops the control loop at
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -228,15 +229,36 @@ def apply_dataset_verdicts(reports: list[MotionReport]) -> list[MotionReport]:
     return out
 
 
-def validate(path: str | os.PathLike[str]) -> list[MotionReport]:
+def validate(
+    path: str | os.PathLike[str],
+    *,
+    jobs: int = 1,
+    executor: str = "process",
+    ray_address: str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[MotionReport]:
     """Validate a dataset folder (every motion, sorted by name) or a single motion folder.
 
     For a dataset the reports are the reader's verdict on the whole dataset: a motion that
     aborts the C++ program makes every motion not compatible (`apply_dataset_verdicts`).
+    ``jobs`` / ``executor`` / ``ray_address`` run the motions on `motionref.executor.run_batch`
+    (same reports whatever runs them); ``progress(name)`` is called per motion.
     """
+    from motionref.executor import run_batch
+
     path = Path(path)
     folders = [path] if is_motion_folder(path) else discover_motions(path)
-    return apply_dataset_verdicts([validate_folder(f) for f in folders])
+    outcomes = run_batch(validate_folder, folders, names=[f.name for f in folders], jobs=jobs,
+                         executor=executor, ray_address=ray_address, progress=progress)
+    reports = [o.value if o.value is not None else unreadable_report(f, o.error or "")
+               for f, o in zip(folders, outcomes, strict=True)]
+    return apply_dataset_verdicts(reports)
+
+
+def unreadable_report(folder: Path, why: str) -> MotionReport:
+    """The report of a motion folder that could not be read at all (permissions, I/O)."""
+    finding = Finding("unreadable", None, None, None, f"cannot read the motion folder: {why}")
+    return MotionReport(folder.name, folder, ReaderVerdict(False, reason=finding), errors=[finding])
 
 
 __all__ = ["CSV_SPECS", "MotionReport", "apply_dataset_verdicts", "validate", "validate_folder", "validate_scan"]

@@ -254,3 +254,30 @@ def test_shared_flags_have_one_default():
                 if opt in ("--harness", "--realtime", "--check", "--jobs"):
                     defaults.setdefault(opt, set()).add(repr(p.default))
     assert all(len(v) == 1 for v in defaults.values()), defaults
+
+
+def test_ctrl_c_prints_one_line_and_exits_130(monkeypatch, capsys):
+    import importlib
+
+    from motionref.cli import main
+
+    validate_package = importlib.import_module("motionref.validate")
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(validate_package, "validate", interrupted)
+    with pytest.raises(SystemExit) as stop:
+        main(["validate", str(DEMO_DIR)])
+    assert stop.value.code == 130
+    captured = capsys.readouterr()
+    assert "interrupted" in captured.err and "Traceback" not in captured.err
+
+
+def test_main_keeps_exit_codes_and_usage_errors(capsys):
+    from motionref.cli import main
+
+    for argv, code in ((["validate", str(DEMO_DIR)], 0), (["validate"], 2), (["--bogus"], 2), (["--version"], 0)):
+        with pytest.raises(SystemExit) as stop:
+            main(argv)
+        assert stop.value.code == code, argv

@@ -10,8 +10,9 @@ from __future__ import annotations
 from typing import Annotated
 
 import typer
+import typer.main
 
-from motionref.cli import create, edit, format, playback, verify
+from motionref.cli import create, edit, format, playback, retarget, verify
 from motionref.cli.console import EXIT_INTERRUPTED, err
 
 app = typer.Typer(
@@ -40,14 +41,43 @@ def _root(
     """Reference motions for the SONIC G1 deployment stack."""
 
 
-for module in (format, create, edit, verify, playback):
+for module in (format, create, retarget, edit, verify, playback):
     module.register(app)
 
 
-def main() -> None:
-    """Console-script entry point: Ctrl-C ends with a message and exit 130, not a traceback."""
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point. Ctrl-C ends with one line and exit 130, never a traceback
+    (every output is written atomically, so what was finished is complete and nothing is half)."""
+    import sys
+
+    click_exception = typer.BadParameter.__mro__[2]  # typer's ClickException (typer vendors click)
+
+    command = typer.main.get_command(app)
     try:
-        app()
-    except KeyboardInterrupt:
-        err.print("interrupted", highlight=False)
-        raise SystemExit(EXIT_INTERRUPTED) from None
+        code = command.main(args=argv, prog_name="motionref", standalone_mode=False)
+    except (KeyboardInterrupt, typer.Abort, *_abort_types()):
+        code = EXIT_INTERRUPTED
+    except click_exception as exc:  # usage errors, formatted as typer does
+        try:
+            from typer import rich_utils
+
+            rich_utils.rich_format_error(exc)
+        except Exception:  # pragma: no cover - typer without rich
+            exc.show()
+        sys.exit(exc.exit_code)
+    if code == EXIT_INTERRUPTED:  # typer turns Ctrl-C into a silent exit 130
+        err.print("interrupted: outputs already finished are complete; "
+                  "run again with --resume where the command has it", highlight=False)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+def _abort_types() -> tuple[type[BaseException], ...]:
+    """click's Abort as typer raises it (typer's own class, or its vendored click's)."""
+    found: list[type[BaseException]] = []
+    for module_name in ("typer._click.exceptions", "click.exceptions"):
+        try:
+            module = __import__(module_name, fromlist=["Abort"])
+            found.append(module.Abort)
+        except (ImportError, AttributeError):
+            continue
+    return tuple(found)

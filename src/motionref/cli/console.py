@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
@@ -178,3 +178,9 @@ def report_outcomes(outcomes: Sequence[Any], done: str) -> NoReturn:
 def _kept(value: Any) -> bool:
     """A batch value that says "already complete, kept" (``existing``, or a row ending with it)."""
     return value == "existing" or (isinstance(value, tuple) and bool(value) and value[-1] == "existing")
+
+
+def name_width(names: Iterable[str], cap: int = 32) -> int:
+    """Width of a table's name column: the longest name up to ``cap`` (long names fold, short
+    ones never wrap at 80 columns)."""
+    return max(6, min(cap, max((len(str(n)) for n in names), default=6)))

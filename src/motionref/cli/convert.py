@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import warnings
 from collections import Counter
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -79,7 +81,8 @@ def run_convert(
             fmt = _single_pickle_format(input_path, allow_unsafe_pickle)
         if fmt == "sonic-pkl":
             ignored = [flag for flag, value in (("--input-fps", input_fps), ("--bodies", bodies),
-                                                ("--body-indexes", body_indexes), ("--joint-names", joint_names))
+                                                ("--body-indexes", body_indexes), ("--joint-names", joint_names),
+                                                ("--layout", layout))
                        if value is not None]
             if ignored:
                 _print(f"[yellow]warning:[/] {text(', '.join(ignored))} ignored: upstream pickles are converted as stored")
@@ -178,6 +181,13 @@ def _convert_generic(input_path: Path, output: Path | None, source_format: str, 
         cli.fail(f"{input_path}: no input files ({kinds}) found")
     if single and tasks[0].format == "error":
         cli.fail(tasks[0].reason)
+    if single and tasks[0].format == registry.HEADERLESS_CSV:
+        # decide the quaternion order now, so that the plan names the format with its evidence
+        try:
+            fmt, reason, _ = registry.resolve(tasks[0].path, registry.HEADERLESS_CSV, options)
+        except (SourceError, OSError) as exc:
+            cli.fail(str(exc))
+        tasks = [replace(tasks[0], format=fmt, reason=reason.removeprefix("detected: "))]
     _print_plan(tasks, source_format, single)
     if not force and not resume:
         existing = [t.name for t in tasks if t.name and t.format != "error" and (out / t.name).exists()]
@@ -185,6 +195,7 @@ def _convert_generic(input_path: Path, output: Path | None, source_format: str, 
             cli.fail(f"{out}: {len(existing)} motion folder(s) already exist ({', '.join(existing[:3])}); "
                      "use --force to overwrite or --resume to keep them")
 
+    created = not out.exists()
     settings = batch.Settings(out, options, source_format, precision, force, resume, rename_unsafe)
     with cli.progress_bar(len(tasks), "converting") as advance:
         try:
@@ -193,6 +204,8 @@ def _convert_generic(input_path: Path, output: Path | None, source_format: str, 
         except SourceError as exc:
             cli.fail(str(exc))
     if single and results[0].error is not None:
+        if created and out.is_dir() and not any(not p.name.startswith(".") for p in out.iterdir()):
+            shutil.rmtree(out, ignore_errors=True)  # nothing was written: leave no empty dataset behind
         cli.fail(results[0].error)
     rows = batch.collect_rows(results)
     batch.finish_dataset(out, rows)
@@ -257,7 +270,7 @@ def _print_results(results: list[Any], rows: list[Any], out: Path, single: bool,
         _print(f"[yellow]warning:[/] ... and {len(warned) - MAX_LISTED} more warning(s)")
     failed = [r for r in rows if r.status == "failed"]
     for r in failed[:MAX_LISTED]:
-        _print(f"[red]failed[/] {text(r.source)} [{text(r.name)}]: {text(r.note.splitlines()[0] if r.note else '')}")
+        _print(f"[red]failed[/] {text(f'{r.source} [{r.name}]')}: {text(r.note.splitlines()[0] if r.note else '')}")
     if len(failed) > MAX_LISTED:
         _print(f"[red]failed[/] ... and {len(failed) - MAX_LISTED} more (see manifest.csv)")
     converted = sum(r.status == "converted" for r in rows)

@@ -11,6 +11,7 @@ from rich.table import Table
 from motionref.cli.console import (
     fail,
     finish,
+    name_width,
     out,
     print_json,
     progress_bar,
@@ -66,7 +67,7 @@ def motion_folders_or_fail(path: Path) -> list[Path]:
 
 def _print_validate_table(path: Path, reports: list[Any]) -> None:
     table = Table(title=f"{text(path)} — {len(reports)} motion(s)", title_justify="left")
-    table.add_column("motion", overflow="fold", ratio=1, min_width=12)
+    table.add_column("motion", overflow="fold", ratio=1, min_width=name_width(r.name for r in reports))
     table.add_column("C++ reader", no_wrap=True)
     table.add_column("frames", justify="right", no_wrap=True)
     table.add_column("duration", justify="right", no_wrap=True)
@@ -129,13 +130,14 @@ def info(
         print_json({"motions": rows})
         return
     table = Table(title=f"{text(path)} — {len(rows)} motion(s)", title_justify="left")
-    for col, just in (("motion", "left"), ("frames", "right"), ("duration", "right"), ("joints", "right"),
-                      ("bodies", "right"), ("quats", "right"), ("files", "left")):
-        table.add_column(col, justify=just, overflow="fold")  # type: ignore[arg-type]
+    table.add_column("motion", overflow="fold", min_width=name_width(r["name"] for r in rows))
+    for col in ("frames", "duration", "joints", "bodies", "quats"):
+        table.add_column(col, justify="right", no_wrap=True)
+    table.add_column("files", justify="right", no_wrap=True)  # the list is in --json
     for r in rows:
         table.add_row(text(r["name"]), "-" if r["frames"] is None else str(r["frames"]),
                       "-" if r["duration_s"] is None else f"{r['duration_s']:.2f} s",
-                      str(r["joints"]), str(r["bodies"]), str(r["body_quaternions"]), text(" ".join(r["files"])))
+                      str(r["joints"]), str(r["bodies"]), str(r["body_quaternions"]), str(len(r["files"])))
     out.print(table)
 
 
@@ -147,7 +149,7 @@ def info(
 def convert(
     input: Annotated[Path, typer.Argument(help="An input file, or a folder (tree) of them: one dataset.")],
     output: Annotated[Path | None, typer.Argument(help="Output dataset folder (default: next to the input, named after it).")] = None,
-    source_format: Annotated[str, typer.Option("--from", help="Input format: auto, sonic-pkl, beyondmimic-npz, lafan-csv, gmr-pkl, phc-pkl, motion-lib, qpos, bones-csv.")] = "auto",
+    source_format: Annotated[str, typer.Option("--from", help="Input format: auto, sonic-pkl, beyondmimic-npz, holosoma-npz, lafan-csv, kimodo-csv, gmr-pkl, phc-pkl, motion-lib, mimickit-pkl, protomotions-motion, qpos, bones-csv.")] = "auto",
     force: Force = False,
     precision: Precision = 6,
     allow_unsafe_pickle: Annotated[bool, typer.Option("--allow-unsafe-pickle", help="Load pickles with joblib (runs any code in the file). Only for files you trust.")] = False,
@@ -156,6 +158,7 @@ def convert(
     bodies: Annotated[str | None, typer.Option("--bodies", help="IsaacLab bodies to store: tracking (default), all, root, or indexes like 0,4,10.")] = None,
     body_indexes: Annotated[str | None, typer.Option("--body-indexes", help="npz files with B != 30 bodies: the IsaacLab body of each column, e.g. 0,4,10.")] = None,
     joint_names: Annotated[Path | None, typer.Option("--joint-names", help="File naming the joint columns (one G1 joint name per line, in column order).")] = None,
+    layout: Annotated[str | None, typer.Option("--layout", help="Joint layout of the files' joint columns (see `motionref layouts`); default: the format's, else decided from the data.")] = None,
     joint_order: Annotated[str, typer.Option("--joint-order", help="npz joint (and body) order: auto (FK check), isaaclab, mujoco.")] = "auto",
     up_axis: Annotated[str, typer.Option("--up-axis", help="The source's up axis: auto (Z; a Y-up looking source is refused), z, or y (rotated onto +Z).")] = "auto",
     length_unit: Annotated[str | None, typer.Option("--length-unit", help="Source length unit: m, cm or mm (default: the format's).")] = None,
@@ -175,9 +178,35 @@ def convert(
 
     run_convert(input, output, source_format=source_format, force=force, precision=precision,
                 allow_unsafe_pickle=allow_unsafe_pickle, rename_unsafe=rename_unsafe, input_fps=input_fps,
-                bodies=bodies, body_indexes=body_indexes, joint_names=joint_names, joint_order=joint_order,
+                bodies=bodies, body_indexes=body_indexes, joint_names=joint_names, layout=layout,
+                joint_order=joint_order,
                 up_axis=up_axis, length_unit=length_unit, jobs=jobs, executor=executor,
                 ray_address=ray_address, resume=resume)
+
+
+def layouts(
+    as_json: Json = False,
+) -> None:
+    """List the known G1 joint layouts (`convert --layout NAME`): columns, what they hold, sources.
+
+    Files that do not state their layout are read by the one their format documents, or the one
+    the data supports (joint axes, limits, self-collision), and refused when the evidence is close.
+    """
+    from motionref.robot.layouts import LAYOUTS
+
+    rows = [{"name": lay.name, "columns": lay.width, "summary": lay.summary, "source": lay.source,
+             "joints": [c if c is not None else None for c in lay.columns],
+             "column_names": list(lay.column_names), "missing": list(lay.missing)}
+            for lay in LAYOUTS.values()]
+    if as_json:
+        print_json({"layouts": rows})
+        return
+    for row in rows:
+        out.print(f"[bold]{text(row['name'])}[/]  ({row['columns']} columns) {text(row['summary'])}")
+        out.print(f"  columns: {text(', '.join(row['column_names']))}")
+        if row["missing"]:
+            out.print(f"  absent (set to 0): {text(', '.join(row['missing']))}")
+        out.print(f"  source: {text(row['source'])}")
 
 
 def export(
@@ -209,10 +238,12 @@ EXAMPLES = {
     "validate": "Examples:  motionref validate motionref_demo  ·  motionref validate my_dataset --json > verdict.json",
     "info": "Examples:  motionref info motionref_demo  ·  motionref info motionref_demo/squat --json",
     "convert": "Examples:  motionref convert clips.pkl my_dataset  ·  motionref convert lafan_csvs/ my_dataset -j 2 --resume",
+    "layouts": "Examples:  motionref layouts  ·  motionref convert squat.pkl my_dataset --layout humanoidverse-23",
     "export": "Examples:  motionref export motionref_demo npz_out --to beyondmimic-npz  ·  motionref export motionref_demo all.pkl --to sonic-pkl",
 }
 
 
 def register(app: typer.Typer) -> None:
-    for name, command in (("validate", validate), ("info", info), ("convert", convert), ("export", export)):
+    for name, command in (("validate", validate), ("info", info), ("convert", convert), ("layouts", layouts),
+                          ("export", export)):
         app.command(name, rich_help_panel=PANEL, epilog=EXAMPLES[name])(command)

@@ -122,9 +122,12 @@ def _print_checks(path: Path, checks: list[Any]) -> None:
     from motionref.motion import FPS
 
     table = Table(title=f"{escape(str(path))} — {len(checks)} motion(s)", title_justify="left")
-    for col, just in (("motion", "left"), ("frames", "right"), ("duration", "right"), ("errors", "right"),
-                      ("warnings", "right"), ("codes", "left")):
-        table.add_column(col, justify=just, overflow="fold")  # type: ignore[arg-type]
+    from motionref.cli.console import name_width
+
+    table.add_column("motion", overflow="fold", min_width=name_width(c.name for c in checks))
+    for col in ("frames", "duration", "errors", "warnings"):
+        table.add_column(col, justify="right", no_wrap=True)
+    table.add_column("codes", overflow="fold", ratio=1)
     for c in checks:
         table.add_row(escape(c.name), str(c.frames), f"{c.frames / FPS:.2f} s",
                       f"[red]{len(c.errors)}[/]" if c.errors else "0",
@@ -174,13 +177,19 @@ def render_command(
     os.environ.setdefault("MUJOCO_GL", "egl")
     from motionref.cli.console import err, fail, progress_bar, report_outcomes, run_user, text
     from motionref.cli.format import motion_folders_or_fail
-    from motionref.viz.render import (
-        CAMERA_MODES,
-        OUTPUT_SUFFIXES,
-        RenderError,
-        frames_to_render,
-        render_motions,
-    )
+    try:  # an unknown MUJOCO_GL fails on import, an unavailable one when a context is made
+        from motionref.viz.render import (
+            CAMERA_MODES,
+            OUTPUT_SUFFIXES,
+            RenderError,
+            frames_to_render,
+            open_gl_context,
+            render_motions,
+        )
+
+        open_gl_context(16, 16).free()  # before any work, so that every worker would not fail alike
+    except ValueError as error:  # RenderBackendError: what to install, which MUJOCO_GL to use
+        fail(str(error))
 
     check = check or findings
     check_choice(camera, CAMERA_MODES, "--camera")

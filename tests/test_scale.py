@@ -1,0 +1,155 @@
+"""Library scale (issue 18): one executor; every batch command gives identical results with
+--jobs 1, --jobs 2 and Ray, on a dataset with a broken motion; --resume finishes interrupted runs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from functools import partial
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from motionref.cli import app
+from motionref.demo import demo_dataset
+from motionref.executor import ExecutorError, chunk_items, run_batch
+
+runner = CliRunner()
+DEMO = demo_dataset()
+
+
+def invoke(*args: object):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+# ---- the executor ------------------------------------------------------------------------------
+def _square_or_fail(x: int, bad: int = -1) -> int:
+    if x == bad:
+        raise ValueError(f"item {x} is bad")
+    return x * x
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_run_batch_keeps_order_and_isolates_failures(jobs):
+    items = list(range(23))
+    seen: list[str] = []
+    outcomes = run_batch(partial(_square_or_fail, bad=7), items, names=[f"m{i}" for i in items], jobs=jobs,
+                         chunk_size=3, progress=seen.append)
+    assert [o.name for o in outcomes] == [f"m{i}" for i in items]
+    assert [o.value for o in outcomes if o.ok] == [i * i for i in items if i != 7]
+    assert outcomes[7].error == "item 7 is bad" and outcomes[7].value is None
+    assert sorted(seen) == sorted(f"m{i}" for i in items)
+
+
+def test_chunks_cover_every_item_once():
+    for count in (0, 1, 5, 48, 1000):
+        for workers in (1, 2, 8):
+            chunks = chunk_items(count, workers)
+            assert [i for c in chunks for i in c] == list(range(count))
+            if count:
+                assert max(len(c) for c in chunks) <= 64
+
+
+def test_bad_executor_is_a_usage_error():
+    with pytest.raises(ExecutorError):
+        run_batch(_square_or_fail, [1], executor="threads")
+    with pytest.raises(ExecutorError):
+        run_batch(_square_or_fail, [1], jobs=0)
+
+
+# ---- the commands ------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def mixed(tmp_path_factory) -> Path:
+    """Three short good motions and a broken one (a cell that does not parse)."""
+    from motionref import edit
+    from motionref.io import load_motion, save_motion
+
+    dataset = tmp_path_factory.mktemp("scale") / "mixed"
+    dataset.mkdir()
+    for name in ("demo_squat", "demo_wave", "demo_step_in_place"):
+        motion = edit.trim(load_motion(DEMO / name), 0, 39)
+        motion.name = name
+        save_motion(motion, dataset / name)
+    broken = dataset / "b_broken"
+    shutil.copytree(dataset / "demo_wave", broken)
+    lines = (broken / "joint_pos.csv").read_text().splitlines()
+    lines[3] = "abc," + lines[3]
+    (broken / "joint_pos.csv").write_text("\n".join(lines) + "\n")
+    return dataset
+
+
+@pytest.fixture(scope="module")
+def ray_local():
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    yield
+    ray.shutdown()
+
+
+def _tree_bytes(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+RUNS = [("--jobs", "1"), ("--jobs", "2"), ("--executor", "ray")]
+
+JSON_COMMANDS = {
+    "validate": [],
+    "check": ["--no-self-collision"],
+    "simulate": [],
+}
+WRITERS = {
+    "fk": ["{out}"],
+    "export": ["{out}"],
+    "render": ["--out", "{out}", "--as", "png", "--width", "48", "--height", "32"],
+}
+
+
+@pytest.mark.parametrize("command", sorted(JSON_COMMANDS))
+def test_json_reports_are_identical_whatever_runs_them(mixed, ray_local, command):
+    outputs = []
+    for run in RUNS:
+        result = invoke(command, mixed, "--json", *JSON_COMMANDS[command], *run)
+        assert result.exit_code == 1, (run, result.output)  # the broken motion; the others are done
+        outputs.append(result.stdout)
+    assert outputs[0] == outputs[1] == outputs[2]
+    names = [m["name"] for m in json.loads(outputs[0])["motions"]]
+    assert {"demo_squat", "demo_wave", "demo_step_in_place"} <= set(names)
+
+
+@pytest.mark.parametrize("command", sorted(WRITERS))
+def test_written_files_are_identical_whatever_runs_them(mixed, ray_local, tmp_path, command):
+    trees = []
+    for i, run in enumerate(RUNS):
+        out = tmp_path / f"out{i}"
+        result = invoke(command, mixed, *[a.format(out=out) for a in WRITERS[command]], *run)
+        assert result.exit_code == 1, (run, result.output)
+        assert "b_broken" in result.output
+        trees.append(_tree_bytes(out))
+    assert trees[0] == trees[1] == trees[2]
+    assert len(trees[0]) >= 3
+
+
+@pytest.mark.parametrize("command", ["fk", "export"])
+def test_resume_after_an_interrupted_run_gives_the_same_result(mixed, tmp_path, command):
+    whole = tmp_path / "whole"
+    assert invoke(command, mixed, whole).exit_code == 1
+    resumed = tmp_path / "resumed"
+    assert invoke(command, mixed, resumed).exit_code == 1
+    # interrupt: one output never finished (only the atomic writer's temporary is left), another gone
+    if command == "fk":
+        shutil.rmtree(resumed / "demo_wave")
+        (resumed / ".demo_wave.tmp-123").mkdir()
+        (resumed / ".demo_wave.tmp-123" / "joint_pos.csv").write_text("partial")
+        (resumed / "motion_summary.txt").unlink()
+        kept = resumed / "demo_squat" / "joint_pos.csv"
+    else:
+        (resumed / "demo_wave.npz").unlink()
+        kept = resumed / "demo_squat.npz"
+    stamp = kept.stat().st_mtime_ns
+    assert invoke(command, mixed, resumed).exit_code == 2  # refuses without --resume / --force
+    result = invoke(command, mixed, resumed, "--resume")
+    assert result.exit_code == 1, result.output
+    assert "kept from an earlier run" in result.output
+    assert kept.stat().st_mtime_ns == stamp  # finished outputs are not rewritten
+    assert _tree_bytes(resumed) == _tree_bytes(whole)

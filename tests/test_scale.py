@@ -153,3 +153,19 @@ def test_resume_after_an_interrupted_run_gives_the_same_result(mixed, tmp_path, 
     assert "kept from an earlier run" in result.output
     assert kept.stat().st_mtime_ns == stamp  # finished outputs are not rewritten
     assert _tree_bytes(resumed) == _tree_bytes(whole)
+
+
+def _die_on(x: int, bad: int = -1) -> int:
+    import os
+
+    if x == bad:
+        os._exit(3)  # the worker process dies without a word
+    return x
+
+
+def test_a_dying_worker_fails_its_items_not_the_run():
+    outcomes = run_batch(partial(_die_on, bad=5), list(range(12)), jobs=2, chunk_size=2)
+    assert len(outcomes) == 12
+    assert outcomes[5].error and "worker failed" in outcomes[5].error
+    # the pool broke, but every other item was retried and done
+    assert [o.value for o in outcomes if o.ok] == [i for i in range(12) if i != 5]

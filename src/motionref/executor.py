@@ -124,17 +124,41 @@ def _run_processes(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]],
     # with motionref imported once in the server.
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["motionref"])
-    workers = min(jobs, len(tagged))
-    chunks = chunk_items(len(tagged), workers, chunk_size)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(_run_chunk, fn, [tagged[i] for i in chunk]) for chunk in chunks]
+    chunks = [list(c) for c in chunk_items(len(tagged), min(jobs, len(tagged)), chunk_size)]
+    lost: list[int] = []
+    with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context) as pool:
+        futures = {pool.submit(_run_chunk, fn, [tagged[i] for i in chunk]): chunk for chunk in chunks}
         try:
             for future in as_completed(futures):
-                collect(future.result())
+                try:
+                    collect(future.result())
+                except Exception:  # a worker died (killed, out of memory, crashed): the pool is broken
+                    lost += futures[future]
         except BaseException:
             for future in futures:
                 future.cancel()
             raise
+    if lost:
+        _retry_alone(fn, tagged, sorted(lost), context, collect)
+
+
+def _retry_alone(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]], remaining: list[int],
+                 context: Any, collect: Callable[[list[tuple[int, Outcome[Any]]]], None]) -> None:
+    """Items lost with a broken pool, run again one after the other in a one-worker pool: the
+    item whose worker dies is the one that killed it (an error outcome); the others are done."""
+    while remaining:
+        with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+            futures = [pool.submit(_run_chunk, fn, [tagged[i]]) for i in remaining]
+            for position, future in enumerate(futures):
+                try:
+                    collect(future.result())
+                except Exception as exc:
+                    why = f"worker failed ({type(exc).__name__}: {exc})".splitlines()[0]
+                    collect([(remaining[position], Outcome(tagged[remaining[position]][1], error=why))])
+                    remaining = remaining[position + 1:]
+                    break
+            else:
+                remaining = []
 
 
 def _run_ray(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]], jobs: int,
@@ -161,12 +185,18 @@ def _run_ray(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]], jobs:
         remote = ray.remote(num_cpus=1)(_run_chunk)
         cpus = max(1, int(ray.cluster_resources().get("CPU", jobs)))
         fn_ref = ray.put(fn)
-        pending = [remote.remote(fn_ref, [tagged[i] for i in chunk])
-                   for chunk in chunk_items(len(tagged), cpus, chunk_size)]
+        chunk_of = {remote.remote(fn_ref, [tagged[i] for i in chunk]): chunk
+                    for chunk in chunk_items(len(tagged), cpus, chunk_size)}
+        pending = list(chunk_of)
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)
             for ref in ready:
-                collect(ray.get(ref))
+                try:
+                    done = ray.get(ref)
+                except Exception as exc:  # the worker or its node was lost
+                    why = f"worker failed ({type(exc).__name__}: {exc})".splitlines()[0]
+                    done = [(i, Outcome(tagged[i][1], error=why)) for i in chunk_of[ref]]
+                collect(done)
     finally:
         if started:
             ray.shutdown()

@@ -27,10 +27,13 @@ from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
     Progress,
+    ProgressColumn,
+    Task,
     TaskProgressColumn,
     TextColumn,
     TimeRemainingColumn,
 )
+from rich.text import Text
 
 from motionref.io.folder import MotionFormatError, MotionIOError
 from motionref.io.safe_pickle import PickleLoadError, UnsafePickleError
@@ -44,6 +47,9 @@ EXIT_INTERRUPTED = 130
 
 err = Console(stderr=True, soft_wrap=True, highlight=False)
 out = Console(highlight=False)
+plain = Console(stderr=True, soft_wrap=True, highlight=False, markup=False)
+"""The stderr console handed to library code (play, deploy, demo): it prints text as it is,
+never as markup, whatever names or paths the text holds."""
 
 T = TypeVar("T")
 
@@ -102,6 +108,13 @@ def check_new_output(path: Path, force: bool, what: str = "") -> None:
         fail(f"{path.parent}: no such directory{' for ' + what if what else ''}")
 
 
+class RateColumn(ProgressColumn):
+    """Items per second of a task (blank until rich has measured a speed)."""
+
+    def render(self, task: Task) -> Text:
+        return Text("" if task.speed is None else f"{task.speed:.1f}/s", style="progress.data.speed")
+
+
 @contextmanager
 def progress_bar(total: int, label: str) -> Iterator[Callable[[str], None]]:
     """The progress bar on stderr (done / total, rate, ETA); yields ``advance(name)``.
@@ -113,6 +126,7 @@ def progress_bar(total: int, label: str) -> Iterator[Callable[[str], None]]:
         BarColumn(),
         MofNCompleteColumn(),
         TaskProgressColumn(),
+        RateColumn(),
         TimeRemainingColumn(),
         TextColumn("{task.fields[item]}", markup=False),
         console=err,

@@ -55,7 +55,7 @@ def generate_command(
     precision: PrecisionOpt = 6,
 ) -> None:
     """Write a procedural G1 motion (50 Hz, FK bodies, feet on the floor) as one motion folder."""
-    from motionref.cli.console import err, fail, run_user
+    from motionref.cli.console import err, fail, run_user, text
     from motionref.io.folder import discover_motions, save_dataset, save_motion
     from motionref.io.names import check_motion_name
     from motionref.robot.g1 import parse_body_set
@@ -79,10 +79,10 @@ def generate_command(
         others = [n for n in others if n != motion_name]
         run_user(lambda: save_dataset([motion], out_dir, precision, force=force, summary=not others))
         if others:
-            err.print(f"note: {out_dir}/motion_summary.txt left as it was ({len(others)} other motion(s) in the dataset)")
+            err.print(f"note: {text(out_dir)}/motion_summary.txt left as it was ({len(others)} other motion(s) in the dataset)")
     else:
         run_user(lambda: save_motion(motion, target, precision, force=force))
-    err.print(f"wrote {kind} ({motion.frames} frames, {motion.duration:.2f} s) to {target}")
+    err.print(f"wrote {text(kind)} ({motion.frames} frames, {motion.duration:.2f} s) to {text(target)}")
 
 
 # ---- edit plumbing -------------------------------------------------------------------------------
@@ -91,9 +91,16 @@ def _run_edit(
     edit: Callable[[list[Motion]], Motion], label: str,
 ) -> None:
     """Load ``sources`` (motion folders, or datasets matched by motion name), edit, write ``out_dir``."""
-    from motionref.cli.console import err, fail, progress_bar, require_dir, run_user
+    from motionref.cli.console import (
+        err,
+        fail,
+        progress_bar,
+        report_outcomes,
+        require_dir,
+        run_user,
+        text,
+    )
     from motionref.io.folder import (
-        MotionFormatError,
         discover_motions,
         is_motion_folder,
         load_motion,
@@ -115,7 +122,7 @@ def _run_edit(
         result = run_user(lambda: edit(motions))
         result.name = out_dir.name
         run_user(lambda: save_motion(result, out_dir, precision, force=force))
-        err.print(f"{label}: wrote {out_dir} ({result.frames} frames, {result.duration:.2f} s)")
+        err.print(f"{text(label)}: wrote {text(out_dir)} ({result.frames} frames, {result.duration:.2f} s)")
         return
 
     names = [f.name for f in run_user(lambda: discover_motions(sources[0]))]
@@ -123,27 +130,24 @@ def _run_edit(
         existing = [n for n in names if (out_dir / n).exists()]
         if existing:
             fail(f"{out_dir}: {len(existing)} motion folder(s) already exist ({', '.join(existing[:3])}); use --force")
-    failures: dict[str, str] = {}
-    summary: list[tuple[str, int, int, int]] = []
+    from motionref.executor import run_batch
+
+    def edit_one(name: str) -> tuple[str, int, int, int]:
+        missing = [str(src) for src in sources[1:] if not (src / name).is_dir()]
+        if missing:
+            raise ValueError(f"no motion {name!r} in {', '.join(missing)}")
+        result = edit([load_motion(src / name) for src in sources])
+        result.name = name
+        save_motion(result, out_dir / name, precision, force=force)
+        return name, result.frames, result.num_joints, result.num_bodies
+
+    # the one executor, in this process: the edit is a closure over the command's options
     with progress_bar(len(names), label) as advance:
-        for name in names:
-            try:
-                missing = [str(src) for src in sources[1:] if not (src / name).is_dir()]
-                if missing:
-                    raise ValueError(f"no motion {name!r} in {', '.join(missing)}")
-                result = edit([load_motion(src / name) for src in sources])
-                result.name = name
-                save_motion(result, out_dir / name, precision, force=force)
-                summary.append((name, result.frames, result.num_joints, result.num_bodies))
-            except (MotionFormatError, OSError, ValueError) as exc:
-                failures[name] = str(exc)
-            advance(name)
+        outcomes = run_batch(edit_one, names, names=names, progress=advance)
+    summary = [o.value for o in outcomes if o.value is not None]
     if summary:
         write_file_atomically(out_dir / SUMMARY_FILE, format_summary(summary).encode())
-    for name, why in failures.items():
-        err.print(f"[red]failed[/] {name}: {why}", highlight=False)
-    err.print(f"{label}: wrote {len(summary)} motion(s) to {out_dir}" + (f", {len(failures)} failed" if failures else ""))
-    raise typer.Exit(1 if failures else 0)
+    report_outcomes(outcomes, f"{text(label)}: written to {text(out_dir)}")
 
 
 # ---- edit commands -------------------------------------------------------------------------------

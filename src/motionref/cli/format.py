@@ -75,7 +75,14 @@ def _print_validate_table(path: Path, reports: list[Any]) -> None:
     table.add_column("warnings", justify="right", no_wrap=True)
     for r in reports:
         v = r.verdict
-        verdict = "[green]loads[/]" if v.compatible else "[red]skips[/]"
+        if v.compatible:
+            verdict = "[green]loads[/]"
+        elif v.aborts:
+            verdict = "[red]aborts[/]"
+        elif v.standalone is not None:
+            verdict = "[red]not loaded[/]"
+        else:
+            verdict = "[red]skips[/]"
         frames = str(v.frames) if v.compatible else "-"
         duration = f"{v.frames / FPS:.2f} s" if v.compatible and v.frames and v.frames > 0 else "-"
         table.add_row(text(r.name), verdict, frames, duration,
@@ -110,10 +117,14 @@ def info(
     from motionref.validate.compat import reader_verdict
 
     folders = motion_folders_or_fail(path)
+    from motionref.validate.compat import dataset_verdicts
+
+    own = {f.name: reader_verdict(run_user(lambda f=f: scan_folder(f))) for f in folders}
+    # a motion that aborts the C++ program makes the whole dataset load nothing
+    verdicts = own if len(folders) == 1 and folders[0] == path else dataset_verdicts(own)
     rows = []
     for folder in folders:
-        scan = run_user(lambda folder=folder: scan_folder(folder))
-        v = reader_verdict(scan)
+        v = verdicts[folder.name]
         files = sorted(p.name for p in folder.iterdir() if p.is_file())
         rows.append({
             "name": folder.name,

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from motionref.cli.console import err, fail, out, require_dir, run_user
+from motionref.cli.console import fail, out, plain, require_dir, run_user
 from motionref.cli.options import (
     Feedforward,
     Force,
@@ -61,7 +61,7 @@ def play(
     code = run_user(lambda: run_play(
         dataset, base_quat=base_quat, record_input=record_input, playback_input=playback_input,
         observations=observations, log_observations=log_observations, zmq_out=zmq_out, record=record,
-        record_dir=record_dir, realtime=realtime, console=err,
+        record_dir=record_dir, realtime=realtime, console=plain,
     ))
     raise typer.Exit(code)
 
@@ -79,7 +79,7 @@ def demo(
     from motionref.demo import copy_demo, run_demo
 
     dataset = run_user(lambda: copy_demo(out_dir, force=force))
-    raise typer.Exit(run_demo(dataset, out, err))
+    raise typer.Exit(run_demo(dataset, out, plain))
 
 
 
@@ -101,7 +101,7 @@ def play_sim_command(
     log_observations: Path | None = None,
 ) -> int:
     """``motionref play DATASET --sim``: returns the exit code."""
-    from motionref.cli.console import err, run_user
+    from motionref.cli.console import run_user
     from motionref.sim.play import play_sim
     from motionref.sim.simulator import FEEDFORWARDS, HARNESSES
 
@@ -114,7 +114,7 @@ def play_sim_command(
     return run_user(lambda: play_sim(
         dataset, harness=harness, feedforward=feedforward, model_path=model, viewer=viewer,
         playback_input=playback_input, record_input=record_input, zmq_out=zmq_out, record=record,
-        record_dir=record_dir, realtime=realtime, console=err,
+        record_dir=record_dir, realtime=realtime, console=plain,
     ))
 
 
@@ -140,7 +140,7 @@ def deploy_command(
     """Run your tracking policy (ONNX) on a dataset as the deployment stack feeds it: sim2sim with
     --sim, or on recorded robot states with --replay-states. Keys: T play, N/P next/previous,
     R restart, Q/E heading, I re-init heading, O quit (and 9 band with --sim)."""
-    from motionref.cli.console import err, require_dir, run_user
+    from motionref.cli.console import require_dir, run_user
     from motionref.sim.deploy import deploy
 
     require_dir(dataset)
@@ -151,7 +151,7 @@ def deploy_command(
     code = run_user(lambda: deploy(
         dataset, decoder=policy, obs_config=obs_config, encoder=encoder, replay_states=replay_states, sim=sim,
         harness=harness_or_default(harness, with_policy=True), model_path=model, viewer=viewer, zmq_out=zmq_out, record=record, record_dir=record_dir,
-        log=log, seconds=seconds, autoplay=autoplay, realtime=realtime, console=err,
+        log=log, seconds=seconds, autoplay=autoplay, realtime=realtime, console=plain,
     ))
     raise typer.Exit(code)
 

@@ -22,7 +22,17 @@ from motionref.cli.console import (
     say,
     text,
 )
-from motionref.cli.options import Executor, Force, Jobs, Json, Model, Precision, RayAddress, Resume, check_choice
+from motionref.cli.options import (
+    Executor,
+    Force,
+    Jobs,
+    Json,
+    Model,
+    Precision,
+    RayAddress,
+    Resume,
+    check_choice,
+)
 
 PANEL = "Create"
 

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.text import Text
 
 from motionref.motion import Motion
@@ -376,7 +377,7 @@ def run_paced_ticks(
 
 def usage_error(out: Console, error: object) -> int:
     """Print ``error: <error>`` (bad arguments or inputs) on ``out``; returns `EXIT_USAGE`."""
-    out.print(f"[red]error:[/red] {error}", markup=True, highlight=False)
+    out.print(f"[red]error:[/red] {escape(str(error))}", markup=True, highlight=False)
     return EXIT_USAGE
 
 

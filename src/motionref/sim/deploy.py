@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 
 from motionref.motion import Motion
 from motionref.robot import g1
@@ -44,9 +45,9 @@ from motionref.runtime import _fastquat as fq
 from motionref.runtime.player import Player, TickState
 from motionref.runtime.policy import PolicyStep, TrackingPolicy
 from motionref.runtime.robot_state import RobotState
+from motionref.runtime.states_csv import StateRow
 from motionref.sim.simulator import FALL_HEIGHT, HARNESSES, Simulator
 from motionref.sim.trace import MotionTargets, ReferenceRoot
-from motionref.runtime.states_csv import StateRow
 
 SAFETY_JOINT_SPEED = 35.0
 """Joint speed (rad/s) above which the policy is stopped (damping command)."""
@@ -532,7 +533,7 @@ def _run_sim(runtime: DeployRuntime, harness: str, model_path: str | os.PathLike
         out.print("interrupted", highlight=False)
         code = EXIT_INTERRUPTED
     if driver.stopped:
-        out.print(f"[yellow]safety stop:[/yellow] {runtime.summary.safety_stop}", markup=True, highlight=False)
+        out.print(f"[yellow]safety stop:[/yellow] {escape(str(runtime.summary.safety_stop))}", markup=True, highlight=False)
     out.print(f"simulated {driver.ticks / g1.CONTROL_FREQUENCY:.2f} s ({driver.control_ticks} control ticks); "
               f"pelvis at {sim.base_pos[2]:.3f} m", highlight=False)
     return code, driver.control_ticks

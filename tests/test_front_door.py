@@ -281,3 +281,20 @@ def test_main_keeps_exit_codes_and_usage_errors(capsys):
         with pytest.raises(SystemExit) as stop:
             main(argv)
         assert stop.value.code == code, argv
+
+
+def test_record_and_convert_refuse_existing_outputs(tmp_path):
+    log_dir = tmp_path / "log"
+    assert invoke("export", DEMO_DIR / "demo_stand", log_dir, "--to", "qpos").exit_code == 0
+    target = _existing(tmp_path, "take", folder=True)
+    result = invoke("record", log_dir / "demo_stand.npz", target)
+    assert result.exit_code == 2 and "--force" in result.output
+    assert (target / "keep.txt").read_text() == "mine"
+    pkl = tmp_path / "all.pkl"
+    assert invoke("export", DEMO_DIR, pkl, "--to", "sonic-pkl").exit_code == 0
+    out = tmp_path / "converted"
+    (out / "demo_stand").mkdir(parents=True)
+    (out / "demo_stand" / "keep.txt").write_text("mine")
+    result = invoke("convert", pkl, out)
+    assert result.exit_code == 2 and "--force" in result.output
+    assert (out / "demo_stand" / "keep.txt").read_text() == "mine"

@@ -1,21 +1,19 @@
-"""The ``convert`` and ``export`` commands' work (the typer signatures live in `motionref.cli`).
+"""The ``convert`` command's work (its typer signature lives in `motionref.cli.format`).
 
 ``convert``: one input file or a folder tree of them -> a dataset folder. A single upstream
 pickle (``sonic-pkl``) goes through the upstream-identical converter; everything else through
-`motionref.sources.batch` (parallel workers, ``--resume``, ``manifest.csv``).
-``export``: a dataset (or one motion folder) -> files of another format.
+`motionref.sources.batch` (the one executor, ``--resume``, ``manifest.csv``). ``export`` is
+`motionref.jobs.export_dataset`.
 
 Exit codes: 0 ok, 1 some motions failed or were skipped, 2 usage or I/O error.
 """
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import warnings
 from collections import Counter
-from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -283,90 +281,3 @@ def _print_results(results: list[Any], rows: list[Any], out: Path, single: bool,
         summary += f", [red]{len(failed)} failed[/]"
     summary += f"; {frames / 50.0 / 60.0:.1f} min of motion; manifest: {text(out / 'manifest.csv')}"
     _print(summary)
-
-
-# ---- export ------------------------------------------------------------------------------------
-def _exporters() -> dict[str, tuple[str, str, Callable[..., Any]]]:
-    """Format -> (kind, extension, writer): ``file`` = one file per motion, ``bundle`` = one file."""
-    from motionref.sources import beyondmimic_npz, bones_csv, gmr_pkl, lafan_csv, phc_pkl, qpos
-    from motionref.sources.export import write_sonic_pickle
-
-    return {
-        "beyondmimic-npz": ("file", ".npz", beyondmimic_npz.write),
-        "sonic-pkl": ("bundle", ".pkl", write_sonic_pickle),
-        "qpos": ("file", ".npz", qpos.write),
-        "lafan-csv": ("file", ".csv", lafan_csv.write),
-        "gmr-pkl": ("file", ".pkl", gmr_pkl.write),
-        "bones-csv": ("file", ".csv", bones_csv.write),
-        "phc-pkl": ("bundle", ".pkl", phc_pkl.write),
-        "motion-lib": ("bundle", ".pkl", phc_pkl.write),
-    }
-
-
-EXPORT_FORMATS = ("beyondmimic-npz", "sonic-pkl", "qpos", "lafan-csv", "gmr-pkl", "bones-csv", "phc-pkl",
-                  "motion-lib")
-
-
-def _replace_into(path: Path, write: Callable[[Path], Any]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def run_export(source: Path, output: Path, to: str, force: bool = False) -> None:
-    """The ``export`` command (raises ``typer.Exit``)."""
-    from motionref.io.folder import discover_motions, is_motion_folder, load_motion
-
-    cli = console
-    exporters = _exporters()
-    if to not in exporters:
-        cli.fail(f"unknown --to {to!r} (known: {', '.join(EXPORT_FORMATS)})")
-    cli.require_dir(source)
-    kind, ext, writer = exporters[to]
-    folders = [source] if is_motion_folder(source) else cli.run_user(lambda: discover_motions(source))
-    if not folders:
-        cli.fail(f"{source}: no motion folders")
-    one_file = kind == "bundle" or (len(folders) == 1 and is_motion_folder(source)
-                                    and output.suffix.lower() == ext)
-    if kind == "file" and not one_file:
-        targets = [output / (f.name + ext) for f in folders]
-        clash = [t for t in targets if t.exists()]
-        if output.exists() and not output.is_dir():
-            cli.fail(f"{output}: exists and is not a folder")
-    else:
-        targets = [output]
-        clash = [output] if output.exists() else []
-    if clash and not force:
-        cli.fail(f"{clash[0]}{f' (and {len(clash) - 1} more)' if len(clash) > 1 else ''} already exists; "
-                 "use --force to overwrite")
-    failed: list[tuple[str, str]] = []
-    motions = []
-    with cli.progress_bar(len(folders), "exporting") as advance:
-        for i, folder in enumerate(folders):
-            try:
-                motion = load_motion(folder)
-                if kind == "file" and not one_file:
-                    output.mkdir(parents=True, exist_ok=True)
-                    _replace_into(targets[i], lambda p, m=motion: writer(m, p))
-                elif kind == "file":
-                    output.parent.mkdir(parents=True, exist_ok=True)
-                    _replace_into(output, lambda p, m=motion: writer(m, p))
-                else:
-                    motions.append(motion)
-            except (ValueError, OSError) as exc:
-                failed.append((folder.name, str(exc)))
-            advance(folder.name)
-    if kind == "bundle" and motions:
-        output.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            _replace_into(output, lambda p: writer(motions, p))
-        except (ValueError, OSError) as exc:
-            cli.fail(str(exc))
-    for name, why in failed[:MAX_LISTED]:
-        _print(f"[red]failed[/] {text(name)}: {text(why)}")
-    written = len(folders) - len(failed)
-    _print(f"exported {written} motion(s) to {text(output)} as {text(to)}" + (f", {len(failed)} failed" if failed else ""))
-    raise typer.Exit(1 if failed else 0)

@@ -145,7 +145,8 @@ def test_missing_keys_skip_that_motion_only(tmp_path):
 
 @pytest.mark.parametrize(
     ("payload", "message"),
-    [(b"not a pickle at all", "not a readable pickle"), (None, "dict of motions"), ({"a": 3}, "dict of dicts")],
+    [(b"not a pickle at all", "not a readable pickle"), (None, "unknown layout: a list"),
+     ({"a": 3}, "unknown layout: a dict with keys a")],
 )
 def test_bad_input_is_a_clear_error(tmp_path, payload, message):
     path = tmp_path / "in.pkl"

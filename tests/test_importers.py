@@ -188,8 +188,16 @@ def test_swapped_joint_order_is_caught(tmp_path):
 
 
 def test_swapped_quaternion_convention_is_caught(tmp_path):
+    # a headerless CSV with w x y z quaternions: auto-detection reads it as kimodo-csv (issue 15);
+    # forcing lafan-csv (x y z w) misreads it, with a warning saying what the data says
     m = known_motion()
-    wrong = read(lafan_file(tmp_path / "a.csv", m, quat_order="wxyz"), input_fps=50)
+    path = lafan_file(tmp_path / "a.csv", m, quat_order="wxyz")
+    result = registry.read_file(path, "auto", ImportOptions(input_fps=50))
+    assert result.format == "kimodo-csv"
+    assert_same(m, result.motions[0])
+    forced = registry.read_file(path, "lafan-csv", ImportOptions(input_fps=50))
+    assert any("says otherwise" in w for w in forced.warnings)
+    wrong = forced.motions[0]
     assert np.max(np.abs(wrong.body_pos[:, 1:] - m.body_pos[:, 1:])) > 0.05
 
 
@@ -198,12 +206,12 @@ def test_30fps_source_is_resampled_not_relabelled(tmp_path):
     frames30 = 91  # 3 s
     rp, rq, jp = root_and_joints(frames30, 30.0)
     src = motion_from_root_and_joints("s", rp, rq, jp, 30.0, [0])
-    got = read(lafan_file(tmp_path / "a.csv", src))  # lafan default fps 30
+    got = read(lafan_file(tmp_path / "a.csv", src), "lafan-csv")  # lafan default fps 30
     assert got.frames == 151  # 0 .. 3 s at 50 Hz
     rp50, rq50, jp50 = root_and_joints(151, 50.0)
     assert np.max(np.abs(got.joint_pos - jp50)) < 2e-3  # linear interpolation error only
     assert np.max(np.abs(got.body_pos[:, 0] - rp50)) < 1e-3
-    relabelled = read(lafan_file(tmp_path / "b.csv", src), input_fps=50)
+    relabelled = read(lafan_file(tmp_path / "b.csv", src), "lafan-csv", input_fps=50)
     assert relabelled.frames == frames30
     assert np.max(np.abs(relabelled.joint_pos - jp50[:frames30])) > 0.05
 
@@ -286,6 +294,7 @@ def test_auto_prints_format_fps_order_units(tmp_path):
     text = " ".join(res.output.split())
     assert "format: lafan-csv (detected" in text
     assert "fps 30" in text and "MuJoCo order" in text and "x y z w" in text and "m, rad" in text
+    assert "assumed" in text  # the frame rate is the format's default: said as an assumption
 
 
 def test_centimetres_and_y_up_are_refused_with_the_fix(tmp_path):
@@ -322,9 +331,16 @@ def test_phc_23_joints_warn_and_37_fail_clearly(tmp_path):
                                           "right_wrist_pitch", "right_wrist_yaw")]
     dof23 = np.stack([mj[:, MJ.index(n)] for n in names23], axis=1)
     joblib.dump({"g1_23": phc_entry(m, dof=dof23)}, tmp_path / "p23.pkl")
+    # smooth joints within every limit, no HumanoidVerse axes (pose_aa all zero): the data cannot
+    # tell Unitree's g1_23dof from the HumanoidVerse 23 layout -> refused, naming the options
     res = runner.invoke(app, ["convert", str(tmp_path / "p23.pkl"), str(tmp_path / "o23")])
+    assert res.exit_code == 1, res.output
+    text = " ".join(res.output.split())
+    assert "23 joint columns" in text and "--layout unitree-g1-23dof" in text and "--layout humanoidverse-23" in text
+    res = runner.invoke(app, ["convert", str(tmp_path / "p23.pkl"), str(tmp_path / "o23"), "--force",
+                              "--layout", "unitree-g1-23dof"])
     assert res.exit_code == 0, res.output
-    assert "23 joints" in res.output and "set to 0" in res.output
+    assert "unitree-g1-23dof (--layout)" in res.output and "set to 0" in res.output
     got = load_motion(tmp_path / "o23" / "g1_23")
     for n in names23:
         assert np.allclose(got.joint_pos[:, IL.index(n)], m.joint_pos[:, IL.index(n)], atol=1e-6)
@@ -372,7 +388,7 @@ def test_folder_with_jobs_matches_serial_and_survives_a_bad_input(tmp_path):
     assert _tree(tmp_path / "serial") == _tree(tmp_path / "par")
     assert len(motionref.discover_motions(tmp_path / "par")) == 5
     manifest = (tmp_path / "par" / "manifest.csv").read_text().splitlines()
-    assert manifest[0] == "name,source,frames,duration,status,note"
+    assert manifest[0] == "name,source,frames,duration,status,note,key"  # key: last, for older readers
     assert sum(",converted," in line for line in manifest) == 5
     assert any(line.startswith("clip_002,clip_002.csv,,,failed,") for line in manifest)
 

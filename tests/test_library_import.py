@@ -129,10 +129,10 @@ def mjlab_file(path: Path, m) -> Path:
 def test_mjlab_npz_is_detected_as_mujoco_order(tmp_path):
     full = known_motion(bodies=g1.BODY_SETS["all"])
     result, got = read(mjlab_file(tmp_path / "mj.npz", full))
-    assert any(n.startswith("joint order: mujoco (detected") for n in result.notes), result.notes
+    assert any(n.startswith("joint order mujoco (") and "vs 1" in n for n in result.notes), result.notes
     assert_same(known_motion(), got)
     res = runner.invoke(app, ["convert", str(tmp_path / "mj.npz"), str(tmp_path / "o")])
-    assert res.exit_code == 0 and "joint order: mujoco" in " ".join(res.output.split())
+    assert res.exit_code == 0 and "joint order mujoco" in " ".join(res.output.split())
 
 
 def test_isaaclab_npz_is_detected_as_isaaclab(tmp_path):
@@ -140,7 +140,7 @@ def test_isaaclab_npz_is_detected_as_isaaclab(tmp_path):
     from tests.test_importers import beyondmimic_file
 
     result, got = read(beyondmimic_file(tmp_path / "il.npz", full))
-    assert any(n.startswith("joint order: isaaclab (detected") for n in result.notes), result.notes
+    assert any(n.startswith("joint order isaaclab (") and "vs 1" in n for n in result.notes), result.notes
     assert_same(known_motion(), got)
 
 
@@ -214,7 +214,8 @@ def test_resume_after_kill(tmp_path, jobs):
     count = 150
     src = _clips(tmp_path / "clips", count)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "motionref", "convert", str(src), str(out), "--jobs", jobs]
+    # synthetic clips do not say their quaternion order: --from settles it (auto refuses them)
+    cmd = [sys.executable, "-m", "motionref", "convert", str(src), str(out), "--jobs", jobs, "--from", "lafan-csv"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 120
     try:
@@ -243,7 +244,7 @@ def test_resume_after_kill(tmp_path, jobs):
     assert sum(r["status"] == "existing" for r in rows) >= done_before
     assert all(r["frames"] == "499" and r["duration"] == "9.98" for r in rows)
     fresh = tmp_path / "fresh"
-    assert runner.invoke(app, ["convert", str(src), str(fresh)]).exit_code == 0
+    assert runner.invoke(app, ["convert", str(src), str(fresh), "--from", "lafan-csv"]).exit_code == 0
     assert _tree(out, skip=("manifest.csv",)) == _tree(fresh, skip=("manifest.csv",))
     summary = (out / "motion_summary.txt").read_text()
     assert f"Total motion sequences: {count}" in summary and "Timesteps: 499" in summary
@@ -252,8 +253,8 @@ def test_resume_after_kill(tmp_path, jobs):
 def test_resume_with_nothing_left(tmp_path):
     src = _clips(tmp_path / "clips", 3)
     out = tmp_path / "out"
-    assert runner.invoke(app, ["convert", str(src), str(out)]).exit_code == 0
-    res = runner.invoke(app, ["convert", str(src), str(out), "--resume"])
+    assert runner.invoke(app, ["convert", str(src), str(out), "--from", "lafan-csv"]).exit_code == 0
+    res = runner.invoke(app, ["convert", str(src), str(out), "--resume", "--from", "lafan-csv"])
     assert res.exit_code == 0, res.output
     assert "wrote 0 motion(s)" in res.output and "kept 3" in res.output
     assert [r["status"] for r in _manifest(out)] == ["existing"] * 3

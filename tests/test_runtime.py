@@ -112,20 +112,38 @@ def test_fixture_session_is_upper_case_and_single_key():
 
 
 @needs_shared
-def test_fixture_observations_fast(fixture_motions):
+def test_fixture_observations_derive_per_motion_arrays_once(fixture_motions):
+    """The hot path's behaviour: per-motion arrays are derived on first use and reused by every
+    later tick (the per-tick time is measured by ``benchmarks/bench_runtime.py``, not here)."""
     expected = np.load(RUNTIME_FIXTURE / "expected.npz")
     names = [k for k in expected.files if k not in STATE_KEYS]
     rows = read_session(RUNTIME_FIXTURE / "session.csv")
-    player = Player(fixture_motions)
     computer = ObservationComputer(fixture_motions, names)
-    times = []
-    for row in rows:
-        player.press(row.keys)
-        state = player.tick(row.base_quat)
-        t0 = time.perf_counter()
-        computer.compute(state)
-        times.append(time.perf_counter() - t0)
-    assert np.median(times) < 1e-3
+
+    def run() -> list[np.ndarray]:
+        player = Player(fixture_motions)
+        out = []
+        for row in rows:
+            player.press(row.keys)
+            out.append(computer.compute_vector(player.tick(row.base_quat)).copy())
+        return out
+
+    def derived() -> dict[tuple[int, object], int]:
+        cache = {}
+        for index, arrays in enumerate(computer._arrays):
+            cache.update({(index, key): id(a) for key, a in arrays._joint.items()})
+            cache.update({(index, attr): id(getattr(arrays, attr)) for attr in ("_root_z", "_root_mats")
+                          if getattr(arrays, attr) is not None})
+        return cache
+
+    first = run()
+    cached = derived()
+    assert cached  # the session used derived arrays
+    second = run()
+    assert derived() == cached  # the same array objects: nothing derived again
+    assert all(v.shape == (computer.total_dimension,) and np.isfinite(v).all() for v in first)
+    for a, b in zip(first, second, strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 # ---- keys ---------------------------------------------------------------------------------------

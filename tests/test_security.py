@@ -12,9 +12,9 @@ import pytest
 from typer.testing import CliRunner
 
 from motionref.cli import app
-from tests.fuzz import run_fuzz
 from motionref.io.names import check_motion_name, name_problem
 from motionref.io.safe_pickle import UnsafePickleError, load_pickle
+from tests.fuzz import run_fuzz
 
 runner = CliRunner()
 

@@ -15,6 +15,9 @@ from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
 from motionref.robot.model import load_model
 from motionref.runtime.session import SessionRow, write_session
+from motionref.sim.play import play_sim
+from motionref.sim.report import runs
+from motionref.sim.simulate import SimOptions, record_trace, run_one, simulate_dataset
 from motionref.sim.simulator import (
     PHYSICS_DT,
     SUBSTEPS,
@@ -23,9 +26,6 @@ from motionref.sim.simulator import (
     rotation_vector,
     tilt_angle,
 )
-from motionref.sim.play import play_sim
-from motionref.sim.report import runs
-from motionref.sim.simulate import SimOptions, record_trace, run_one, simulate_dataset
 from motionref.validate import validate
 from tests.conftest import shared_path
 
@@ -288,8 +288,8 @@ def test_play_sim_publishes_measured_state():
     import threading
     import time
 
-    from motionref.sim.play import SimPlayback
     from motionref.runtime.stream import DebugPublisher, decode_message
+    from motionref.sim.play import SimPlayback
 
     sub = zmq.Context.instance().socket(zmq.SUB)
     port = sub.bind_to_random_port("tcp://127.0.0.1")

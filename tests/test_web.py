@@ -6,7 +6,6 @@ test's tmp folder, and also to ``$MOTIONREF_SCREENSHOT_DIR`` when that is set (t
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import io
 import os
@@ -220,15 +219,34 @@ def test_page_plays_lists_every_motion_and_never_writes(browser, serve_viewer, s
     assert any("joint_pos.csv, line 4, column 1" in e and "nan" in e for e in errors), errors
     assert any("no joint_pos.csv" in e for e in errors), errors
 
+    # playing: the counter moves forward through the frames, in order (the 50 Hz pacing itself is
+    # PlaybackState's, tested without a clock in test_viz_units; timings belong in benchmarks)
     page.get_by_role("button", name="Play", exact=True).click()
+    assert viewer.state.playing
     _, advanced, _ = wait_for_counter(page, lambda c: c[1] >= 25)
     assert advanced >= 25
-    started, t0 = counter(page)[1], time.monotonic()
-    time.sleep(1.0)
-    now = counter(page)[1]
-    rate = ((now - started) % 250) / (time.monotonic() - t0)
-    assert 25 < rate < 80, rate  # about 50 frames per second of wall-clock time
+    seen = [advanced]
+    for _ in range(6):
+        seen.append(wait_for_counter(page, lambda c, last=seen[-1]: c[1] != last)[1])
+    wrapped = [i for i in range(1, len(seen)) if seen[i] < seen[i - 1]]
+    assert len(wrapped) <= 1, seen  # the loop wraps to frame 0 at most once in a few readings
+    for i in range(1, len(seen)):
+        assert seen[i] != seen[i - 1] and (seen[i] > seen[i - 1] or i in wrapped), seen
     screenshot(page, tmp_path, "web_playing.png")
+
+    # pause stops the frames: page and server agree, and the frame stays put
+    page.get_by_role("button", name="Pause", exact=True).click()
+    assert not viewer.state.playing
+    paused = viewer.state.frame
+    _, shown, _ = wait_for_counter(page, lambda c: c[1] == paused)
+    assert shown == paused
+    page.wait_for_selector("text=/· paused/", timeout=10_000)
+    page.wait_for_timeout(500)
+    assert viewer.state.frame == paused and counter(page)[1] == paused
+    # play resumes from the paused frame (no restart); pause again
+    page.get_by_role("button", name="Play", exact=True).click()
+    _, resumed, last = wait_for_counter(page, lambda c: c[1] != paused)
+    assert 0 < (resumed - paused) % (last + 1) < (last + 1) // 2, (paused, resumed)  # forward (maybe wrapped)
     page.get_by_role("button", name="Pause", exact=True).click()
     assert not viewer.state.playing
 
@@ -349,14 +367,13 @@ def test_user_mesh_model(browser, serve_viewer, small_dataset, tmp_path):
     page.close()
 
 
-def timed_click(page, selector: str, text: str, timeout: float = 10.0) -> float:
-    """Click ``selector``; seconds until ``text`` is in the page (a mutation observer in the page)."""
-    t0, t1 = page.evaluate(
+def click_and_wait_for_text(page, selector: str, text: str, timeout: float = 10.0) -> None:
+    """Click ``selector`` and wait until ``text`` is in the page (a mutation observer in the page)."""
+    page.evaluate(
         """([selector, text, timeout]) => new Promise((resolve, reject) => {
-            const t0 = performance.now();
             const done = () => document.body.textContent.includes(text);
             const observer = new MutationObserver(() => {
-                if (done()) { observer.disconnect(); resolve([t0, performance.now()]); }
+                if (done()) { observer.disconnect(); resolve(true); }
             });
             observer.observe(document.body, {subtree: true, childList: true, characterData: true});
             setTimeout(() => { observer.disconnect(); reject(new Error("timeout: " + text)); }, timeout);
@@ -364,39 +381,18 @@ def timed_click(page, selector: str, text: str, timeout: float = 10.0) -> float:
         })""",
         [selector, text, timeout * 1000],
     )
-    return (t1 - t0) / 1000.0
 
 
-def bare_viser_seconds(browser) -> float:
-    """Seconds from goto until an HTML block shows on a page of a bare viser server: the time
-    viser's own client takes to start (the baseline of the list timing)."""
-    with contextlib.redirect_stdout(io.StringIO()):  # viser's banner
-        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        server.gui.add_html('<div class="baseline">ready</div>')
-        page = browser.new_page()
-        started = time.perf_counter()
-        page.goto(f"http://127.0.0.1:{server.get_port()}")
-        page.wait_for_selector(".baseline", timeout=30_000)
-        seconds = time.perf_counter() - started
-        page.close()
-        return seconds
-    finally:
-        with contextlib.redirect_stdout(io.StringIO()):
-            server.stop()
-
-
-def test_thousand_motions_list_fast_and_switch_fast(browser, serve_viewer, big_dataset, tmp_path, capsys):
-    baseline = bare_viser_seconds(browser)
+def test_thousand_motions_are_listed_and_switch(browser, serve_viewer, big_dataset, tmp_path):
+    """Every motion is listed (rows and dropdown, in name order), a switch shows the motion asked
+    for (right after start, when the catalog may still be validating in the background, and once it
+    is done), the two invalid motions end up marked invalid, and nothing is written. How fast it
+    lists and switches: ``python benchmarks/bench_web.py`` (timings are not asserted in tests)."""
     before = tree_digest(big_dataset)
-    started = time.perf_counter()
     viewer = serve_viewer(big_dataset)
-    startup = time.perf_counter() - started
-    loaded = time.perf_counter()
     page = browser.new_page()
     page.goto(viewer.url)
-    page.wait_for_function("document.querySelectorAll('.motionref-row').length === 1000", timeout=30_000, polling=20)
-    page_list = time.perf_counter() - loaded
+    page.wait_for_function("document.querySelectorAll('.motionref-row').length === 1000", timeout=60_000, polling=50)
     names = page.locator(".motionref-row").evaluate_all("rows => rows.map(r => r.dataset.name)")
     assert names == [f"motion_{i:04d}" for i in range(1000)]
     page.locator(f"[id=\"{viewer._dropdown_uuid}\"]").click()  # the dropdown holds every motion too
@@ -404,41 +400,26 @@ def test_thousand_motions_list_fast_and_switch_fast(browser, serve_viewer, big_d
     assert sorted(o.split(" · ")[0] for o in options if o.startswith("motion_")) == names
     page.keyboard.press("Escape")
 
-    def switch(i: int) -> tuple[float, float]:
-        time.sleep(1.0)  # let the page finish drawing the previous switch (software WebGL is slow)
+    def switch(i: int) -> None:
         name = f"motion_{i:04d}"
         text = f"{name} · invalid, cannot be played" if i in (17, 503) else f"{name} · frame 0 / 39"
-        seen = timed_click(page, f".motionref-row[data-name={name}]", text)
+        click_and_wait_for_text(page, f".motionref-row[data-name={name}]", text, timeout=30.0)
         assert viewer.current == name
-        return viewer.last_switch_seconds, seen
+        assert viewer.last_switch_seconds is not None  # the server recorded the switch
 
-    while_validating = [switch(i) for i in (250, 17)]
-    deadline = time.monotonic() + 60
+    for i in (250, 17):  # the catalog validates in the background meanwhile
+        switch(i)
+    deadline = time.monotonic() + 120  # a wait for the background validation, not a speed bound
     while viewer.catalog.counts()["pending"] and time.monotonic() < deadline:
         time.sleep(0.2)
     assert viewer.catalog.counts() == {"pending": 0, "ok": 998, "invalid": 2}
-    page.wait_for_function("document.querySelectorAll('.motionref-row.pending').length === 0", timeout=10_000)
+    page.wait_for_function("document.querySelectorAll('.motionref-row.pending').length === 0", timeout=30_000)
     assert page.locator(".motionref-row.invalid").evaluate_all("rs => rs.map(r => r.dataset.name)") == [
         "motion_0017", "motion_0503"]
-    settled = [switch(i) for i in (500, 999, 503, 3)]
+    for i in (500, 999, 503, 3):
+        switch(i)
     screenshot(page, tmp_path, "web_thousand.png")
     page.close()
-
-    def ms(values) -> str:
-        return ", ".join(f"{v * 1000:.0f}" for v in values)
-
-    with capsys.disabled():
-        print(f"\n[web timings] 1000 motions: listing {viewer.list_seconds * 1000:.0f} ms, viewer start "
-              f"{startup * 1000:.0f} ms, page shows all rows {page_list * 1000:.0f} ms after goto "
-              f"(a bare viser page: {baseline * 1000:.0f} ms); switch while validating: server "
-              f"{ms(s for s, _ in while_validating)} ms, page {ms(p for _, p in while_validating)} ms; "
-              f"after: server {ms(s for s, _ in settled)} ms, page {ms(p for _, p in settled)} ms")
-    assert viewer.list_seconds < 2.0 and startup < 2.0
-    # the list reaches the page with viser's first messages: under 2 s on top of viser's own start
-    assert page_list < baseline + 2.0
-    assert max(s for s, _ in while_validating + settled) < 0.2
-    # seen in the page: the switch itself plus headless Chromium's software WebGL frames
-    assert min(p for _, p in settled) < 0.2 and max(p for _, p in settled) < 2.0
     assert tree_digest(big_dataset) == before
 
 

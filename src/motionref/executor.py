@@ -84,13 +84,17 @@ def run_batch(
     ray_address: str | None = None,
     chunk_size: int | None = None,
     progress: Callable[[str], None] | None = None,
+    start_method: str | None = None,
 ) -> list[Outcome[R]]:
     """``fn(item)`` for every item; returns the outcomes in item order.
 
     ``executor``: ``process`` (``jobs`` worker processes; ``jobs=1`` runs here, in order) or
     ``ray`` (``ray.init(address=ray_address)``, or a local Ray with ``jobs`` CPUs when no address
     is given). ``names`` label the items in outcomes and progress (default: their index).
-    ``progress(name)`` is called in this process once per finished item.
+    ``progress(name)`` is called in this process once per finished item. ``start_method`` of
+    the worker processes: default `default_start_method` (``fork`` when this process runs no
+    other thread, else ``forkserver``); pass ``forkserver`` for work that must not inherit this
+    process's state (an OpenGL context, for one).
     """
     if executor not in EXECUTORS:
         raise ExecutorError(f"unknown executor {executor!r}; use 'process' or 'ray'")
@@ -114,16 +118,29 @@ def run_batch(
         for entry in tagged:
             collect(_run_chunk(fn, [entry]))
     else:
-        _run_processes(fn, tagged, jobs, chunk_size, collect)
+        _run_processes(fn, tagged, jobs, chunk_size, collect, start_method or default_start_method())
     return [o for o in outcomes if o is not None]
 
 
+def default_start_method() -> str:
+    """``fork`` on Linux when this process runs no other thread: the workers start at once with
+    everything already imported and loaded (forking while threads hold locks is what deadlocks);
+    else ``forkserver``: each worker starts from a clean server that imported motionref once."""
+    import sys
+    import threading
+
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    return "forkserver"
+
+
 def _run_processes(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]], jobs: int,
-                   chunk_size: int | None, collect: Callable[[list[tuple[int, Outcome[Any]]]], None]) -> None:
-    # forkserver: workers start from a clean interpreter (no inherited threads or GL contexts),
-    # with motionref imported once in the server.
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["motionref"])
+                   chunk_size: int | None, collect: Callable[[list[tuple[int, Outcome[Any]]]], None],
+                   start_method: str) -> None:
+    context = multiprocessing.get_context(start_method)
+    if start_method == "forkserver":
+        target = getattr(fn, "func", fn)  # a functools.partial: its function's module
+        context.set_forkserver_preload(sorted({"motionref", getattr(target, "__module__", "motionref")}))
     chunks = [list(c) for c in chunk_items(len(tagged), min(jobs, len(tagged)), chunk_size)]
     lost: list[int] = []
     with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context) as pool:
@@ -146,16 +163,21 @@ def _retry_alone(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]], r
                  context: Any, collect: Callable[[list[tuple[int, Outcome[Any]]]], None]) -> None:
     """Items lost with a broken pool, run again one after the other in a one-worker pool: the
     item whose worker dies is the one that killed it (an error outcome); the others are done."""
+    failures_in_a_row = 0
     while remaining:
         with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
             futures = [pool.submit(_run_chunk, fn, [tagged[i]]) for i in remaining]
             for position, future in enumerate(futures):
                 try:
                     collect(future.result())
+                    failures_in_a_row = 0
                 except Exception as exc:
                     why = f"worker failed ({type(exc).__name__}: {exc})".splitlines()[0]
-                    collect([(remaining[position], Outcome(tagged[remaining[position]][1], error=why))])
-                    remaining = remaining[position + 1:]
+                    failures_in_a_row += 1
+                    # three items in a row kill their worker: the workers cannot run at all
+                    failed = remaining[position:] if failures_in_a_row >= 3 else [remaining[position]]
+                    collect([(i, Outcome(tagged[i][1], error=why)) for i in failed])
+                    remaining = remaining[position + len(failed):]
                     break
             else:
                 remaining = []

@@ -281,8 +281,9 @@ def render_dataset(
     work = partial(_render_pair, width=width, height=height, camera=camera,
                    model_path=None if model_path is None else str(model_path), shadows=shadows, check=check,
                    resume=resume)
+    # forkserver: a worker must not inherit this process's OpenGL state
     return run_batch(work, list(zip(folders, targets, strict=True)), names=[f.name for f in folders], jobs=jobs,
-                     executor=executor, ray_address=ray_address, progress=progress)
+                     executor=executor, ray_address=ray_address, progress=progress, start_method="forkserver")
 
 
 def _render_pair(pair: tuple[Path, Path], **options: Any) -> str:

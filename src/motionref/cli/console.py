@@ -117,10 +117,13 @@ class RateColumn(ProgressColumn):
 
 @contextmanager
 def progress_bar(total: int, label: str) -> Iterator[Callable[[str], None]]:
-    """The progress bar on stderr (done / total, rate, ETA); yields ``advance(name)``.
+    """The progress bar on stderr (done / total, percent, rate, ETA); yields ``advance(name)``.
 
-    Hidden for tiny jobs and when stderr is not a terminal-like console that can redraw.
+    Hidden for tiny jobs. It redraws from ``advance`` (at most 10 times a second) rather than
+    from a thread of its own, so that batch workers can be forked from this process safely.
     """
+    import time
+
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -131,12 +134,18 @@ def progress_bar(total: int, label: str) -> Iterator[Callable[[str], None]]:
         TextColumn("{task.fields[item]}", markup=False),
         console=err,
         transient=True,
+        auto_refresh=False,
         disable=total < 2,
     ) as progress:
         task = progress.add_task(label, total=total, item="")
+        drawn = [0.0]
 
         def advance(name: str) -> None:
             progress.update(task, advance=1, item=str(name))
+            now = time.monotonic()
+            if now - drawn[0] >= 0.1 or progress.tasks[0].finished:
+                drawn[0] = now
+                progress.refresh()
 
         yield advance
 

@@ -59,3 +59,32 @@ def check_motion_name(name: str, *, rename: bool = False, taken: set[str] | None
         i += 1
         candidate = f"{base[: MAX_NAME_BYTES - 8]}_{i}"
     return candidate
+
+
+def name_from_key(key: str, *, taken: set[str], rename: bool = False) -> tuple[str, str | None]:
+    """The folder name for motion key ``key`` of a many-motion file, and a note when it differs.
+
+    A key that is a path (``/home/.../ASAP/SharedMotions/walk_0.5``) becomes its last component
+    (dots kept: ``walk_0.5``). A name already in ``taken`` (another motion of the same file)
+    gets the first free suffix ``_2``, ``_3``... Never writes over: the caller adds the result to
+    ``taken``. A name that is still unsafe raises `UnsafeNameError` unless ``rename``
+    (`check_motion_name`). The note reads ``motion key 'old' -> 'new' (why)``.
+    """
+    why = []
+    name = key
+    if ("/" in key or "\\" in key) and key.strip("/\\"):
+        last = re.split(r"[\\/]+", key.strip("/\\"))[-1]
+        if name_problem(last) is None:
+            name, why = last, ["a path: its last component"]
+    if name_problem(name) is not None:
+        name = check_motion_name(name, rename=rename, taken=taken)
+        why.append("unsafe name, --rename-unsafe")
+    if name in taken:
+        base, i = name, 2
+        while f"{base[: MAX_NAME_BYTES - 8]}_{i}" in taken:
+            i += 1
+        name = f"{base[: MAX_NAME_BYTES - 8]}_{i}"
+        why.append(f"{base!r} is taken by an earlier motion of the file")
+    if name == key:
+        return name, None
+    return name, f"motion key {key!r} -> {name!r} ({'; '.join(why)})"

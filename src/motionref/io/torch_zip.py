@@ -144,7 +144,7 @@ class _TorchUnpickler(pickle.Unpickler):
             raise PickleLoadError(f"{self.what}: tensor size {size} / stride {stride} do not fit")
         if any(s == 0 for s in size):
             return np.zeros(size, dtype=data.dtype)
-        last = int(offset) + sum((n - 1) * s for n, s in zip(size, stride))
+        last = int(offset) + sum((n - 1) * s for n, s in zip(size, stride, strict=True))
         if offset < 0 or last >= data.size:
             raise PickleLoadError(f"{self.what}: tensor (offset {offset}, size {size}, stride {stride}) "
                                   f"reaches past its storage of {data.size} elements")

@@ -46,8 +46,8 @@ from motionref.runtime.session import (
     open_session_writer,
     read_session,
 )
-from motionref.sim.simulator import FEEDFORWARDS, HARNESSES, Harness, Simulator
 from motionref.sim.session_recorder import SimRecorder
+from motionref.sim.simulator import FEEDFORWARDS, HARNESSES, Harness, Simulator
 from motionref.sim.trace import (
     MotionTargets,
     ReferenceRoot,

@@ -17,6 +17,10 @@ Findings (``frames`` = [first, last] frame of the run, inclusive):
 ``self_collision``     two robot bodies in collision (any tick)
 ``fell``               the pelvis below 0.4 m
 =====================  ======================================================================
+
+``infeasible_reference`` (added by `motionref.sim.simulate.run_one`): the reference itself cannot
+be played — its first frame is no pose a robot starts from (pelvis tilted past 60 deg or upside
+down, the ``check`` code ``start_pose``), typically a misread root quaternion.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ TRACKING_ERROR_RAD = 0.2
 TRACKING_ERROR_TICKS = 10
 """A run of more than this many ticks (0.2 s at 50 Hz) off by more than 0.2 rad is a finding."""
 
-FINDING_CODES = ("torque_saturation", "tracking_error", "self_collision", "fell")
+FINDING_CODES = ("infeasible_reference", "torque_saturation", "tracking_error", "self_collision", "fell")
 
 
 @dataclass(frozen=True)
@@ -104,6 +108,8 @@ class MotionSimReport:
         min_pelvis_height: lowest pelvis height (m).
         max_tilt_deg: largest pelvis tilt from upright (deg).
         notes: simulation notes (e.g. armature set on the model).
+        infeasible: why the reference cannot be played (None when it can); the report then says
+            so instead of "upright" / "FELL".
     """
 
     name: str
@@ -117,6 +123,7 @@ class MotionSimReport:
     min_pelvis_height: float = math.nan
     max_tilt_deg: float = math.nan
     notes: list[str] = field(default_factory=list)
+    infeasible: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -248,6 +255,20 @@ def analyze(trace: SimTrace, notes: list[str] | None = None) -> MotionSimReport:
     )
 
 
+def mark_infeasible(report: MotionSimReport, why: str) -> MotionSimReport:
+    """``report`` with an ``infeasible_reference`` finding first (``why``: the reason)."""
+    report.infeasible = why
+    report.findings.insert(0, SimFinding("infeasible_reference", None, (0, 0),
+                                         f"the reference is infeasible, whatever the simulation did: {why}"))
+    return report
+
+
+def _outcome(report: MotionSimReport) -> str:
+    if report.infeasible is not None:
+        return "INFEASIBLE reference"
+    return "FELL" if report.fell else "upright"
+
+
 # ---- rendering ---------------------------------------------------------------------------------
 def format_text(report: MotionSimReport, *, joints: bool = False) -> str:
     """A few human-readable lines about one motion (optionally the joint table)."""
@@ -257,7 +278,7 @@ def format_text(report: MotionSimReport, *, joints: bool = False) -> str:
         f"{report.name}: {report.frames} frames, tracking RMSE {report.tracking_rmse_rad:.4f} rad "
         f"(worst {worst.name} {worst.rmse_rad:.4f}), pelvis min {report.min_pelvis_height:.3f} m, "
         f"tilt max {report.max_tilt_deg:.1f}°, feet on ground {100 * report.foot_contact_fraction[0]:.0f}% / "
-        f"{100 * report.foot_contact_fraction[1]:.0f}%, {'FELL' if report.fell else 'upright'} — {status}"
+        f"{100 * report.foot_contact_fraction[1]:.0f}%, {_outcome(report)} — {status}"
     ]
     if joints:
         for j in report.joints:

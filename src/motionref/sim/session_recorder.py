@@ -16,9 +16,9 @@ from pathlib import Path
 
 from motionref.motion import Motion
 from motionref.runtime.player import TickState
+from motionref.sim.simulate import record_trace
 from motionref.sim.simulator import Simulator, TickResult
 from motionref.sim.trace import SimTrace
-from motionref.sim.simulate import record_trace
 
 
 class SimRecorder:

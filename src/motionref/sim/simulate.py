@@ -23,7 +23,7 @@ from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.runtime.recorder import save_recorded_motion, take_folder, unique_folder
 from motionref.sim.contacts import ContactMonitor
-from motionref.sim.report import MotionSimReport, analyze
+from motionref.sim.report import MotionSimReport, analyze, mark_infeasible
 from motionref.sim.simulator import Feedforward, Harness, Simulator
 from motionref.sim.trace import SimTrace, simulate_motion
 
@@ -56,12 +56,23 @@ def _simulator(options: SimOptions) -> tuple[Simulator, ContactMonitor | None]:
 def run_one(
     motion: Motion, options: SimOptions, publisher: object | None = None
 ) -> tuple[MotionSimReport, SimTrace]:
-    """Simulate one motion; returns its report and trace."""
+    """Simulate one motion; returns its report and trace.
+
+    A reference whose first frame is no pose to start from (`start_pose_finding`: pelvis tilted
+    past 60 deg, or upside down) is reported infeasible, whatever the simulated robot did.
+    """
+    from motionref.validate.physical import start_pose_finding
+
     sim, monitor = _simulator(options)
     sim.set_harness(options.harness)
     trace = simulate_motion(motion, sim, monitor=monitor, publisher=publisher)
     notes = list(sim.notes) + [f"harness {options.harness}, feedforward {options.feedforward}"]
-    return analyze(trace, notes), trace
+    report = analyze(trace, notes)
+    root_quat = motion.root_quat
+    start = None if root_quat is None else start_pose_finding(np.asarray(root_quat))
+    if start is not None:
+        mark_infeasible(report, start.message)
+    return report, trace
 
 
 def _run_for_pool(motion: Motion, options: SimOptions, keep_trace: bool) -> tuple[MotionSimReport, SimTrace | None]:

@@ -22,8 +22,8 @@ from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.runtime import _fastquat as fq
 from motionref.runtime.player import Player, TickState
-from motionref.sim.simulator import Simulator, TickResult
 from motionref.sim.contacts import ContactMonitor, ContactSample
+from motionref.sim.simulator import Simulator, TickResult
 
 
 class MotionTargets:

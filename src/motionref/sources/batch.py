@@ -15,15 +15,16 @@ system every node sees.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
-import multiprocessing
 import os
 import re
 import shutil
 import traceback
+import uuid
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -37,10 +38,12 @@ from motionref.sources.common import ImportOptions, SourceError
 from motionref.sources.sonic_pkl import check_motion_entry, upstream_files
 
 MANIFEST_FILE = "manifest.csv"
-MANIFEST_HEADER = ("name", "source", "frames", "duration", "status", "note")
+MANIFEST_HEADER = ("name", "source", "frames", "duration", "status", "note", "key")
 """``manifest.csv`` columns: motion name, input file (relative to the input root), frames and
 duration (s) at 50 Hz, status (``converted``, ``existing`` = already complete, kept by
-``--resume``, ``failed``), and why for a failure."""
+``--resume``, ``failed``), why for a failure, and the motion's original key in a many-motion file
+(a pickle key such as ``/home/.../walk``; empty when the motion is named after its file). The
+``key`` column is last so that readers of the older six columns keep working."""
 
 STATUSES = ("converted", "existing", "failed")
 
@@ -72,6 +75,11 @@ class Settings:
     force: bool = False
     resume: bool = False
     rename_unsafe: bool = False
+    run_id: str = ""
+    """Set by `run_tasks`: motion names written in this run are claimed under it, so that two
+    inputs that end up with one name never overwrite each other: the one that claims it second
+    is refused (a ``failed`` row naming the first). With several workers which one comes second
+    depends on timing; serially it is the later input."""
 
 
 @dataclass
@@ -85,6 +93,8 @@ class Row:
     note: str = ""
     joints: int = 0
     bodies: int = 0
+    key: str = ""
+    """The motion's key in its many-motion input file (the manifest's ``key`` column)."""
 
     @property
     def duration(self) -> float | None:
@@ -246,14 +256,16 @@ def convert_task(task: Task, settings: Settings) -> TaskResult:
         result.notes.extend(imported.notes)
         result.warnings.extend(imported.warnings)
         for motion in imported.motions:
-            if not _target(settings, motion.name, task.source, rows):
+            key = str(motion.info.get("source_key", ""))
+            if not _claim(settings, motion.name, task.source, key, rows) or not _target(settings, motion.name,
+                                                                                      task.source, rows):
                 continue
             save_motion(motion, settings.output / motion.name, settings.precision,
                         force=settings.force or settings.resume)
             rows.append(Row(motion.name, task.source, motion.frames, "converted", "",
-                            motion.num_joints, motion.num_bodies))
+                            motion.num_joints, motion.num_bodies, key))
         for name, why in imported.skipped.items():
-            rows.append(Row(name, task.source, None, "failed", why))
+            rows.append(Row(name, task.source, None, "failed", why, key=name))
     except Exception as exc:  # one bad input must not stop the others
         message = str(exc) or type(exc).__name__
         if not isinstance(exc, (ValueError, OSError)):
@@ -261,6 +273,33 @@ def convert_task(task: Task, settings: Settings) -> TaskResult:
         result.error = message
         rows.append(Row(task.name or Path(task.source).stem, task.source, None, "failed", message))
     return result
+
+
+def _claims_dir(settings: Settings) -> Path:
+    return settings.output / f".claims.tmp-{settings.run_id}"
+
+
+def _claim(settings: Settings, name: str, source: str, key: str, rows: list[Row]) -> bool:
+    """Claim motion ``name`` for ``source`` in this run (atomic across worker processes); False,
+    with a ``failed`` row naming the first owner, when another input already wrote that name."""
+    if not settings.run_id:
+        return True
+    marker = _claims_dir(settings) / hashlib.sha1(name.encode("utf-8", "surrogateescape")).hexdigest()
+    owner = f"{source} [{key}]" if key else source
+    try:
+        fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+    except FileExistsError:
+        try:
+            first = marker.read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            first = "another input"
+        rows.append(Row(name, source, None, "failed",
+                        f"motion name {name!r} is already written by {first} in this run; not overwritten "
+                        "(rename one of the inputs or keys)", key=key))
+        return False
+    with os.fdopen(fd, "w", encoding="utf-8", errors="surrogateescape") as fh:
+        fh.write(owner)
+    return True
 
 
 def _write_sonic(task: Task, data: Any, settings: Settings, result: TaskResult) -> None:
@@ -280,23 +319,14 @@ def _write_sonic(task: Task, data: Any, settings: Settings, result: TaskResult) 
         if problem is not None:
             result.rows.append(Row(label, task.source, None, "failed", problem))
             continue
-        if not _target(settings, name, task.source, result.rows):
+        if not _claim(settings, name, task.source, label, result.rows) or not _target(settings, name, task.source,
+                                                                                      result.rows):
             continue
         write_files_atomically(settings.output / name, upstream_files(label, entry, settings.precision),
                                force=settings.force or settings.resume)
         frames, joints = entry["joint_pos"].shape[:2]
         result.rows.append(Row(name, task.source, int(frames), "converted", "", int(joints),
                                int(entry["body_pos_w"].shape[1])))
-
-
-def _run_chunk(tasks: list[Task], settings: Settings) -> list[TaskResult]:
-    return [convert_task(t, settings) for t in tasks]
-
-
-# ---- running -----------------------------------------------------------------------------------
-def _chunks(tasks: list[Task], workers: int) -> list[list[Task]]:
-    size = max(1, min(16, len(tasks) // max(1, workers * 8)))
-    return [tasks[i : i + size] for i in range(0, len(tasks), size)]
 
 
 def run_tasks(
@@ -308,74 +338,51 @@ def run_tasks(
     ray_address: str | None = None,
     on_done: Callable[[TaskResult], None] | None = None,
 ) -> list[TaskResult]:
-    """Run every task; returns the results in task order.
+    """Run every task on `motionref.executor.run_batch`; returns the results in task order.
 
     ``executor``: ``process`` (``jobs`` worker processes; 1 = in this process) or ``ray``
     (``ray.init(address=ray_address)``, or a local Ray with ``jobs`` CPUs). ``on_done`` is
-    called in this process as each task finishes (progress).
+    called in this process as each task finishes (progress). Motion names are claimed per run:
+    a name a second input ends up with is refused for it (a ``failed`` row), never overwritten.
     """
     settings.output.mkdir(parents=True, exist_ok=True)
     if settings.resume:
         remove_stale_temporaries(settings.output)
-    results: list[TaskResult] = []
-
-    def done(result: TaskResult) -> None:
-        results.append(result)
-        if on_done is not None:
-            on_done(result)
-
-    if executor == "ray":
-        _run_ray(tasks, settings, jobs, ray_address, done)
-    elif executor == "process":
-        if jobs <= 1 or len(tasks) <= 1:
-            for task in tasks:
-                done(convert_task(task, settings))
-        else:
-            context = multiprocessing.get_context("forkserver")
-            context.set_forkserver_preload(["motionref.sources.batch"])
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-                futures = [pool.submit(_run_chunk, chunk, settings) for chunk in _chunks(tasks, jobs)]
-                for future in as_completed(futures):
-                    for result in future.result():
-                        done(result)
-    else:
-        raise SourceError(f"unknown executor {executor!r}; use 'process' or 'ray'")
-    results.sort(key=lambda r: r.index)
-    return results
-
-
-def _run_ray(tasks: list[Task], settings: Settings, jobs: int, address: str | None,
-             done: Callable[[TaskResult], None]) -> None:
+    if not settings.run_id:
+        settings = replace(settings, run_id=uuid.uuid4().hex[:12])
+    claims = _claims_dir(settings)
+    claims.mkdir(exist_ok=True)
     try:
-        import ray
-    except ImportError as exc:
-        raise SourceError("--executor ray needs Ray: pip install 'motionref[ray]'") from exc
-    started = False
-    if not ray.is_initialized():
-        kwargs: dict[str, Any] = {"log_to_driver": False, "logging_level": "ERROR"}
-        if address:
-            kwargs["address"] = address
-        else:
-            kwargs["include_dashboard"] = False
-            if jobs > 1:
-                kwargs["num_cpus"] = jobs
-        try:
-            ray.init(**kwargs)
-        except Exception as exc:  # connection refused, bad address...
-            raise SourceError(f"cannot start Ray ({type(exc).__name__}: {exc})") from exc
-        started = True
-    try:
-        remote = ray.remote(num_cpus=1)(_run_chunk)
-        cpus = int(ray.cluster_resources().get("CPU", max(jobs, 1)))
-        pending = [remote.remote(chunk, settings) for chunk in _chunks(tasks, cpus)]
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            for ref in ready:
-                for result in ray.get(ref):
-                    done(result)
+        return _run_tasks(tasks, settings, jobs, executor, ray_address, on_done)
     finally:
-        if started:
-            ray.shutdown()
+        shutil.rmtree(claims, ignore_errors=True)
+
+
+def _run_tasks(tasks: list[Task], settings: Settings, jobs: int, executor: str, ray_address: str | None,
+               on_done: Callable[[TaskResult], None] | None) -> list[TaskResult]:
+    from motionref.executor import ExecutorError, run_batch
+
+    by_name = {str(t.index): t for t in tasks}
+
+    def progress(name: str) -> None:
+        if on_done is not None:
+            task = by_name[name]
+            on_done(TaskResult(task.index, task.source, task.format))
+
+    try:
+        outcomes = run_batch(partial(convert_task, settings=settings), tasks, names=[str(t.index) for t in tasks],
+                             jobs=jobs, executor=executor, ray_address=ray_address, progress=progress)
+    except ExecutorError as exc:
+        raise SourceError(str(exc)) from exc
+    results = []
+    for task, outcome in zip(tasks, outcomes, strict=True):
+        if outcome.value is not None:
+            results.append(outcome.value)
+        else:  # convert_task reports its own failures; this is a crash of the worker itself
+            result = TaskResult(task.index, task.source, task.format, error=outcome.error)
+            result.rows.append(Row(task.name or task.path.stem, task.source, None, "failed", outcome.error or ""))
+            results.append(result)
+    return results
 
 
 def remove_stale_temporaries(output: Path) -> list[Path]:
@@ -407,7 +414,7 @@ def format_manifest(rows: list[Row]) -> bytes:
     for r in rows:
         writer.writerow([r.name, r.source, "" if r.frames is None else r.frames,
                          "" if r.duration is None else f"{r.duration:.2f}", r.status,
-                         r.note.splitlines()[0] if r.note else ""])
+                         r.note.splitlines()[0] if r.note else "", r.key])
     return buffer.getvalue().encode()
 
 

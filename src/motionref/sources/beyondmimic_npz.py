@@ -5,14 +5,20 @@ Arrays: ``fps`` (Hz, a number or a one-element array), ``joint_pos`` / ``joint_v
 orientations **w, x, y, z**, ``body_lin_vel_w`` / ``body_ang_vel_w`` (T, B, 3) (m/s, rad/s);
 velocities are computed when absent. Loaded with ``allow_pickle=False``.
 
-Orders. BeyondMimic (IsaacLab) files hold joints in IsaacLab order and, with B = 30, body column
-b = IsaacLab body b. mjlab files hold joints **and** bodies in MuJoCo order (30 bodies, pelvis
-first, depth-first). ``--joint-order auto`` runs the stack's FK from the root pose and the joints
-under both hypotheses and keeps the one that reproduces ``body_pos_w`` within 1 mm (and says
-which); neither is a `SourceError` showing both residuals. With B != 30 the columns' IsaacLab
-bodies come from ``--body-indexes`` (or a ``body_indexes`` array, which `write` adds).
-The stored subset is ``--bodies`` (default: the 14 tracking bodies of a 30-body file, else every
-column).
+Orders. BeyondMimic (IsaacLab, unitree_rl_lab ``csv_to_npz.py``) files hold joints in IsaacLab
+order and, with B = 30, body column b = IsaacLab body b. mjlab files hold joints **and** bodies
+in MuJoCo order (30 bodies, pelvis first, depth-first). ``--joint-order auto`` runs the stack's
+FK from the root pose and the joints under both hypotheses and keeps the one whose residual
+against ``body_pos_w`` is within 30 mm and under a fifth of the runner-up's (a G1 asset that
+differs from the SONIC model by ~1 cm still reads: the note says the model differs); otherwise a
+`SourceError` shows both residuals and names ``--joint-order``.
+
+Bodies. B = 30: by the joint-order hypothesis. A ``body_names`` array: the 30 G1 links by name
+(others dropped and listed). B > 30 without names (unitree_rl_lab files with two hand links after
+the 30): the 30 G1 bodies are found by FK (position, and orientation to part links at one place),
+the rest dropped and described (nearest G1 link and distance). Other B: ``--body-indexes`` (or a
+``body_indexes`` array, which `write` adds). The stored subset is ``--bodies`` (default: the 14
+tracking bodies of a 30-body set, else every column).
 """
 
 from __future__ import annotations
@@ -101,40 +107,71 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     name = name or path.stem
     what = path.name
     arrays = load_npz(path) if arrays is None else arrays
+    arrays_all = arrays
     missing = [k for k in REQUIRED if k not in arrays]
     if missing:
         raise SourceError(f"{what}: not a BeyondMimic npz: missing {', '.join(missing)} "
                           f"(keys: {', '.join(sorted(arrays))})")
+    joint_width = np.shape(arrays["joint_pos"])[-1] if np.ndim(arrays["joint_pos"]) == 2 else None
+    if joint_width == 7 + g1.NUM_JOINTS:
+        raise SourceError(
+            f"{what}: joint_pos has 36 values per frame: a whole MuJoCo qpos (root xyz, quaternion w x y z, "
+            "29 joints), as holosoma writes it, not BeyondMimic's 29 joint angles; without joint_names and "
+            "body_names the joint order is not stated: pass --from holosoma-npz after adding them, or "
+            "convert the qpos (--from qpos with a 'qpos' array)")
     result = ImportResult(FORMAT)
-    fps, note = options.fps(scalar_fps(arrays["fps"], what) if "fps" in arrays else None, None, what)
+    fps, note = options.fps(scalar_fps(arrays["fps"], what) if "fps" in arrays else None, None, what, path,
+                            result.warnings)
     result.notes.append(note)
     body_pos = numeric_array(arrays["body_pos_w"], f"{what}: body_pos_w", ndim=3, width=3)
     count = body_pos.shape[1]
 
     columns: list[int] | None = None
+    keep: list[int] | None = None  # file columns used (None: all)
     if options.body_indexes is not None:
         columns = list(options.body_indexes)
         result.notes.append("body columns: --body-indexes")
     elif "body_indexes" in arrays:
         columns = [int(i) for i in np.asarray(arrays["body_indexes"]).ravel()]
         result.notes.append("body columns: the file's body_indexes")
+    elif "body_names" in arrays:
+        columns, keep = _columns_by_name(arrays["body_names"], count, what, result)
+    elif count > g1.NUM_BODIES and options.joint_order == "auto":
+        columns, keep, order_note = _columns_by_fk(arrays, what, LENGTH_UNITS[options.length_unit or "m"])
+        result.notes.append(order_note)
     elif count != g1.NUM_BODIES:
         raise SourceError(
-            f"{what}: body_pos_w has {count} bodies (not the G1's 30), so its columns cannot be "
-            "identified: pass --body-indexes naming the IsaacLab body of each column, e.g. 0,4,10,..."
+            f"{what}: body_pos_w has {count} bodies (not the G1's 30) and no body_names, so its columns "
+            "cannot be identified: pass --body-indexes naming the IsaacLab body of each column, e.g. 0,4,10,..."
         )
-    if columns is not None:
+    if columns is not None and keep is None:
         if len(columns) != count:
             raise SourceError(f"{what}: {len(columns)} body indexes for {count} body columns")
         bad = [b for b in columns if not 0 <= b < g1.NUM_BODIES]
         if bad:
             raise SourceError(f"{what}: body indexes {bad} are outside 0..{g1.NUM_BODIES - 1}")
+    if keep is not None:
+        arrays = {k: (np.asarray(v)[:, keep] if k in _BODY_KEYS and np.ndim(v) == 3 else v)
+                  for k, v in arrays.items()}
+        body_pos = body_pos[:, keep]
 
     scale = LENGTH_UNITS[options.length_unit or "m"]
-    residuals = detect_order(arrays, columns, scale) if count > 1 else {}
-    order = _choose_order(options.joint_order, residuals, count, what, result)
+    residuals = detect_order(arrays, columns, scale) if len(keep or range(count)) > 1 else {}
+    requested = options.joint_order
+    if options.layout is not None:
+        by_layout = {"isaaclab-29": "isaaclab", "mujoco-29": "mujoco"}
+        if options.layout not in by_layout:
+            raise SourceError(f"{what}: --layout {options.layout} does not fit joint_pos (29 joints): use "
+                              "isaaclab-29 or mujoco-29, or --joint-order")
+        if requested not in ("auto", by_layout[options.layout]):
+            raise SourceError(f"{what}: --layout {options.layout} and --joint-order {requested} disagree")
+        requested = by_layout[options.layout]
+    order = _choose_order(requested, residuals, len(keep or range(count)), what, result)
     if columns is None:
         columns = list(range(g1.NUM_BODIES)) if order == "isaaclab" else list(MUJOCO_BODY_COLUMNS)
+    if keep is not None and "body_names" not in arrays_all:
+        extra = _describe_extra(arrays_all, keep, columns, order, what, scale)
+        result.notes.append(f"bodies: {extra}")
 
     joint_pos = numeric_array(arrays["joint_pos"], f"{what}: joint_pos", ndim=2, width=g1.NUM_JOINTS)
     joint_vel = arrays.get("joint_vel")
@@ -149,11 +186,107 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
          "body_quat": arrays["body_quat_w"], "body_lin_vel": arrays.get("body_lin_vel_w"),
          "body_ang_vel": arrays.get("body_ang_vel_w")},
         columns, options, what=what,
-        default_bodies=g1.TRACKING_BODIES if count == g1.NUM_BODIES else None,
+        default_bodies=g1.TRACKING_BODIES if len(columns) == g1.NUM_BODIES else None,
         info={"source": path.name, "source_format": FORMAT, "joint_order": order},
     )
     result.motions.append(motion)
     return result
+
+
+ORDER_MARGIN = 0.2
+"""The chosen joint order's FK residual must be at most this fraction of the runner-up's."""
+
+MODEL_TOLERANCE = 0.03
+"""m: the largest FK residual accepted as "the same robot, a slightly different G1 model" (the
+unitree_rl_lab asset differs from the SONIC model by ~1 cm at the torso)."""
+
+_BODY_KEYS = ("body_pos_w", "body_quat_w", "body_lin_vel_w", "body_ang_vel_w")
+
+
+def _columns_by_name(raw: np.ndarray, count: int, what: str, result: ImportResult) -> tuple[list[int], list[int]]:
+    """(IsaacLab body of each kept column, kept column indexes) from a ``body_names`` array."""
+    if raw.dtype.kind not in "US":
+        raise SourceError(f"{what}: body_names must be strings, got dtype {raw.dtype}")
+    names = [str(n) for n in np.asarray(raw).ravel()]
+    if len(names) != count:
+        raise SourceError(f"{what}: {len(names)} body_names for {count} body columns")
+    keep = [i for i, n in enumerate(names) if n in g1.BODY_INDEX]
+    columns = [g1.BODY_INDEX[names[i]] for i in keep]
+    if len(set(columns)) != len(columns):
+        raise SourceError(f"{what}: body_names names a G1 body twice")
+    if not columns or columns[0] != 0:
+        raise SourceError(f"{what}: the first G1 body in body_names is not the pelvis")
+    dropped = [n for n in names if n not in g1.BODY_INDEX]
+    result.notes.append(f"bodies: {len(keep)} G1 bodies by body_names"
+                        + (f"; dropped {len(dropped)}: {', '.join(dropped)}" if dropped else ""))
+    return columns, keep
+
+
+def _columns_by_fk(arrays: dict[str, np.ndarray], what: str, scale: float) -> tuple[list[int], list[int], str]:
+    """(IsaacLab body of each kept column, kept columns, note) of a file with more than 30 body
+    columns and no names: FK of the joints from column 0 (the root), under each joint order, is
+    matched to the columns (position, and orientation to part bodies at one place); the order
+    whose 30 matched columns lie closest wins, relative to the runner-up as for 30 bodies."""
+    joint_pos = numeric_array(arrays["joint_pos"], f"{what}: joint_pos", ndim=2, width=g1.NUM_JOINTS)
+    body_pos = numeric_array(arrays["body_pos_w"], f"{what}: body_pos_w", ndim=3, width=3) * scale
+    body_quat = quat.normalize(numeric_array(arrays["body_quat_w"], f"{what}: body_quat_w", ndim=3, width=4))
+    frames = joint_pos.shape[0]
+    pick = np.unique(np.linspace(0, frames - 1, min(frames, _CHECK_FRAMES)).round().astype(int))
+    best: dict[str, tuple[float, list[int]]] = {}
+    for order in ("isaaclab", "mujoco"):
+        joints = joint_pos[pick] if order == "isaaclab" else g1.mujoco_to_isaaclab(joint_pos[pick])
+        try:
+            fk_pos, fk_quat = forward_kinematics(body_pos[pick, 0], body_quat[pick, 0], joints)
+        except KinematicsError as exc:
+            raise SourceError(f"{what}: {exc}") from exc
+        dist = np.linalg.norm(body_pos[pick][:, :, None] - fk_pos[:, None], axis=-1)  # (F, B, 30)
+        dot = np.abs(np.einsum("fbk,fck->fbc", body_quat[pick], fk_quat)).clip(0.0, 1.0)
+        cost = dist.mean(axis=0) + 0.05 * (2.0 * np.arccos(dot)).mean(axis=0)  # (B, 30)
+        owner = [-1] * g1.NUM_BODIES
+        used: set[int] = set()
+        for flat in np.argsort(cost, axis=None):
+            column, body = divmod(int(flat), g1.NUM_BODIES)
+            if owner[body] < 0 and column not in used:
+                owner[body] = column
+                used.add(column)
+        residual = float(max(dist[:, owner[b], b].max() for b in range(g1.NUM_BODIES)))
+        if owner[0] != 0:
+            residual = float("inf")
+        best[order] = (residual, owner)
+    ranked = sorted(best.items(), key=lambda kv: kv[1][0])
+    (order, (residual, owner)), (other, (runner, _)) = ranked[0], ranked[1]
+    if not (residual <= MODEL_TOLERANCE and residual <= ORDER_MARGIN * runner):
+        raise SourceError(
+            f"{what}: body_pos_w has {body_pos.shape[1]} bodies and no body_names, and FK does not find the "
+            f"30 G1 bodies among them (best: {order} joint order, worst matched body {residual * 1000:.0f} mm; "
+            f"{other} order {runner * 1000:.0f} mm): pass --body-indexes (the IsaacLab body of each column) "
+            "and --joint-order")
+    keep = sorted(owner)
+    columns = [owner.index(c) for c in keep]
+    note = (f"body columns by FK ({body_pos.shape[1]} columns, no body_names): the 30 G1 bodies lie within "
+            f"{residual * 1000:.1f} mm of FK with the {order} joint order, vs {runner * 1000:.0f} mm with the {other} order")
+    return columns, keep, note
+
+
+def _describe_extra(arrays: dict[str, np.ndarray], keep: list[int], columns: list[int], order: str,
+                    what: str, scale: float) -> str:
+    """What the columns beyond the G1's 30 are (nearest FK body and distance), for the note."""
+    body_pos = numeric_array(arrays["body_pos_w"], f"{what}: body_pos_w", ndim=3, width=3) * scale
+    body_quat = numeric_array(arrays["body_quat_w"], f"{what}: body_quat_w", ndim=3, width=4)
+    joints = numeric_array(arrays["joint_pos"], f"{what}: joint_pos", ndim=2, width=g1.NUM_JOINTS)
+    if order == "mujoco":
+        joints = g1.mujoco_to_isaaclab(joints)
+    frames = joints.shape[0]
+    pick = np.unique(np.linspace(0, frames - 1, min(frames, 32)).round().astype(int))
+    fk, _ = forward_kinematics(body_pos[pick, 0], quat.normalize(body_quat[pick, 0]), joints[pick])
+    parts = []
+    for c in range(body_pos.shape[1]):
+        if c in keep:
+            continue
+        dist = np.linalg.norm(body_pos[pick, c][:, None] - fk, axis=-1).mean(axis=0)
+        nearest = int(np.argmin(dist))
+        parts.append(f"{c} ({dist[nearest] * 1000:.0f} mm from {g1.BODY_NAMES[nearest]})")
+    return f"dropped the extra column(s) {', '.join(parts)}: not G1 29-DoF bodies"
 
 
 def _choose_order(requested: str, residuals: dict[str, float], count: int, what: str,
@@ -170,18 +303,27 @@ def _choose_order(requested: str, residuals: dict[str, float], count: int, what:
         result.notes.append("joint order: isaaclab (assumed: only the root body, nothing to check FK against)")
         return "isaaclab"
     fits = [k for k, v in residuals.items() if v <= ORDER_TOLERANCE]
-    if not fits:
-        raise SourceError(
-            f"{what}: the joint order is neither IsaacLab nor MuJoCo: FK from the root and joints "
-            f"misses body_pos_w by {shown} (tolerance {ORDER_TOLERANCE * 1000:g} mm). The bodies may "
-            "come from another robot model or units; pass --joint-order isaaclab|mujoco to convert anyway"
-        )
     if len(fits) == 2:
         result.notes.append(f"joint order: isaaclab (both orders fit: {shown}; the pose does not tell them apart)")
         return "isaaclab"
-    order = fits[0]
+    ranked = sorted(residuals.items(), key=lambda kv: kv[1])
+    (order, best), (other, runner) = ranked[0], ranked[1]
+    names = {"isaaclab": "IsaacLab", "mujoco": "MuJoCo"}
+    if best > MODEL_TOLERANCE or best > ORDER_MARGIN * runner:
+        raise SourceError(
+            f"{what}: cannot tell the joint order: FK on the SONIC G1 misses body_pos_w by {shown} "
+            f"(a clear answer needs one order within {MODEL_TOLERANCE * 1000:g} mm and under "
+            f"{ORDER_MARGIN:.0%} of the other). The bodies may come from another robot, other units or "
+            "other columns: pass --joint-order isaaclab|mujoco (and --body-indexes) to convert anyway"
+        )
     layout = "BeyondMimic/IsaacLab layout" if order == "isaaclab" else "mjlab layout: joints and bodies"
-    result.notes.append(f"joint order: {order} (detected, {layout}; FK residual {shown})")
+    versus = f"vs {runner * 1000:.0f} mm as {names[other]} order"
+    if best <= ORDER_TOLERANCE:
+        how = f"FK reproduces body_pos_w within {best * 1000:.2f} mm {versus}"
+    else:
+        how = (f"FK on the SONIC model misses body_pos_w by {best * 1000:.1f} mm {versus}: the file's G1 "
+               "model differs slightly from the SONIC one (its bodies are kept as stored)")
+    result.notes.append(f"joint order {order} ({layout}): {how}")
     return order
 
 

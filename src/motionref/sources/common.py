@@ -40,6 +40,8 @@ from motionref.robot.kinematics import (
     motion_from_root_and_joints,
     resample,
 )
+from motionref.robot.layouts import LAYOUTS, UNITREE_G1_23DOF, get_layout
+from motionref.sources.evidence import LayoutHints, decide_layout, frame_rate_from_name
 from motionref.sources.sonic_pkl import SourceError
 
 __all__ = [
@@ -54,6 +56,7 @@ __all__ = [
     "motion_from_bodies",
     "motion_from_root_joints",
     "read_joint_names_file",
+    "resolve_joints",
     "scalar_fps",
 ]
 
@@ -72,14 +75,9 @@ QUAT_NORM_TOLERANCE = 0.05
 """Root quaternions whose norm is off 1 by more than this are refused (not quaternions, or the
 wrong columns); smaller deviations (rounding) are normalized."""
 
-G1_23DOF_JOINT_NAMES: tuple[str, ...] = tuple(
-    n
-    for n in g1.JOINT_NAMES_MUJOCO
-    if n not in ("waist_roll", "waist_pitch", "left_wrist_pitch", "left_wrist_yaw",
-                 "right_wrist_pitch", "right_wrist_yaw")
-)  # fmt: skip
-"""The G1 23-DoF layout in its MuJoCo order: the 29-DoF joints without waist roll / pitch and
-wrist pitch / yaw."""
+G1_23DOF_JOINT_NAMES: tuple[str, ...] = UNITREE_G1_23DOF.column_names
+"""Unitree's g1_23dof layout (1-joint waist, wrist roll) in its MuJoCo order — one of the known
+23-column layouts, not the only one (`motionref.robot.layouts`)."""
 
 _R_X_90 = quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), np.array(math.pi / 2))
 """Rotation by +90 degrees about +X: maps +Y onto +Z (and +Z onto -Y)."""
@@ -99,6 +97,8 @@ class ImportOptions:
     (Z, unchecked) or ``y`` (rotated onto +Z).
     ``length_unit``: ``m``, ``cm`` or ``mm`` (None: the format's own unit, and a root height
     that does not look like metres is refused; given explicitly, it is trusted).
+    ``layout``: a `motionref.robot.layouts` name for the joint columns (``--layout``; None:
+    the format's order, else decided by evidence, see `motionref.sources.evidence`).
     """
 
     input_fps: float | None = None
@@ -109,8 +109,15 @@ class ImportOptions:
     up_axis: str = "auto"
     length_unit: str | None = None
     allow_unsafe_pickle: bool = False
+    layout: str | None = None
 
     def __post_init__(self) -> None:
+        if self.layout is not None:
+            if self.layout not in LAYOUTS:
+                raise SourceError(f"--layout must be one of {', '.join(LAYOUTS)}, got {self.layout!r} "
+                                  "(`motionref layouts` lists them)")
+            if self.joint_names is not None:
+                raise SourceError("--layout and --joint-names both name the joint columns: pass one of them")
         if self.input_fps is not None and not (self.input_fps > 0 and math.isfinite(self.input_fps)):
             raise SourceError(f"--input-fps must be a positive number, got {self.input_fps}")
         if self.up_axis not in UP_AXES:
@@ -120,17 +127,36 @@ class ImportOptions:
         if self.joint_order not in JOINT_ORDERS:
             raise SourceError(f"--joint-order must be one of {', '.join(JOINT_ORDERS)}, got {self.joint_order!r}")
 
-    def fps(self, from_file: float | None, default: float | None, what: str) -> tuple[float, str]:
-        """The source frame rate (Hz) and a note saying where it came from."""
+    def fps(self, from_file: float | None, default: float | None, what: str,
+            path: str | os.PathLike[str] | None = None, warnings: list[str] | None = None,
+            ) -> tuple[float, str]:
+        """The source frame rate (Hz) and a note saying where it came from.
+
+        In turn: ``--input-fps``; the rate the file states (``from_file``); a rate in the file or
+        folder name of ``path`` (``_60hz``, ``120fps``, ``@30``); the format's ``default``
+        (printed as an assumption). A name that disagrees with the rate used is a warning
+        (appended to ``warnings``) naming ``--input-fps``. No rate at all: `SourceError`.
+        """
+        named = frame_rate_from_name(path) if path is not None else None
         if self.input_fps is not None:
             if from_file is not None and abs(from_file - self.input_fps) > 1e-9:
                 return float(self.input_fps), f"fps {self.input_fps:g} (--input-fps; the file says {from_file:g})"
             return float(self.input_fps), f"fps {self.input_fps:g} (--input-fps)"
         if from_file is not None:
+            if named is not None and abs(named[0] - from_file) > 0.01 * from_file and warnings is not None:
+                warnings.append(f"{what}: the file states {from_file:g} fps but its {named[1]} says "
+                                f"{named[0]:g}: converted at {from_file:g} fps (the file's own); pass "
+                                f"--input-fps {named[0]:g} if the name is right")
             return float(from_file), f"fps {from_file:g} (from the file)"
+        if named is not None:
+            if default is not None and abs(named[0] - default) > 1e-9:
+                return named[0], (f"fps {named[0]:g} (from the {named[1]}; the format's default is "
+                                  f"{default:g}; --input-fps overrides)")
+            return named[0], f"fps {named[0]:g} (from the {named[1]})"
         if default is None:
             raise SourceError(f"{what}: the file has no frame rate; pass --input-fps")
-        return float(default), f"fps {default:g} (the format's default; pass --input-fps if it differs)"
+        return float(default), (f"fps {default:g} (assumed: the format's default; the file and its name "
+                                "state none; pass --input-fps if it differs)")
 
 
 @dataclass
@@ -267,9 +293,10 @@ def joints_to_isaaclab(
 
     With ``names`` (one per column, any G1 joint names, suffixes allowed) columns map by name:
     unknown names are dropped and missing G1 joints filled with 0, each with a warning.
-    Without: N = 29 is taken as ``order`` (``mujoco`` or ``isaaclab``); N = 23 as the G1 23-DoF
-    layout (MuJoCo order; waist roll / pitch and wrist pitch / yaw filled with 0, with a
-    warning); any other N is a `SourceError` telling how to name the columns.
+    Without: N = 29 is taken as ``order`` (``mujoco`` or ``isaaclab``); another N is decided
+    among the known layouts of N columns by the data (`motionref.sources.evidence.decide_layout`:
+    the decision is appended to ``warnings``), or a `SourceError` names ``--layout`` and
+    ``--joint-names``. Importers use `resolve_joints`, which also takes the user's options.
     """
     values = numeric_array(values, what, ndim=2)
     count = values.shape[1]
@@ -279,20 +306,48 @@ def joints_to_isaaclab(
             if order == "isaaclab":
                 return values.copy()
             return g1.mujoco_to_isaaclab(values)
-        if count == len(G1_23DOF_JOINT_NAMES):
-            warn.append(
-                f"{what}: 23 joints, read as the G1 23-DoF layout; waist roll/pitch and wrist "
-                "pitch/yaw (absent there) are set to 0"
-            )
-            return _by_name(values, G1_23DOF_JOINT_NAMES, what, [], quiet_missing=True)
-        raise SourceError(
-            f"{what}: found {count} joint columns; known layouts are 29 (G1 29-DoF, MuJoCo order) "
-            f"and 23 (G1 23-DoF). Name the {count} columns with --joint-names FILE (one G1 joint "
-            "name per line, in column order, e.g. left_hip_pitch_joint); unknown names are dropped"
-        )
+        layout, note = decide_layout(values, what, LayoutHints())
+        warn.append(f"{what}: {note}")
+        return layout.to_isaaclab(values)
     if len(names) != count:
         raise SourceError(f"{what}: --joint-names lists {len(names)} names for {count} joint columns")
     return _by_name(values, names, what, warn)
+
+
+def resolve_joints(values: Any, what: str, options: ImportOptions, result: ImportResult,
+                   hints: LayoutHints | None = None) -> np.ndarray:
+    """(T, N) joint columns of a source as (T, 29) IsaacLab-ordered angles (rad), with the layout
+    decision appended to ``result.notes``.
+
+    ``--joint-names`` maps columns by name; ``--layout`` takes that layout; otherwise
+    `motionref.sources.evidence.decide_layout` decides from ``hints`` (the format's stated order,
+    axes, signature) and the data, or raises a `SourceError` naming the options. Joints the
+    layout lacks are 0 (said in the note); columns that are not 29-DoF joints are dropped.
+    """
+    values = numeric_array(values, what, ndim=2)
+    if options.joint_names is not None:
+        joints = joints_to_isaaclab(values, what, names=options.joint_names, warnings=result.warnings)
+        _add_note(result, "joints: by --joint-names")
+        return joints
+    if options.layout is not None:
+        layout = get_layout(options.layout)
+        if layout.width != values.shape[1]:
+            raise SourceError(f"{what}: --layout {layout.name} has {layout.width} columns, the file "
+                              f"{values.shape[1]}")
+        note = f"joints: {layout.name} (--layout)"
+    else:
+        layout, note = decide_layout(values, what, hints or LayoutHints())
+    if layout.missing:
+        note += f"; absent there, set to 0: {', '.join(layout.missing)}"
+    if layout.dropped:
+        note += f"; dropped (not G1 29-DoF joints): {', '.join(layout.dropped)}"
+    _add_note(result, note)
+    return layout.to_isaaclab(values)
+
+
+def _add_note(result: ImportResult, note: str) -> None:
+    if note not in result.notes:
+        result.notes.append(note)
 
 
 def _by_name(values: np.ndarray, names: Sequence[str], what: str, warn: list[str],

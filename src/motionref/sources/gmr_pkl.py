@@ -1,8 +1,10 @@
 """GMR (General Motion Retargeting) robot-motion pickle (``gmr-pkl``): one motion per file.
 
 Layout: a dict with ``fps`` (Hz), ``root_pos`` (T, 3) world position (m, Z up), ``root_rot``
-(T, 4) world orientation **x, y, z, w** (scalar last), ``dof_pos`` (T, 29) joint angles (rad) in
-**MuJoCo order**. Other keys (``local_body_pos``, ``link_body_list``...) are ignored. Loaded
+(T, 4) world orientation **x, y, z, w** (scalar last), ``dof_pos`` (T, N) joint angles (rad):
+N = 29 in **MuJoCo order**; other widths (GMT's 23-joint HumanoidVerse layout: 3-joint waist,
+no wrists) by evidence (`motionref.sources.evidence.decide_layout`) or ``--layout``. ``local_body_pos`` (T, L, 3) with ``link_body_list`` (root-frame link positions) are evidence of
+the joint layout (FK of each reading against them); other keys are ignored. Loaded
 with the restricted unpickler (no code from the file runs).
 """
 
@@ -19,14 +21,16 @@ from motionref import quat
 from motionref.io.safe_pickle import load_pickle
 from motionref.motion import Motion
 from motionref.robot import g1
+from motionref.robot.layouts import MUJOCO_29
 from motionref.sources.common import (
     ImportOptions,
     ImportResult,
     SourceError,
-    joints_to_isaaclab,
     motion_from_root_joints,
+    resolve_joints,
     scalar_fps,
 )
+from motionref.sources.evidence import LayoutHints
 
 FORMAT = "gmr-pkl"
 EXTENSIONS = (".pkl", ".pickle")
@@ -53,16 +57,25 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     if missing:
         raise SourceError(f"{what}: not a GMR motion: missing key(s) {', '.join(missing)}")
     result = ImportResult(FORMAT)
-    fps, note = options.fps(scalar_fps(data["fps"], what), None, what)
+    fps, note = options.fps(scalar_fps(data["fps"], what), None, what, path, result.warnings)
     result.notes.append(note)
-    result.notes.append("joints: MuJoCo order; root_rot x y z w; units m, rad")
-    joints = joints_to_isaaclab(data["dof_pos"], f"{what}: dof_pos", names=options.joint_names,
-                                warnings=result.warnings)
+    result.notes.append("root_rot x y z w; units m, rad")
     root_rot = np.asarray(data["root_rot"], dtype=np.float64)
     if root_rot.ndim != 2 or root_rot.shape[1] != 4:
         raise SourceError(f"{what}: root_rot must be (T, 4) x y z w, got shape {root_rot.shape}")
+    root_quat = quat.from_xyzw(root_rot)
+    root_pos = np.asarray(data["root_pos"], dtype=np.float64)
+    names = data.get("link_body_list")
+    local = data.get("local_body_pos")
+    links = tuple(str(n) for n in names) if isinstance(names, (list, tuple)) else None
+    joints = resolve_joints(data["dof_pos"], f"{what}: dof_pos", options, result, LayoutHints(
+        stated=MUJOCO_29, stated_by="GMR's G1 29-DoF order",
+        root_pos=root_pos if root_pos.shape == (root_rot.shape[0], 3) else None,
+        root_quat=quat.normalize(root_quat), body_names=links,
+        body_pos_local=local if isinstance(local, np.ndarray) and local.dtype.kind == "f" else None,
+        body_from="local_body_pos"))
     motion = motion_from_root_joints(
-        name, fps, data["root_pos"], quat.from_xyzw(root_rot), joints, options, what=what,
+        name, fps, data["root_pos"], root_quat, joints, options, what=what,
         info={"source": path.name, "source_format": FORMAT},
     )
     result.motions.append(motion)

@@ -1,8 +1,12 @@
-"""LAFAN1-style retargeted G1 CSV (``lafan-csv``): one headerless CSV per motion.
+"""Headerless retargeted G1 CSVs: LAFAN1 (``lafan-csv``) and Kimodo (``kimodo-csv``).
 
-Row layout (36 columns, one row per frame, default 30 fps): root position x, y, z (m, world,
-Z up), root quaternion **x, y, z, w** (scalar last), then the 29 joint angles (rad) in **MuJoCo
-order**. A folder of such files is a dataset (one motion per file, named after it).
+Row layout (36 columns, one row per frame): root position x, y, z (m, world, Z up), root
+quaternion, then the 29 joint angles (rad) in **MuJoCo order**. The two differ only in the
+quaternion order: LAFAN1 retargeting (Unitree's dataset, unitree_rl_lab) **x, y, z, w**; Kimodo
+(NVlabs/ProtoMotions ``data/g1-kimodo-generated``) **w, x, y, z**. Neither file says which, so
+auto-detection decides from the data (`decide_format`). Both default to 30 fps (Kimodo's rate;
+LAFAN1 retargeting also comes at 60 fps, which a name like ``..._60hz.csv`` states). A folder of
+such files is a dataset (one motion per file, named after it).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import numpy as np
 from motionref import quat
 from motionref.motion import Motion
 from motionref.robot import g1
+from motionref.robot.layouts import MUJOCO_29, get_layout
 from motionref.sources.common import (
     ImportOptions,
     ImportResult,
@@ -23,35 +28,115 @@ from motionref.sources.common import (
     joints_to_isaaclab,
     motion_from_root_joints,
     read_csv_numbers,
+    resolve_joints,
+)
+from motionref.sources.evidence import (
+    LayoutHints,
+    decide_layout,
+    decide_quat_order,
+    frame_rate_from_name,
 )
 
 FORMAT = "lafan-csv"
 EXTENSIONS = (".csv",)
 DEFAULT_FPS = 30.0
 COLUMNS = 7 + g1.NUM_JOINTS
+QUAT_ORDER = "xyzw"
 DESCRIPTION = ("headerless CSV: root xyz (m), root quat x y z w, 29 joints MuJoCo order (rad); "
-               f"{DEFAULT_FPS:g} fps unless --input-fps")
+               f"{DEFAULT_FPS:g} fps unless the name or --input-fps says otherwise (LAFAN1 retargeting, "
+               "unitree_rl_lab)")
+
+ORDER_FORMATS = {"xyzw": "lafan-csv", "wxyz": "kimodo-csv"}
+"""The headerless-CSV format of each root quaternion order."""
+
+SETTLE_ORDER = "pass --from lafan-csv (x y z w) or --from kimodo-csv (w x y z)"
 
 
-def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None = None) -> ImportResult:
-    """Read one LAFAN-style CSV into a 50 Hz `Motion` (see the module doc for the layout)."""
+def read_values(path: Path, what: str) -> np.ndarray:
+    """The (frames, columns) numbers of a headerless CSV (at least 8 columns: root + 1 joint)."""
+    _, values = read_csv_numbers(path, header=False, what=what)
+    if values.shape[1] < 8:
+        raise SourceError(
+            f"{what}: {values.shape[1]} columns per row; headerless G1 CSVs have 36 (root xyz, "
+            "quaternion, 29 joints in MuJoCo order)"
+        )
+    return values
+
+
+def _joints_for_evidence(values: np.ndarray, what: str, options: ImportOptions | None) -> np.ndarray | None:
+    """(T, 29) IsaacLab joints of the CSV's joint columns for the quaternion evidence: MuJoCo order
+    for 29 columns, else the layout asked for or the one the data shows — a column count no known
+    layout explains is refused here, before the quaternion question (the message names it)."""
+    columns = values[:, 7:]
+    if options is not None and options.joint_names is not None:
+        return joints_to_isaaclab(columns, what, names=options.joint_names, warnings=[])
+    if options is not None and options.layout is not None:
+        layout = get_layout(options.layout)
+        return layout.to_isaaclab(columns) if layout.width == columns.shape[1] else None
+    if columns.shape[1] == g1.NUM_JOINTS:
+        return g1.mujoco_to_isaaclab(columns)
+    layout, _ = decide_layout(columns, what, LayoutHints())
+    return layout.to_isaaclab(columns)
+
+
+def _evidence(values: np.ndarray, path: Path, options: ImportOptions | None) -> tuple[str, str]:
+    """(order, note) of the root quaternion columns by `decide_quat_order` (foot evidence at the
+    rate the clip will be read at: ``--input-fps``, the name's, else 30)."""
+    up_axis = options.up_axis if options is not None else "auto"
+    fps = options.input_fps if options is not None and options.input_fps else None
+    named = frame_rate_from_name(path)
+    fps = fps or (named[0] if named else DEFAULT_FPS)
+    joints = _joints_for_evidence(values, path.name, options)
+    return decide_quat_order(values[:, 0:3], values[:, 3:7], path.name, options_hint=SETTLE_ORDER,
+                             up_axis=up_axis, joints_il=joints, fps=fps)
+
+
+def decide_format(path: Path, values: np.ndarray | None = None, options: ImportOptions | None = None,
+                  ) -> tuple[str, str, np.ndarray]:
+    """(lafan-csv or kimodo-csv, the decision note, the values) of a headerless CSV, by evidence
+    (`motionref.sources.evidence.decide_quat_order`); `SourceError` when it cannot tell."""
+    what = path.name
+    values = read_values(path, what) if values is None else values
+    order, note = _evidence(values, path, options)
+    return ORDER_FORMATS[order], note, values
+
+
+def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None = None,
+         values: np.ndarray | None = None, *, format_name: str = FORMAT, decided: str | None = None,
+         ) -> ImportResult:
+    """Read one headerless CSV into a 50 Hz `Motion` (see the module doc for the layout).
+
+    ``format_name``: ``lafan-csv`` (quaternion x y z w) or ``kimodo-csv`` (w x y z).
+    ``decided``: the note of the evidence that chose the format (auto-detection); without it
+    (``--from``) the evidence is still weighed and a contradiction is a warning.
+    """
     path = Path(path)
     name = name or path.stem
     what = f"{path.name}"
-    _, values = read_csv_numbers(path, header=False, what=what)
-    result = ImportResult(FORMAT)
-    if values.shape[1] < 8:
-        raise SourceError(
-            f"{what}: {values.shape[1]} columns per row; lafan-csv rows are 36 (root xyz, quat x y z w, "
-            "29 joints in MuJoCo order)"
-        )
-    fps, note = options.fps(None, DEFAULT_FPS, what)
-    result.notes.append(note)
-    result.notes.append("joints: MuJoCo order; root quaternion x y z w; units m, rad")
-    joints = joints_to_isaaclab(values[:, 7:], what, names=options.joint_names, warnings=result.warnings)
+    values = read_values(path, what) if values is None else values
+    order = next(o for o, f in ORDER_FORMATS.items() if f == format_name)
+    result = ImportResult(format_name)
+    if decided is None:
+        try:
+            evident, note = _evidence(values, path, options)
+        except SourceError:
+            evident = None
+        if evident is not None and evident != order:
+            result.warnings.append(
+                f"{what}: --from {format_name} reads the root quaternion as {' '.join(order)}, but the data "
+                f"says otherwise ({note}); converted as asked: check the clip, or use --from "
+                f"{ORDER_FORMATS[evident]}")
+    fps, fps_note = options.fps(None, DEFAULT_FPS, what, path, result.warnings)
+    result.notes.append(fps_note)
+    result.notes.append(f"root quaternion {' '.join(order)}; units m, rad")
+    root_quat = quat.from_xyzw(values[:, 3:7]) if order == "xyzw" else values[:, 3:7]
+    joints = resolve_joints(values[:, 7:], what, options, result,
+                            LayoutHints(stated=MUJOCO_29, stated_by=f"{format_name} columns are MuJoCo order",
+                                        root_pos=values[:, 0:3], root_quat=quat.normalize(root_quat)))
     motion = motion_from_root_joints(
-        name, fps, values[:, 0:3], quat.from_xyzw(values[:, 3:7]), joints, options, what=what,
-        info={"source": path.name, "source_format": FORMAT},
+        name, fps, values[:, 0:3], root_quat, joints, options, what=what,
+        info={"source": path.name, "source_format": format_name,
+              "root_quaternion": f"{' '.join(order)} ({decided or '--from'})"},
     )
     result.motions.append(motion)
     return result

@@ -4,11 +4,17 @@ Each entry: ``root_trans_offset`` (T, 3) world root position (m, Z up), ``root_r
 root orientation **x, y, z, w**, ``dof`` (T, N) joint angles (rad) in **MuJoCo order**, ``fps``
 (Hz); optional ``smpl_joints`` (T, 24, 3) SMPL joint positions (m, same world frame) written as
 ``smpl_joint.csv`` — unless they are all zero, the placeholder motion libraries carry —, and
-``pose_aa`` (robot-body axis-angles, not SMPL poses: ignored).
+``pose_aa`` (per-body axis-angles, not SMPL poses: not stored, but its joint axes are evidence
+of the layout), ``contact_mask``.
 
-``dof`` widths: 29 is the G1 29-DoF order; 23 the G1 23-DoF layout (mapped by joint name,
-waist roll/pitch and wrist pitch/yaw set to 0, with a warning); anything else needs
-``--joint-names FILE``.
+``dof`` widths: 29 is the G1 29-DoF MuJoCo order (checked against the joint limits). Other
+widths with more than one known layout (`motionref.robot.layouts`) are decided by evidence
+(`motionref.sources.evidence.decide_layout`): the joint axes in ``pose_aa`` (HumanoidVerse
+files — ASAP, PBHC — hold its 23-joint layout: 3-joint waist, no wrists), joint limits and
+self-collision of each reading, the HumanoidVerse keys; else refused naming ``--layout`` /
+``--joint-names FILE``. Keys that are paths (``/home/.../SharedMotions/kick``) name the motion
+by their last component (`motionref.io.names.name_from_key`); the original is kept in
+``info.txt`` and the manifest's ``key`` column.
 """
 
 from __future__ import annotations
@@ -22,18 +28,20 @@ import joblib
 import numpy as np
 
 from motionref import quat
-from motionref.io.names import UnsafeNameError, check_motion_name
+from motionref.io.names import UnsafeNameError, name_from_key
 from motionref.io.safe_pickle import load_pickle
 from motionref.motion import Motion
 from motionref.robot import g1
+from motionref.robot.layouts import MUJOCO_29
 from motionref.sources.common import (
     ImportOptions,
     ImportResult,
     SourceError,
-    joints_to_isaaclab,
     motion_from_root_joints,
+    resolve_joints,
     scalar_fps,
 )
+from motionref.sources.evidence import LayoutHints, axes_from_pose_aa
 
 FORMAT = "phc-pkl"
 EXTENSIONS = (".pkl", ".pickle")
@@ -67,7 +75,8 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     if not matches(data):
         raise SourceError(f"{path.name}: not a PHC motion library: entries need {', '.join(KEYS)} and fps")
     result = ImportResult(format_name)
-    result.notes.append("joints: MuJoCo order (dof); root_rot x y z w; units m, rad")
+    result.notes.append("root_rot x y z w; units m, rad")
+    layouts: dict[str, int] = {}
     taken: set[str] = set()
     fps_seen: set[str] = set()
     placeholders = 0
@@ -75,46 +84,73 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
         label = str(key)
         what = f"{path.name}: motion {label!r}"
         try:
-            folder = check_motion_name(label, rename=rename_unsafe, taken=taken)
+            folder, renamed = name_from_key(label, taken=taken, rename=rename_unsafe)
         except UnsafeNameError as exc:
             result.skipped[label] = str(exc)
             continue
         taken.add(folder)
+        if renamed:
+            result.notes.append(renamed)
         if want is not None and not want(folder):
             result.kept.append(folder)
             continue
         try:
-            motion, placeholder, fps_note = _entry_motion(folder, entry, options, what, result.warnings)
+            motion, placeholder, fps_note = _entry_motion(folder, entry, options, what, result, path)
         except SourceError as exc:
             result.skipped[label] = str(exc).removeprefix(what + ": ")
             continue
         motion.info["source"] = f"{path.name} [{label}]"
         motion.info["source_format"] = format_name
+        motion.info["source_key"] = label
         placeholders += placeholder
         fps_seen.add(fps_note)
+        layouts[motion.info.get("joint_layout", "")] = layouts.get(motion.info.get("joint_layout", ""), 0) + 1
         result.motions.append(motion)
     result.notes.extend(sorted(fps_seen))
+    for layout, count in layouts.items():
+        if layout:
+            result.notes.append(layout if len(data) == 1 else f"{layout} [{count} motion(s)]")
     if placeholders:
         result.notes.append(f"{placeholders} motion(s) carry all-zero smpl_joints (placeholders): "
                             "no smpl_joint.csv written for them")
     return result
 
 
+HUMANOIDVERSE_KEYS = ("pose_aa", "root_trans_offset", "contact_mask")
+"""Keys of a HumanoidVerse (ASAP, PBHC) motion library entry: its robot configs are the 23-joint
+HumanoidVerse layout (`motionref.robot.layouts.HUMANOIDVERSE_23`) or the 29-DoF one."""
+
+
 def _entry_motion(name: str, entry: Any, options: ImportOptions, what: str,
-                  warnings: list[str]) -> tuple[Motion, bool, str]:
+                  result: ImportResult, path: Path | None = None) -> tuple[Motion, bool, str]:
     if not isinstance(entry, dict):
         raise SourceError(f"{what}: entry is a {type(entry).__name__}, not a dict")
     missing = [k for k in KEYS if k not in entry]
     if missing:
         raise SourceError(f"{what}: missing key(s) {', '.join(missing)}")
-    fps, note = options.fps(scalar_fps(entry["fps"], what) if "fps" in entry else None, None, what)
+    fps, note = options.fps(scalar_fps(entry["fps"], what) if "fps" in entry else None, None, what,
+                            path, result.warnings)
     dof = np.asarray(entry["dof"])
     if dof.ndim == 3 and dof.shape[2] == 1:
         dof = dof[..., 0]
-    joints = joints_to_isaaclab(dof, f"{what}: dof", names=options.joint_names, warnings=warnings)
     root_rot = np.asarray(entry["root_rot"], dtype=np.float64)
     if root_rot.ndim != 2 or root_rot.shape[1] != 4:
         raise SourceError(f"{what}: root_rot must be (T, 4) x y z w, got shape {root_rot.shape}")
+    root_quat = quat.from_xyzw(root_rot)
+    root_pos = np.asarray(entry["root_trans_offset"], dtype=np.float64)
+    axes = axes_from_pose_aa(entry["pose_aa"], dof) if "pose_aa" in entry else None
+    held = [k for k in HUMANOIDVERSE_KEYS if k in entry]
+    signature = None
+    meaningful = (axes is not None and axes.strip("?") != "") or "contact_mask" in entry
+    if meaningful and "root_trans_offset" in entry and dof.ndim == 2 and dof.shape[1] == 23:
+        signature = ("humanoidverse-23", f"HumanoidVerse motion-library keys ({', '.join(held)})")
+    hints = LayoutHints(axes=axes, axes_from="pose_aa", signature=signature,
+                        stated=MUJOCO_29, stated_by="PHC's G1 29-DoF order",
+                        root_pos=root_pos if root_pos.shape == (root_rot.shape[0], 3) else None,
+                        root_quat=quat.normalize(root_quat))
+    entry_result = ImportResult(result.format)
+    joints = resolve_joints(dof, f"{what}: dof", options, entry_result, hints)
+    result.warnings.extend(entry_result.warnings)
     smpl = entry.get("smpl_joints")
     placeholder = False
     if smpl is not None:
@@ -127,9 +163,10 @@ def _entry_motion(name: str, entry: Any, options: ImportOptions, what: str,
     if "pose_aa" in entry:
         info["pose_aa"] = "ignored (robot-body axis-angles, not SMPL poses)"
     motion = motion_from_root_joints(
-        name, fps, entry["root_trans_offset"], quat.from_xyzw(root_rot), joints, options, what=what,
+        name, fps, entry["root_trans_offset"], root_quat, joints, options, what=what,
         smpl_joint=smpl, info=info,
     )
+    motion.info["joint_layout"] = entry_result.notes[-1] if entry_result.notes else ""
     return motion, placeholder, note
 
 

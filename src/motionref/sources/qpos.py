@@ -16,8 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from motionref import quat
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
+from motionref.robot.layouts import MUJOCO_29
 from motionref.sources.common import (
     ImportOptions,
     ImportResult,
@@ -29,8 +31,10 @@ from motionref.sources.common import (
     motion_from_root_joints,
     numeric_array,
     read_csv_numbers,
+    resolve_joints,
     scalar_fps,
 )
+from motionref.sources.evidence import LayoutHints
 
 FORMAT = "qpos"
 EXTENSIONS = (".npz", ".csv")
@@ -50,7 +54,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     names = options.joint_names
     if path.suffix.lower() == ".csv":
         header, qpos = read_csv_numbers(path, header=True, what=what)
-        fps, note = options.fps(None, FPS, what)
+        fps, note = options.fps(None, FPS, what, path, result.warnings)
         assert header is not None
         if names is None and len(header) == WIDTH:
             canonical = [canonical_joint_name(h) for h in header[7:]]
@@ -63,12 +67,18 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
         if "qpos" not in arrays:
             raise SourceError(f"{what}: no 'qpos' array (keys: {', '.join(sorted(arrays))})")
         qpos = numeric_array(arrays["qpos"], f"{what}: qpos", ndim=2)
-        fps, note = options.fps(scalar_fps(arrays["fps"], what) if "fps" in arrays else None, None, what)
+        fps, note = options.fps(scalar_fps(arrays["fps"], what) if "fps" in arrays else None, None, what, path,
+                                result.warnings)
     result.notes.append(note)
     result.notes.append("joints: MuJoCo order; root quaternion w x y z; units m, rad")
     if qpos.shape[1] < 8:
         raise SourceError(f"{what}: qpos rows have {qpos.shape[1]} values; expected 36 (7 root + 29 joints)")
-    joints = joints_to_isaaclab(qpos[:, 7:], f"{what}: qpos joints", names=names, warnings=result.warnings)
+    if names is not None:
+        joints = joints_to_isaaclab(qpos[:, 7:], f"{what}: qpos joints", names=names, warnings=result.warnings)
+    else:
+        joints = resolve_joints(qpos[:, 7:], f"{what}: qpos joints", options, result, LayoutHints(
+            stated=MUJOCO_29, stated_by="qpos[7:] of the G1 MJCF", root_pos=qpos[:, 0:3],
+            root_quat=quat.normalize(qpos[:, 3:7])))
     motion = motion_from_root_joints(name, fps, qpos[:, 0:3], qpos[:, 3:7], joints, options, what=what,
                                      info={"source": path.name, "source_format": FORMAT})
     result.motions.append(motion)

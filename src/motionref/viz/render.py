@@ -39,24 +39,25 @@ class RenderBackendError(RenderError, ValueError):
     problem, not a crash) a `ValueError`."""
 
 
-_HEADLESS = ("egl", "osmesa")
 _DISABLED = ("disable", "disabled", "off", "false", "0")
-_INSTALL = {
-    "egl": "install EGL with Mesa (Debian/Ubuntu: apt install libegl1 libgl1-mesa-dri; CPU rendering works)",
-    "osmesa": "install OSMesa (Debian/Ubuntu: apt install libosmesa6)",
-    "glfw": "run with a display (DISPLAY or WAYLAND_DISPLAY set; Debian/Ubuntu: apt install libglfw3)",
+_BACKENDS = {  # MUJOCO_GL value: (where it works, what it needs)
+    "egl": ("headless, GPU or CPU; the default",
+            "install EGL and Mesa (Debian/Ubuntu: apt install libegl1 libgl1-mesa-dri)"),
+    "osmesa": ("headless, CPU", "install OSMesa (Debian/Ubuntu: apt install libosmesa6)"),
+    "glfw": ("with a display", "run it with a display (DISPLAY or WAYLAND_DISPLAY set) and GLFW "
+                               "(Debian/Ubuntu: apt install libglfw3)"),
 }
 
 
 def backend_help(backend: str | None = None) -> str:
-    """What to do when ``backend`` (default: ``MUJOCO_GL``) cannot render: what to install or which
-    ``MUJOCO_GL`` to use instead."""
+    """What to do when ``backend`` (default: ``MUJOCO_GL``) cannot render: what to install, or
+    which ``MUJOCO_GL`` to use instead (one sentence)."""
     backend = _backend_name(os.environ.get("MUJOCO_GL", "egl") if backend is None else backend)
-    others = [f"MUJOCO_GL={b} ({'headless' if b in _HEADLESS else 'with a display'})"
-              for b in ("egl", "osmesa", "glfw") if b != backend]
-    fix = _INSTALL.get(backend)
-    return (f"{fix}, or set {' or '.join(others)}" if fix else f"set {' or '.join(others)}") + (
-        "; MUJOCO_GL=egl is the headless default (GPU or CPU)")
+    others = " or ".join(f"MUJOCO_GL={name} ({where})" for name, (where, _) in _BACKENDS.items() if name != backend)
+    if backend not in _BACKENDS:
+        return f"Use {others}."
+    needs = _BACKENDS[backend][1]
+    return f"{needs[:1].upper()}{needs[1:]}, or use {others}."
 
 
 def _backend_name(value: str) -> str:
@@ -67,7 +68,7 @@ def _backend_name(value: str) -> str:
 
 
 def _backend_error(backend: str, problem: str) -> RenderBackendError:
-    return RenderBackendError(f"no OpenGL context with MUJOCO_GL={backend}: {problem}. To render, {backend_help(backend)}.")
+    return RenderBackendError(f"MUJOCO_GL={backend} cannot render here ({problem.rstrip('. ')}). {backend_help(backend)}")
 
 
 try:
@@ -110,8 +111,9 @@ def _gl_context_class(backend: str) -> Any:
 
 
 def _short(error: BaseException) -> str:
-    text = str(error).strip().splitlines()
-    return f"{type(error).__name__}: {text[0]}" if text else type(error).__name__
+    """``Type: first sentence of the message``."""
+    text = str(error).strip().split("\n")[0].split(". ")[0].rstrip(".")
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
 
 
 def open_gl_context(width: int, height: int) -> Any:
@@ -121,7 +123,7 @@ def open_gl_context(width: int, height: int) -> Any:
     cls = _gl_context_class(backend)
     if backend == "glfw" and sys.platform.startswith("linux") and not (
             os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise _backend_error(backend, "no display (DISPLAY is not set)")
+        raise _backend_error(backend, "no display: DISPLAY is not set")
     # MuJoCo's context classes free themselves in __del__, which fails on an instance whose
     # __init__ raised before setting _context (noise on stderr): preset it
     context = cls.__new__(cls)
@@ -130,13 +132,14 @@ def open_gl_context(width: int, height: int) -> Any:
         with warnings.catch_warnings(record=True) as caught:  # glfw reports failures as warnings
             warnings.simplefilter("always")
             cls.__init__(context, width, height)
-            if not context._context:
-                problem = "; ".join(str(w.message) for w in caught) or "the context was not created"
-                raise RuntimeError(problem)
-            context.make_current()
+            if context._context:
+                context.make_current()
     except Exception as error:  # NullFunctionError (no libOSMesa), EGL / GLFW errors...
         _free_quietly(context)
         raise _backend_error(backend, _short(error)) from error
+    if not context._context:
+        _free_quietly(context)
+        raise _backend_error(backend, str(caught[0].message) if caught else "the context was not created")
     return context
 
 

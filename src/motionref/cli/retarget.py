@@ -60,7 +60,7 @@ def retarget(
 
     Decided from the file: the skeleton (joint naming family), length unit (legs' size), up
     axis (head above the feet), frame rate (Frame Time) and the scale (G1 leg length over the
-    performer's). Stance feet are pinned flat on the floor, joints stay within limits and never
+    performer's). Stance feet are pinned on the floor, joints stay within limits and never
     move faster than the mocap allows. info.txt gets the skeleton, scale and quality figures.
     Exit 1 when some clips of a folder failed (the others are written), 2 on usage errors.
     """
@@ -94,13 +94,14 @@ def retarget(
 def _retarget_file(input_path: Path, out: Path, skeleton: str, height: float | None, bodies: list[int] | None,
                    model: Path | None, precision: int, force: bool, json_out: bool) -> None:
     from motionref.retarget import read_human, retarget_performer, save_clip
+    from motionref.sources.human import resampled_frames
 
     if out.exists() and not force:
         fail(f"{out}: already exists (use --force to overwrite)")
     human = run_user(lambda: read_human(input_path, skeleton=skeleton, height=height))
     for key in ("skeleton", "length_unit", "up_axis", "source_fps"):
         say(f"{key.replace('_', ' ')}: {text(human.info[key])}")
-    total = int(math.floor(human.duration * 50.0 + 1e-9)) + 1
+    total = resampled_frames(human.frames, human.fps)
     with progress_bar(total, "retargeting") as advance:
         done = [0]
 

@@ -17,6 +17,12 @@ Conventions, as real files use them (see ``RETARGETING_NOTES.md``):
 The reader is tolerant of layout (tabs, blank lines, any joint order or channel order, several
 roots) and strict about content: a truncated file, a frame line with the wrong number of values,
 a value that is not a number or NaN is a `BvhError` naming the file and line.
+
+Why not a PyPI reader: ``bvh`` tokenizes the file but has no FK and reports no line numbers;
+``bvhio`` builds a PyGLM transform object per joint and keyframe ("aims for integrity but not for
+performance", its own description) and fixes a Y-up convention. Here the frames are one numpy
+array and FK is vectorized over frames, which keeps parsing a minute of 120 fps mocap in
+milliseconds.
 """
 
 from __future__ import annotations
@@ -104,8 +110,11 @@ class BvhClip:
 
     @property
     def fps(self) -> float:
-        """Frame rate (Hz) from the frame time, rounded to 3 decimals (0.0333333 s -> 30 Hz)."""
-        return round(1.0 / self.frame_time, 3)
+        """Frame rate (Hz) from the frame time: the whole number it rounds from when the file
+        wrote a rounded frame time (0.0333333 s -> 30 Hz, 0.008333 s -> 120 Hz), else 3 decimals."""
+        rate = 1.0 / self.frame_time
+        whole = round(rate)
+        return float(whole) if whole > 0 and abs(rate - whole) < 1e-3 * whole else round(rate, 3)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -119,7 +128,8 @@ class BvhClip:
 
 
 # ---- parsing -----------------------------------------------------------------------------------
-_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+_FRAMES = re.compile(r"^frames\s*:\s*(\d+)$", re.IGNORECASE)
+_FRAME_TIME = re.compile(r"^frame\s+time\s*:\s*(\S+)$", re.IGNORECASE)
 
 
 def _floats(tokens: list[str], where: str) -> np.ndarray:
@@ -266,15 +276,17 @@ def parse_bvh(text: str, path: str | os.PathLike[str] = "<bvh>") -> BvhClip:
         raise BvhError(f"{path}: the hierarchy has no joints")
 
     number, tokens = lines.next("Frames:")
-    if tokens[0].lower() != "frames:" or len(tokens) != 2 or not tokens[1].isdigit():
+    match = _FRAMES.match(" ".join(tokens))
+    if match is None:
         raise BvhError(f"{path}: line {number}: expected 'Frames: N', found {' '.join(tokens)!r}")
-    frames = int(tokens[1])
+    frames = int(match.group(1))
     number, tokens = lines.next("Frame Time:")
-    if len(tokens) != 3 or tokens[0].lower() != "frame" or tokens[1].lower() != "time:":
+    match = _FRAME_TIME.match(" ".join(tokens))
+    if match is None:
         raise BvhError(f"{path}: line {number}: expected 'Frame Time: SECONDS', found {' '.join(tokens)!r}")
-    frame_time = float(_floats(tokens[2:], f"{path}: line {number}")[0])
+    frame_time = float(_floats([match.group(1)], f"{path}: line {number}")[0])
     if not frame_time > 0:
-        raise BvhError(f"{path}: line {number}: Frame Time must be positive, got {tokens[2]}")
+        raise BvhError(f"{path}: line {number}: Frame Time must be positive, got {match.group(1)}")
     if frames == 0:
         raise BvhError(f"{path}: line {number - 1}: the file has no frames (Frames: 0)")
 
@@ -311,8 +323,12 @@ def _motion_values(lines: _Lines, frames: int, width: int, joints: list[dict],
     data = data[:frames]
     tokens = " ".join(data).split()
     if len(tokens) != frames * width:
-        for line, text in zip(numbers, data, strict=False):
+        for index, (line, text) in enumerate(zip(numbers, data, strict=False)):
             count = len(text.split())
+            if count < width and index == len(data) - 1 and len(data) == len(numbers) == frames:
+                raise BvhError(
+                    f"{path}: truncated: the last frame (line {line}) has {count} of its {width} values"
+                )
             if count != width:
                 raise BvhError(
                     f"{path}: line {line}: {count} values, expected {width} (one per channel of the "
@@ -446,3 +462,47 @@ def up_axis(feet_to_head: np.ndarray) -> str:
     mean = np.asarray(feet_to_head, dtype=np.float64).reshape(-1, 3).mean(axis=0)
     axis = int(np.argmax(np.abs(mean)))
     return ("+" if mean[axis] > 0 else "-") + "xyz"[axis]
+
+
+# ---- writing -----------------------------------------------------------------------------------
+def _number(value: float) -> str:
+    text = f"{value:.6f}".rstrip("0").rstrip(".")
+    return "0" if text in ("-0", "") else text
+
+
+def format_bvh(clip: BvhClip) -> str:
+    """BVH text of a clip (hierarchy with tabs, one line per frame, 6 decimals): what `parse_bvh`
+    reads back to the same joints and, to 1e-6, the same values."""
+    children: dict[int, list[int]] = {}
+    for index, joint in enumerate(clip.joints):
+        children.setdefault(joint.parent, []).append(index)
+    lines = ["HIERARCHY"]
+
+    def emit(index: int, depth: int) -> None:
+        joint = clip.joints[index]
+        pad = "\t" * depth
+        lines.append(f"{pad}{'ROOT' if joint.parent < 0 else 'JOINT'} {joint.name}")
+        lines.append(f"{pad}{{")
+        lines.append(f"{pad}\tOFFSET {' '.join(_number(v) for v in joint.offset)}")
+        lines.append(f"{pad}\tCHANNELS {len(joint.channels)}{''.join(' ' + c for c in joint.channels)}")
+        for child in children.get(index, []):
+            emit(child, depth + 1)
+        if joint.end_site is not None:
+            lines.append(f"{pad}\tEnd Site")
+            lines.append(f"{pad}\t{{")
+            lines.append(f"{pad}\t\tOFFSET {' '.join(_number(v) for v in joint.end_site)}")
+            lines.append(f"{pad}\t}}")
+        lines.append(f"{pad}}}")
+
+    for root in children.get(-1, []):
+        emit(root, 0)
+    lines += ["MOTION", f"Frames: {clip.frames}", f"Frame Time: {clip.frame_time:.7f}"]
+    lines.extend(" ".join(_number(v) for v in row) for row in clip.values)
+    return "\n".join(lines) + "\n"
+
+
+def write_bvh(clip: BvhClip, path: str | os.PathLike[str]) -> Path:
+    """Write a clip as a BVH file (see `format_bvh`)."""
+    path = Path(path)
+    path.write_text(format_bvh(clip), encoding="utf-8")
+    return path

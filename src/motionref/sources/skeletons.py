@@ -2,7 +2,8 @@
 
 The retargeter needs the world positions of 17 key points of the human (`ROLES`): the pelvis,
 both hips, knees, ankles and toes, both shoulders (the upper-arm joint), elbows and wrists, the
-chest and the head. `resolve_skeleton` finds them by name:
+chest and the head (the toes may be missing: `OPTIONAL_ROLES`). `resolve_skeleton` finds them by
+name:
 
 - ``auto``: the first naming family of `FAMILIES` whose names are all in the file;
 - a family name (``lafan1``, ``bandai``, ``xsens``, ``mixamo``, ``cmu``): that family;
@@ -36,6 +37,10 @@ ROLES: tuple[str, ...] = ("pelvis", "chest", "head") + tuple(
 """Every key role, in a fixed order (the columns of the key point arrays)."""
 
 ROLE_INDEX: dict[str, int] = {role: i for i, role in enumerate(ROLES)}
+
+OPTIONAL_ROLES: tuple[str, ...] = ("left_toe", "right_toe")
+"""Roles a skeleton may lack: a foot without a toe joint uses its ankle's End Site (or first
+child joint) as the toe (`motionref.sources.human.human_from_bvh`)."""
 
 ROLE_HELP: dict[str, str] = {
     "pelvis": "the root / hips joint",
@@ -133,13 +138,17 @@ FAMILY_NAMES: tuple[str, ...] = tuple(f.name for f in FAMILIES)
 
 @dataclass(frozen=True)
 class SkeletonMap:
-    """The BVH joint of each role. ``source``: the family name or the mapping file's path."""
+    """The BVH joint of each role. ``source``: the family name or the mapping file's path. The
+    `OPTIONAL_ROLES` (toes) may be absent."""
 
     source: str
     joints: Mapping[str, str]
 
     def joint(self, role: str) -> str:
         return self.joints[role]
+
+    def has(self, role: str) -> bool:
+        return role in self.joints
 
 
 def plain_name(name: str) -> str:
@@ -185,7 +194,8 @@ def mapping_template(names: Sequence[str] = ()) -> str:
     lines = ["# motionref skeleton mapping: G1 key role -> joint name in your BVH file"]
     for role in ROLES:
         limb = role.split("_", 1)[1] if "_" in role else role
-        lines.append(f"{role}: <joint>    # {ROLE_HELP[limb]}")
+        optional = " (optional: else the ankle's End Site)" if role in OPTIONAL_ROLES else ""
+        lines.append(f"{role}: <joint>    # {ROLE_HELP[limb]}{optional}")
     return "\n".join(lines)
 
 
@@ -234,10 +244,10 @@ def read_mapping_file(path: str | os.PathLike[str]) -> dict[str, str]:
         mapping[role] = value.strip()
     if unknown:
         raise SkeletonError(f"--skeleton {path}: unknown role(s) {', '.join(unknown)}; roles are {', '.join(ROLES)}")
-    missing = [r for r in ROLES if r not in mapping]
+    missing = [r for r in ROLES if r not in mapping and r not in OPTIONAL_ROLES]
     if missing:
-        raise SkeletonError(f"--skeleton {path}: missing role(s) {', '.join(missing)}; every role needs a joint:\n"
-                            + mapping_template())
+        raise SkeletonError(f"--skeleton {path}: missing role(s) {', '.join(missing)}; every role but the toes "
+                            "needs a joint:\n" + mapping_template())
     return mapping
 
 
@@ -249,15 +259,19 @@ def resolve_skeleton(names: Sequence[str], skeleton: str = "auto", what: str = "
     """
     choice = skeleton.strip()
     if choice.lower() == "auto":
-        for family in FAMILIES:
-            found, missing = match_family(family, names)
+        matches = [(family, *match_family(family, names)) for family in FAMILIES]
+        for family, found, missing in matches:  # every role named, toes included
             if not missing:
+                return SkeletonMap(family.name, found)
+        for family, found, missing in matches:  # no toe joints: the feet's End Sites stand in
+            if missing and set(missing) <= set(OPTIONAL_ROLES):
                 return SkeletonMap(family.name, found)
         raise SkeletonError(unknown_skeleton_message(what, names))
     by_name = {f.name: f for f in FAMILIES}
     if choice.lower() in by_name:
         family = by_name[choice.lower()]
         found, missing = match_family(family, names)
+        missing = [m for m in missing if m not in OPTIONAL_ROLES]
         if missing:
             raise SkeletonError(
                 f"{what}: --skeleton {family.name}: the file lacks the {family.name} joints for "

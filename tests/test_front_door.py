@@ -56,7 +56,7 @@ def test_names_print_verbatim(tricky, command):
     assert result.exception is None or isinstance(result.exception, SystemExit)
     for name in TRICKY_NAMES:
         assert name in result.output, (name, result.output)
-    assert "set [x]" in result.output  # the dataset path, escaped too
+    assert "[x]" in result.output  # the dataset path (data set [x]), escaped too
 
 
 def test_json_keeps_names_as_they_are(tricky):

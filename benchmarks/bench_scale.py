@@ -76,21 +76,25 @@ def main(argv: list[str] | None = None) -> int:
                                                           force=True, **kw)],
             "simulate": lambda kw: [o.value[0].to_json() for o in simulate_folders(sims, SimOptions(), **kw)],
         }
-        import ray
-
-        start_up, _ = timed(lambda: ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-                                             logging_level="ERROR"))
-        print(f"local Ray start-up: {start_up:.2f} s (once per command when no cluster is given)")
+        # the process pools first: a running Ray has threads, and a process with threads forks
+        # its workers through a forkserver (slower to start) instead of forking them directly
         seconds: dict[tuple[str, str], float] = {}
-        for job, run in jobs_of.items():
-            results = []
-            for label, kw in EXECUTORS:
+        results: dict[str, list[object]] = {job: [] for job in jobs_of}
+        for label, kw in EXECUTORS:
+            if label == "ray":
+                import ray
+
+                start_up, _ = timed(lambda: ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+                                                     logging_level="ERROR"))
+                print(f"local Ray start-up: {start_up:.2f} s (once per command when no cluster is given)")
+            for job, run in jobs_of.items():
                 elapsed, result = timed(lambda run=run, kw=kw: run(kw))
                 seconds[(job, label)] = elapsed
-                results.append(result)
+                results[job].append(result)
                 count = len(sims) if job == "simulate" else args.motions
                 print(f"{job:9s} {label:7s} {elapsed:7.2f} s  {count / elapsed:8.1f} clips/s")
-            same = all(r == results[0] for r in results)
+        for job, outputs in results.items():
+            same = all(r == outputs[0] for r in outputs)
             print(f"{job:9s} identical results across executors: {same}")
             if not same:
                 return 1

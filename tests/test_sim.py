@@ -326,3 +326,18 @@ def test_simulated_dataset_roundtrip_through_disk(tmp_path):
     motions = load_dataset(tmp_path / "ds")
     [(report, _)] = simulate_dataset(motions)
     assert report.name == "wave" and report.frames == 50
+
+
+def test_a_low_reference_is_followed_not_a_fall():
+    """A pelvis below 0.4 m is a fall only when the reference's pelvis is well above it (a dancer
+    sitting on the floor, LAFAN1 fallAndGetUp): the same trace judged against two references."""
+    from motionref.sim.report import analyze
+
+    _, trace = run_one(stand_motion(5.0), SimOptions(harness="none"))
+    heights = trace.arrays()["base_pos"][:, 2]
+    assert heights.min() < 0.4  # PD alone cannot keep it up: it ends on the floor
+    frames = len(heights)
+    assert analyze(trace, reference_pelvis_height=np.full(frames, 0.79)).fell
+    lying = analyze(trace, reference_pelvis_height=heights + 0.05)  # the reference goes down too
+    assert not lying.fell and "fell" not in _codes(lying)
+    assert analyze(trace).fell  # no reference given: the absolute rule

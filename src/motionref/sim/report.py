@@ -7,7 +7,8 @@ a tick is the measured angle after the tick minus the tick's target):
   fraction of ticks in which the torque hit the limit;
 - contact events: runs of ticks in which a non-foot body touches the ground, and self-collisions
   (physical or from the probe of `motionref.sim.contacts`);
-- ``fell``: the pelvis went below 0.4 m.
+- ``fell``: the pelvis went below 0.4 m where the reference's pelvis is not that low itself (a
+  reference that sits, lies or falls on purpose is followed, not a fall).
 
 Findings (``frames`` = [first, last] frame of the run, inclusive):
 
@@ -15,7 +16,7 @@ Findings (``frames`` = [first, last] frame of the run, inclusive):
 ``torque_saturation``  a joint at its effort limit for more than 5 consecutive ticks
 ``tracking_error``     a joint more than 0.2 rad off its target for more than 0.2 s (10 ticks)
 ``self_collision``     two robot bodies in collision (any tick)
-``fell``               the pelvis below 0.4 m
+``fell``               the pelvis below 0.4 m and more than 0.15 m below the reference's
 =====================  ======================================================================
 
 ``infeasible_reference`` (added by `motionref.sim.simulate.run_one`): the reference itself cannot
@@ -177,8 +178,14 @@ def _contact_events(trace: SimTrace, frames: np.ndarray) -> list[ContactEvent]:
     return events
 
 
-def analyze(trace: SimTrace, notes: list[str] | None = None) -> MotionSimReport:
-    """The `MotionSimReport` of a trace."""
+FALL_MARGIN = 0.15
+"""m: a low pelvis is a fall only when it is this much below the reference pelvis."""
+
+
+def analyze(trace: SimTrace, notes: list[str] | None = None,
+            reference_pelvis_height: np.ndarray | None = None) -> MotionSimReport:
+    """The `MotionSimReport` of a trace. ``reference_pelvis_height``: (T,) the reference root
+    height (m) per motion frame; without it any pelvis below 0.4 m is a fall."""
     a = trace.arrays()
     frames = a["frame"]
     n = len(frames)
@@ -226,12 +233,16 @@ def analyze(trace: SimTrace, notes: list[str] | None = None) -> MotionSimReport:
             ))
     height = a["base_pos"][:, 2]
     below = height < FALL_HEIGHT
+    if reference_pelvis_height is not None and len(reference_pelvis_height):
+        reference = np.asarray(reference_pelvis_height, dtype=np.float64)
+        below &= height < reference[np.clip(frames, 0, len(reference) - 1)] - FALL_MARGIN
     fell = bool(below.any())
     if fell:
         first = int(np.argmax(below))
         findings.append(SimFinding(
             "fell", None, (int(frames[first]), int(frames[-1])),
-            f"the pelvis went below {FALL_HEIGHT} m at frame {int(frames[first])} (lowest {height.min():.3f} m)",
+            f"the pelvis went below {FALL_HEIGHT} m at frame {int(frames[first])} (lowest {height.min():.3f} m)"
+            + ("" if reference_pelvis_height is None else f", more than {FALL_MARGIN} m below the reference's"),
         ))
     findings.sort(key=lambda f: (f.frames[0], FINDING_CODES.index(f.code), f.joint or ""))
     feet = (0.0, 0.0)

@@ -67,7 +67,8 @@ def run_one(
     sim.set_harness(options.harness)
     trace = simulate_motion(motion, sim, monitor=monitor, publisher=publisher)
     notes = list(sim.notes) + [f"harness {options.harness}, feedforward {options.feedforward}"]
-    report = analyze(trace, notes)
+    root_pos = motion.root_pos
+    report = analyze(trace, notes, None if root_pos is None else np.asarray(root_pos)[:, 2])
     root_quat = motion.root_quat
     start = None if root_quat is None else start_pose_finding(np.asarray(root_quat))
     if start is not None:

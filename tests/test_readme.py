@@ -198,6 +198,9 @@ def test_readme_block_runs(block: Block, tmp_path: Path, monkeypatch):
         dataset = tmp_path / "reference" / "my_motions"
         INPUTS["reference/my_motions"](tmp_path, dataset)
         shutil.copytree(dataset / "demo_step_in_place", dataset / "walk")
+        for name in re.findall(r'"([^"/]+\.bvh)"', block.code):  # input files the snippet reads
+            if name in INPUTS and not (tmp_path / name).exists():
+                INPUTS[name](tmp_path, tmp_path / name)
         exec(compile(block.code, block.id, "exec"), {"__name__": "__readme__"})
         return
     for offset, raw in enumerate(block.code.splitlines()):

@@ -226,7 +226,8 @@ def _commands():
 
 
 def test_every_command_has_an_example_and_batch_commands_have_jobs():
-    batch = {"validate", "check", "simulate", "render", "fk", "export", "convert"}
+    batch = {"validate", "check", "simulate", "render", "fk", "export", "convert", "retarget",
+             *(f"edit {op}" for op in ("trim", "concat", "mirror", "ground", "recenter", "speed", "pad"))}
     seen = set()
     for name, command in _commands():
         seen.add(name)

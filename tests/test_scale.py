@@ -99,6 +99,7 @@ JSON_COMMANDS = {
     "simulate": [],
 }
 WRITERS = {
+    "edit": ["{out}", "--dataset"],  # edit mirror over a dataset (inserted after "edit" below)
     "fk": ["{out}"],
     "export": ["{out}"],
     "render": ["--out", "{out}", "--as", "png", "--width", "48", "--height", "32"],
@@ -122,7 +123,8 @@ def test_written_files_are_identical_whatever_runs_them(mixed, ray_local, tmp_pa
     trees = []
     for i, run in enumerate(RUNS):
         out = tmp_path / f"out{i}"
-        result = invoke(command, mixed, *[a.format(out=out) for a in WRITERS[command]], *run)
+        head = ["edit", "mirror"] if command == "edit" else [command]
+        result = invoke(*head, mixed, *[a.format(out=out) for a in WRITERS[command]], *run)
         assert result.exit_code == 1, (run, result.output)
         assert "b_broken" in result.output
         trees.append(_tree_bytes(out))

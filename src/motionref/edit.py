@@ -454,3 +454,46 @@ def pad(motion: Motion, from_default_seconds: float = 1.0, to_default_seconds: f
                    params={"from_default_seconds": float(from_default_seconds), "from_default_frames": before,
                            "to_default_seconds": float(to_default_seconds), "to_default_frames": after},
                    source=_source(motion))  # fmt: skip
+
+
+# ---- an edit as data -----------------------------------------------------------------------------
+EDIT_OPS = ("trim", "trim_seconds", "concat", "mirror", "ground", "recenter", "speed", "pad")
+
+
+class EditOp:
+    """One edit as data — picklable, so a dataset can be edited on `motionref.executor`.
+
+    ``EditOp("trim", start_frame=0, end_frame=None)`` then ``op([motion])``: the motions in play
+    order (one for every op but ``concat``). Omitted ends mean "to the end": ``end_frame`` None =
+    the last frame, ``end_seconds`` None = the duration.
+    """
+
+    def __init__(self, name: str, **params: Any) -> None:
+        if name not in EDIT_OPS:
+            raise ValueError(f"unknown edit {name!r}; known: {', '.join(EDIT_OPS)}")
+        self.name = name
+        self.params = params
+
+    def __call__(self, motions: Sequence[Motion]) -> Motion:
+        p = self.params
+        if self.name == "concat":
+            return concat(motions, p.get("blend_seconds", 0.0))
+        (m,) = motions
+        if self.name == "trim":
+            end = p.get("end_frame")
+            return trim(m, p.get("start_frame") or 0, m.frames - 1 if end is None else end)
+        if self.name == "trim_seconds":
+            end = p.get("end_seconds")
+            return trim_seconds(m, p.get("start_seconds") or 0.0, m.duration if end is None else end)
+        if self.name == "mirror":
+            return mirror(m)
+        if self.name == "ground":
+            return ground(m, per_frame=p.get("per_frame", False))
+        if self.name == "recenter":
+            return recenter(m)
+        if self.name == "speed":
+            return speed(m, p["factor"])
+        return pad(m, p.get("from_default_seconds", 1.0), p.get("to_default_seconds", 1.0))
+
+    def __repr__(self) -> str:
+        return f"EditOp({self.name!r}, {', '.join(f'{k}={v!r}' for k, v in self.params.items())})"

@@ -289,3 +289,46 @@ def render_dataset(
 def _render_pair(pair: tuple[Path, Path], **options: Any) -> str:
     folder, target = pair
     return render_folder(folder, target, **options)
+
+
+# ---- edit (a dataset) ------------------------------------------------------------------------------
+def edit_folder(name: str, *, sources: tuple[Path, ...], out_dir: Path, op: Callable[[list[Any]], Any],
+                precision: int = 6, force: bool = False) -> tuple[str, int, int, int]:
+    """Edit the motion ``name`` of every dataset in ``sources`` (in play order) into
+    ``out_dir/name``; returns ``(name, frames, joints, bodies)``."""
+    missing = [str(src) for src in sources[1:] if not (src / name).is_dir()]
+    if missing:
+        raise ValueError(f"no motion {name!r} in {', '.join(missing)}")
+    result = op([load_motion(src / name) for src in sources])
+    result.name = name
+    save_motion(result, out_dir / name, precision, force=force)
+    return name, result.frames, result.num_joints, result.num_bodies
+
+
+def edit_dataset(
+    sources: Sequence[Path],
+    out_dir: Path,
+    op: Callable[[list[Any]], Any],
+    *,
+    precision: int = 6,
+    force: bool = False,
+    jobs: int = 1,
+    executor: str = "process",
+    ray_address: str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[Outcome[tuple[str, int, int, int]]]:
+    """Apply ``op`` (a picklable edit, e.g. `motionref.edit.EditOp`) to every motion of the dataset
+    ``sources[0]`` (with the motions of the same name in the other datasets, for ``concat``) into
+    the dataset ``out_dir``; ``motion_summary.txt`` lists the edited motions."""
+    names = [f.name for f in discover_motions(sources[0])]
+    clash = existing_outputs([out_dir / n for n in names])
+    if clash and not force:
+        raise MotionIOError(f"{out_dir}: {len(clash)} motion folder(s) already exist "
+                            f"({', '.join(c.name for c in clash[:3])}); use --force")
+    work = partial(edit_folder, sources=tuple(sources), out_dir=out_dir, op=op, precision=precision, force=force)
+    outcomes = run_batch(work, names, names=names, jobs=jobs, executor=executor, ray_address=ray_address,
+                         progress=progress)
+    summary = [o.value for o in outcomes if o.value is not None]
+    if summary:
+        write_file_atomically(out_dir / SUMMARY_FILE, format_summary(summary).encode())
+    return outcomes

@@ -20,7 +20,7 @@ from typing import Annotated
 
 import typer
 
-from motionref.cli.options import Force, Precision
+from motionref.cli.options import Executor, Force, Jobs, Precision, RayAddress
 from motionref.motion import Motion
 
 PANEL = "Create"
@@ -88,7 +88,8 @@ def generate_command(
 # ---- edit plumbing -------------------------------------------------------------------------------
 def _run_edit(
     sources: list[Path], out_dir: Path, *, dataset: bool, force: bool, precision: int,
-    edit: Callable[[list[Motion]], Motion], label: str,
+    edit: Callable[[list[Motion]], Motion], label: str, jobs: int = 1, executor: str = "process",
+    ray_address: str | None = None,
 ) -> None:
     """Load ``sources`` (motion folders, or datasets matched by motion name), edit, write ``out_dir``."""
     from motionref.cli.console import (
@@ -105,10 +106,7 @@ def _run_edit(
         is_motion_folder,
         load_motion,
         save_motion,
-        write_file_atomically,
     )
-    from motionref.io.layout import SUMMARY_FILE
-    from motionref.io.metadata import format_summary
 
     for src in sources:
         require_dir(src)
@@ -125,28 +123,12 @@ def _run_edit(
         err.print(f"{text(label)}: wrote {text(out_dir)} ({result.frames} frames, {result.duration:.2f} s)")
         return
 
+    from motionref.jobs import edit_dataset
+
     names = [f.name for f in run_user(lambda: discover_motions(sources[0]))]
-    if not force:
-        existing = [n for n in names if (out_dir / n).exists()]
-        if existing:
-            fail(f"{out_dir}: {len(existing)} motion folder(s) already exist ({', '.join(existing[:3])}); use --force")
-    from motionref.executor import run_batch
-
-    def edit_one(name: str) -> tuple[str, int, int, int]:
-        missing = [str(src) for src in sources[1:] if not (src / name).is_dir()]
-        if missing:
-            raise ValueError(f"no motion {name!r} in {', '.join(missing)}")
-        result = edit([load_motion(src / name) for src in sources])
-        result.name = name
-        save_motion(result, out_dir / name, precision, force=force)
-        return name, result.frames, result.num_joints, result.num_bodies
-
-    # the one executor, in this process: the edit is a closure over the command's options
     with progress_bar(len(names), label) as advance:
-        outcomes = run_batch(edit_one, names, names=names, progress=advance)
-    summary = [o.value for o in outcomes if o.value is not None]
-    if summary:
-        write_file_atomically(out_dir / SUMMARY_FILE, format_summary(summary).encode())
+        outcomes = run_user(lambda: edit_dataset(sources, out_dir, edit, precision=precision, force=force, jobs=jobs,
+                                                 executor=executor, ray_address=ray_address, progress=advance))
     report_outcomes(outcomes, f"{text(label)}: written to {text(out_dir)}")
 
 
@@ -162,9 +144,14 @@ def trim_command(
     dataset: DatasetOpt = False,
     force: ForceOpt = False,
     precision: PrecisionOpt = 6,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
 ) -> None:
     """Keep frames START..END (both included), or the frames in START_S..END_S seconds."""
     from motionref import edit
+
+    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
     from motionref.cli.console import fail
 
     if (start is not None or end is not None) and (start_s is not None or end_s is not None):
@@ -172,14 +159,10 @@ def trim_command(
     if start is None and end is None and start_s is None and end_s is None:
         fail("nothing to trim: give --start/--end (frames) or --start-s/--end-s (seconds)")
     if start_s is not None or end_s is not None:
-        def run(ms: list[Motion]) -> Motion:
-            m = ms[0]
-            return edit.trim_seconds(m, 0.0 if start_s is None else start_s, m.duration if end_s is None else end_s)
+        op = edit.EditOp("trim_seconds", start_seconds=start_s, end_seconds=end_s)
     else:
-        def run(ms: list[Motion]) -> Motion:
-            m = ms[0]
-            return edit.trim(m, 0 if start is None else start, m.frames - 1 if end is None else end)
-    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision, edit=run, label="trim")
+        op = edit.EditOp("trim", start_frame=start, end_frame=end)
+    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision, edit=op, label="trim", **batch)
 
 
 @edit_app.command("concat", epilog="Example:  motionref edit concat walk turn walk_turn --blend 0.2")
@@ -189,9 +172,14 @@ def concat_command(
     dataset: DatasetOpt = False,
     force: ForceOpt = False,
     precision: PrecisionOpt = 6,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
 ) -> None:
     """Play SRC, SRC2, SRC3... in a row, each re-based to continue where the previous ends; write OUT."""
     from motionref import edit
+
+    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
     from motionref.cli.console import fail, say, text
 
     if len(paths) < 3:
@@ -200,7 +188,7 @@ def concat_command(
     if out_dir != paths[-1]:
         say(f"[yellow]deprecated:[/] the order SRC OUT SRC2 ...; write {text(' '.join(map(str, [*sources, out_dir])))}")
     _run_edit(sources, out_dir, dataset=dataset, force=force, precision=precision,
-              edit=lambda ms: edit.concat(ms, blend), label="concat")  # fmt: skip
+              edit=edit.EditOp("concat", blend_seconds=blend), label="concat", **batch)  # fmt: skip
 
 
 def concat_arguments(paths: list[Path]) -> tuple[list[Path], Path]:
@@ -213,12 +201,15 @@ def concat_arguments(paths: list[Path]) -> tuple[list[Path], Path]:
 
 @edit_app.command("mirror", epilog="Example:  motionref edit mirror wave wave_left")
 def mirror_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, force: ForceOpt = False,
-                   precision: PrecisionOpt = 6) -> None:  # fmt: skip
+                   precision: PrecisionOpt = 6, jobs: Jobs = 1, executor: Executor = "process",
+                   ray_address: RayAddress = None) -> None:  # fmt: skip
     """Swap left and right (reflection in the XZ plane)."""
     from motionref import edit
 
+    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
+
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=lambda ms: edit.mirror(ms[0]), label="mirror")  # fmt: skip
+              edit=edit.EditOp("mirror"), label="mirror", **batch)  # fmt: skip
 
 
 @edit_app.command("ground", epilog="Example:  motionref edit ground jump jump_grounded")
@@ -229,22 +220,30 @@ def ground_command(
     dataset: DatasetOpt = False,
     force: ForceOpt = False,
     precision: PrecisionOpt = 6,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
 ) -> None:
     """Shift the root height so the lowest foot contact point touches z = 0."""
     from motionref import edit
 
+    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
+
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=lambda ms: edit.ground(ms[0], per_frame=per_frame), label="ground")  # fmt: skip
+              edit=edit.EditOp("ground", per_frame=per_frame), label="ground", **batch)  # fmt: skip
 
 
 @edit_app.command("recenter", epilog="Example:  motionref edit recenter walk walk_origin")
 def recenter_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, force: ForceOpt = False,
-                     precision: PrecisionOpt = 6) -> None:  # fmt: skip
+                     precision: PrecisionOpt = 6, jobs: Jobs = 1, executor: Executor = "process",
+                     ray_address: RayAddress = None) -> None:  # fmt: skip
     """Move the motion rigidly: first root at x = y = 0, heading 0."""
     from motionref import edit
 
+    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
+
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=lambda ms: edit.recenter(ms[0]), label="recenter")  # fmt: skip
+              edit=edit.EditOp("recenter"), label="recenter", **batch)  # fmt: skip
 
 
 @edit_app.command("speed", epilog="Example:  motionref edit speed walk walk_fast --factor 1.5")
@@ -255,15 +254,20 @@ def speed_command(
     dataset: DatasetOpt = False,
     force: ForceOpt = False,
     precision: PrecisionOpt = 6,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
 ) -> None:
     """Re-time the motion by resampling (same 50 Hz, more or fewer frames)."""
     from motionref import edit
 
+    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
+
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=lambda ms: edit.speed(ms[0], factor), label="speed")  # fmt: skip
+              edit=edit.EditOp("speed", factor=factor), label="speed", **batch)  # fmt: skip
 
 
-@edit_app.command("pad", epilog="Example:  motionref edit pad squat squat_padded --start-s 1 --end-s 1")
+@edit_app.command("pad", epilog="Example:  motionref edit pad squat squat_padded --before 1 --after 0.5")
 def pad_command(
     src: SrcArg,
     out_dir: OutArg,
@@ -272,12 +276,17 @@ def pad_command(
     dataset: DatasetOpt = False,
     force: ForceOpt = False,
     precision: PrecisionOpt = 6,
+    jobs: Jobs = 1,
+    executor: Executor = "process",
+    ray_address: RayAddress = None,
 ) -> None:
     """Start and end in the default standing pose, blended over BEFORE / AFTER seconds."""
     from motionref import edit
 
+    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
+
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=lambda ms: edit.pad(ms[0], before, after), label="pad")  # fmt: skip
+              edit=edit.EditOp("pad", from_default_seconds=before, to_default_seconds=after), label="pad", **batch)  # fmt: skip
 
 
 def register(app: typer.Typer) -> None:

@@ -167,7 +167,7 @@ def _write(tmp_path, name, text):
     (lambda t: t.replace("Frame Time: 0.0083333", "Frame Time: 0"), r"Frame Time must be positive"),
     (lambda t: t.replace("Frames: 2", "Frames: two"), r"expected 'Frames: N'"),
     (lambda t: "hello\n" + t, r"line 1: expected HIERARCHY"),
-    (lambda t: "", r"ends early"),
+    (lambda t: "", r"the file is empty"),
     (lambda t: t.replace("\t}\n\tJOINT Leg", "\tJOINT Leg", 1), r"MOTION before the hierarchy is closed"),
 ])  # fmt: skip
 def test_broken_files_are_clear_errors(tmp_path, edit, expected):

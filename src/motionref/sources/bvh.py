@@ -165,6 +165,8 @@ class _Lines:
             tokens = self.lines[self.index - 1].split()
             if tokens:
                 return self.index, tokens
+        if not any(line.strip() for line in self.lines):
+            raise BvhError(f"{self.path}: the file is empty: expected HIERARCHY (a BVH file)")
         raise BvhError(f"{self.path}: the file ends early (line {len(self.lines)}): expected {expecting}")
 
 

@@ -75,11 +75,13 @@ def demo(
     out_dir: Annotated[Path, typer.Argument(help="Where to copy the demo dataset.")] = Path("motionref_demo"),
     force: Force = False,
 ) -> None:
-    """Copy the bundled demo dataset, validate it, recompute its kinematics and show it."""
+    """Copy the bundled demo dataset, validate it, recompute its kinematics (into OUT_fk) and show it."""
+    from motionref.cli.console import check_new_output
     from motionref.demo import copy_demo, run_demo
 
+    check_new_output(out_dir.parent / f"{out_dir.name}_fk", force)  # both outputs, before writing either
     dataset = run_user(lambda: copy_demo(out_dir, force=force))
-    raise typer.Exit(run_demo(dataset, out, plain))
+    raise typer.Exit(run_user(lambda: run_demo(dataset, out, plain, force=force)))
 
 
 

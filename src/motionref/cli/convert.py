@@ -22,11 +22,11 @@ import typer
 
 from motionref.cli import console
 from motionref.cli.console import text
+from motionref.executor import EXECUTORS
 from motionref.robot import g1
 from motionref.sources import registry
 from motionref.sources.common import ImportOptions, SourceError, read_joint_names_file
 
-EXECUTORS = ("process", "ray")
 MAX_LISTED = 30
 """Failures / warnings printed one per line before the rest are only counted."""
 

@@ -64,9 +64,10 @@ def retarget(
     move faster than the mocap allows. info.txt gets the skeleton, scale and quality figures.
     Exit 1 when some clips of a folder failed (the others are written), 2 on usage errors.
     """
+    from motionref.executor import EXECUTORS
     from motionref.robot.g1 import parse_body_set
 
-    check_choice(executor, ("process", "ray"), "--executor")
+    check_choice(executor, EXECUTORS, "--executor")
     if resume and force:
         fail("--resume keeps complete motions and --force overwrites them: pass one of them")
     if ray_address and executor != "ray":

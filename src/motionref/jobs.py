@@ -197,12 +197,11 @@ def export_dataset(
     kind, _, writer = exporters()[to]
     names = [f.name for f in folders]
     if not one_file:
-        outcomes = run_batch(partial(_export_pair, to=to, resume=resume), list(zip(folders, targets, strict=True)), names=names, jobs=jobs,
-                             executor=executor, ray_address=ray_address, progress=progress)
-        return outcomes
+        return run_batch(partial(_on_pair, job=export_file, to=to, resume=resume),
+                         list(zip(folders, targets, strict=True)), names=names, jobs=jobs, executor=executor,
+                         ray_address=ray_address, progress=progress)
     if kind == "file":
-        outcomes = run_batch(partial(export_file, target=output, to=to), folders, names=names, progress=progress)
-        return outcomes
+        return run_batch(partial(export_file, target=output, to=to), folders, names=names, progress=progress)
     loaded = run_batch(load_motion, folders, names=names, jobs=jobs, executor=executor,
                        ray_address=ray_address, progress=progress)
     motions = [o.value for o in loaded if o.value is not None]
@@ -212,9 +211,10 @@ def export_dataset(
     return [Outcome(o.name, value="written", error=None) if o.ok else Outcome(o.name, error=o.error) for o in loaded]
 
 
-def _export_pair(pair: tuple[Path, Path], to: str = "", resume: bool = False) -> str:
+def _on_pair(pair: tuple[Path, Path], job: Callable[..., str], **options: Any) -> str:
+    """``job(folder, target, **options)`` for one (motion folder, output file) pair of a batch."""
     folder, target = pair
-    return export_file(folder, target, to=to, resume=resume)
+    return job(folder, target, **options)
 
 
 # ---- render (one file per motion) ------------------------------------------------------------------
@@ -278,17 +278,13 @@ def render_dataset(
         raise MotionIOError(f"{clash[0]}{f' (and {len(clash) - 1} more)' if len(clash) > 1 else ''} "
                             "already exists; use --force to overwrite or --resume to keep finished files")
     out_dir.mkdir(parents=True, exist_ok=True)
-    work = partial(_render_pair, width=width, height=height, camera=camera,
+    work = partial(_on_pair, job=render_folder, width=width, height=height, camera=camera,
                    model_path=None if model_path is None else str(model_path), shadows=shadows, check=check,
                    resume=resume)
     # forkserver: a worker must not inherit this process's OpenGL state
     return run_batch(work, list(zip(folders, targets, strict=True)), names=[f.name for f in folders], jobs=jobs,
                      executor=executor, ray_address=ray_address, progress=progress, start_method="forkserver")
 
-
-def _render_pair(pair: tuple[Path, Path], **options: Any) -> str:
-    folder, target = pair
-    return render_folder(folder, target, **options)
 
 
 # ---- edit (a dataset) ------------------------------------------------------------------------------

@@ -150,8 +150,6 @@ def trim_command(
 ) -> None:
     """Keep frames START..END (both included), or the frames in START_S..END_S seconds."""
     from motionref import edit
-
-    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
     from motionref.cli.console import fail
 
     if (start is not None or end is not None) and (start_s is not None or end_s is not None):
@@ -162,7 +160,8 @@ def trim_command(
         op = edit.EditOp("trim_seconds", start_seconds=start_s, end_seconds=end_s)
     else:
         op = edit.EditOp("trim", start_frame=start, end_frame=end)
-    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision, edit=op, label="trim", **batch)
+    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision, edit=op, label="trim",
+              jobs=jobs, executor=executor, ray_address=ray_address)
 
 
 @edit_app.command("concat", epilog="Example:  motionref edit concat walk turn walk_turn --blend 0.2")
@@ -178,8 +177,6 @@ def concat_command(
 ) -> None:
     """Play SRC, SRC2, SRC3... in a row, each re-based to continue where the previous ends; write OUT."""
     from motionref import edit
-
-    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
     from motionref.cli.console import fail, say, text
 
     if len(paths) < 3:
@@ -188,7 +185,8 @@ def concat_command(
     if out_dir != paths[-1]:
         say(f"[yellow]deprecated:[/] the order SRC OUT SRC2 ...; write {text(' '.join(map(str, [*sources, out_dir])))}")
     _run_edit(sources, out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("concat", blend_seconds=blend), label="concat", **batch)  # fmt: skip
+              edit=edit.EditOp("concat", blend_seconds=blend), label="concat", jobs=jobs, executor=executor,
+              ray_address=ray_address)  # fmt: skip
 
 
 def concat_arguments(paths: list[Path]) -> tuple[list[Path], Path]:
@@ -206,10 +204,9 @@ def mirror_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, fo
     """Swap left and right (reflection in the XZ plane)."""
     from motionref import edit
 
-    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
-
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("mirror"), label="mirror", **batch)  # fmt: skip
+              edit=edit.EditOp("mirror"), label="mirror", jobs=jobs, executor=executor,
+              ray_address=ray_address)  # fmt: skip
 
 
 @edit_app.command("ground", epilog="Example:  motionref edit ground jump jump_grounded")
@@ -227,10 +224,9 @@ def ground_command(
     """Shift the root height so the lowest foot contact point touches z = 0."""
     from motionref import edit
 
-    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
-
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("ground", per_frame=per_frame), label="ground", **batch)  # fmt: skip
+              edit=edit.EditOp("ground", per_frame=per_frame), label="ground", jobs=jobs, executor=executor,
+              ray_address=ray_address)  # fmt: skip
 
 
 @edit_app.command("recenter", epilog="Example:  motionref edit recenter walk walk_origin")
@@ -240,10 +236,9 @@ def recenter_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, 
     """Move the motion rigidly: first root at x = y = 0, heading 0."""
     from motionref import edit
 
-    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
-
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("recenter"), label="recenter", **batch)  # fmt: skip
+              edit=edit.EditOp("recenter"), label="recenter", jobs=jobs, executor=executor,
+              ray_address=ray_address)  # fmt: skip
 
 
 @edit_app.command("speed", epilog="Example:  motionref edit speed walk walk_fast --factor 1.5")
@@ -261,10 +256,9 @@ def speed_command(
     """Re-time the motion by resampling (same 50 Hz, more or fewer frames)."""
     from motionref import edit
 
-    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
-
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("speed", factor=factor), label="speed", **batch)  # fmt: skip
+              edit=edit.EditOp("speed", factor=factor), label="speed", jobs=jobs, executor=executor,
+              ray_address=ray_address)  # fmt: skip
 
 
 @edit_app.command("pad", epilog="Example:  motionref edit pad squat squat_padded --before 1 --after 0.5")
@@ -283,10 +277,9 @@ def pad_command(
     """Start and end in the default standing pose, blended over BEFORE / AFTER seconds."""
     from motionref import edit
 
-    batch = {"jobs": jobs, "executor": executor, "ray_address": ray_address}  # with --dataset
-
     _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("pad", from_default_seconds=before, to_default_seconds=after), label="pad", **batch)  # fmt: skip
+              edit=edit.EditOp("pad", from_default_seconds=before, to_default_seconds=after), label="pad", jobs=jobs, executor=executor,
+              ray_address=ray_address)  # fmt: skip
 
 
 def register(app: typer.Typer) -> None:

@@ -186,8 +186,6 @@ def render_command(
             open_gl_context,
             render_motions,
         )
-
-        open_gl_context(16, 16).free()  # before any work, so that every worker would not fail alike
     except ValueError as error:  # RenderBackendError: what to install, which MUJOCO_GL to use
         fail(str(error))
 
@@ -203,6 +201,7 @@ def render_command(
 
         check_choice(as_type, tuple(s.lstrip(".") for s in OUTPUT_SUFFIXES), "--as")
         folders = motion_folders_or_fail(path)
+        run_user(lambda: open_gl_context(16, 16).free())  # once here, not once per worker, if GL is missing
         with progress_bar(len(folders), "render") as advance:
             outcomes = run_user(lambda: render_dataset(
                 path, out_file, "." + as_type, width=width, height=height, camera=camera, model_path=model,

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from motionref import quat
+from motionref.errors import UsageError
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.contact import lowest_foot_height
@@ -36,7 +37,7 @@ EDIT_OPS: tuple[str, ...] = ("trim", "concat", "mirror", "ground", "recenter", "
 """The edit operations (names used in ``info["edits"]`` and by ``motionref edit``)."""
 
 
-class EditError(ValueError):
+class EditError(UsageError):
     """An edit that cannot be done (bad range or factor, a motion without joints or root pose)."""
 
 

@@ -23,13 +23,15 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
+from motionref.errors import UsageError
+
 T = TypeVar("T")
 R = TypeVar("R")
 
 EXECUTORS = ("process", "ray")
 
 
-class ExecutorError(ValueError):
+class ExecutorError(UsageError):
     """The executor cannot run (unknown name, Ray missing or unreachable): a usage error."""
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from motionref.errors import MotionFormatError, MotionIOError
 from motionref.findings import Finding
 from motionref.io.layout import CSV_SPECS, INFO_FILE, METADATA_FILE, SUMMARY_FILE, CsvSpec
 from motionref.io.metadata import (
@@ -25,22 +26,6 @@ from motionref.io.metadata import (
 )
 from motionref.io.table import ReaderView, Table, format_table, read_table
 from motionref.motion import Motion
-
-
-class MotionIOError(OSError):
-    """A path that cannot be read or written (missing, not a folder, exists without force)."""
-
-
-class MotionFormatError(ValueError):
-    """A motion folder whose files cannot be turned into arrays; ``findings`` say where."""
-
-    def __init__(self, folder: Path, findings: list[Finding]):
-        self.folder = folder
-        self.findings = findings
-        first = "; ".join(str(f) for f in findings[:3])
-        more = f" (+{len(findings) - 3} more)" if len(findings) > 3 else ""
-        super().__init__(f"{folder}: {first}{more}")
-
 
 # ---------------------------------------------------------------------------------------------
 # discovery

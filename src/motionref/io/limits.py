@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
+from motionref.errors import InputError
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -23,7 +25,7 @@ class Limits:
 DEFAULT_LIMITS = Limits()
 
 
-class ResourceLimitError(ValueError):
+class ResourceLimitError(InputError):
     """An input beyond `Limits`."""
 
 

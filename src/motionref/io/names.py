@@ -5,12 +5,14 @@ from __future__ import annotations
 import hashlib
 import re
 
+from motionref.errors import UsageError
+
 MAX_NAME_BYTES = 255
 
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 
 
-class UnsafeNameError(ValueError):
+class UnsafeNameError(UsageError):
     """A motion name that is not a safe single folder name."""
 
 

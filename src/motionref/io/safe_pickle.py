@@ -19,6 +19,8 @@ from joblib.numpy_pickle import NumpyArrayWrapper, NumpyUnpickler
 from joblib.numpy_pickle_compat import NDArrayWrapper
 from joblib.numpy_pickle_utils import _validate_fileobject_and_memmap
 
+from motionref.errors import InputError
+
 ALLOWED_GLOBALS: frozenset[tuple[str, str]] = frozenset(
     {
         # numpy arrays, dtypes and scalars as numpy pickles them (numpy 1.x and 2.x module paths)
@@ -55,11 +57,11 @@ ALLOWED_GLOBALS: frozenset[tuple[str, str]] = frozenset(
 that touches the file system, the network or the interpreter."""
 
 
-class UnsafePickleError(ValueError):
+class UnsafePickleError(InputError):
     """The pickle references a class outside `ALLOWED_GLOBALS`; nothing from it was run."""
 
 
-class PickleLoadError(ValueError):
+class PickleLoadError(InputError):
     """The file is not a readable pickle."""
 
 

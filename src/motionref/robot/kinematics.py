@@ -23,6 +23,7 @@ from typing import Literal
 import numpy as np
 
 from motionref import quat
+from motionref.errors import InputError
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.robot.model import KinematicTree, default_tree
@@ -44,7 +45,7 @@ _CHUNK_FRAMES = 2500
 rows of the (component, frame) buffers alias in the cache)."""
 
 
-class KinematicsError(ValueError):
+class KinematicsError(InputError):
     """A motion or an argument cannot be used for kinematics (missing joints / root, bad body)."""
 
 

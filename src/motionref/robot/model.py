@@ -16,13 +16,14 @@ import mujoco
 import numpy as np
 
 from motionref import quat
+from motionref.errors import InputError
 from motionref.robot import g1
 
 BUNDLED_MODEL_PATH = Path(__file__).resolve().parent / "assets" / "g1_29dof.xml"
 """The MJCF shipped with motionref (no external files)."""
 
 
-class ModelError(ValueError):
+class ModelError(InputError):
     """A model cannot be loaded or lacks what motionref needs (the 29 G1 hinge joints)."""
 
 

@@ -32,6 +32,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from motionref.errors import InputError, UsageError
 from motionref.motion import Motion
 from motionref.runtime import _fastquat as fq
 from motionref.runtime.player import TickState
@@ -74,11 +75,11 @@ _NAME_RE = re.compile(
 )
 
 
-class UnknownObservationError(ValueError):
+class UnknownObservationError(UsageError):
     """An observation name the stack does not register (the message lists the known names)."""
 
 
-class ObservationDataError(ValueError):
+class ObservationDataError(InputError):
     """A motion lacks the data an observation term needs (the message names the motion)."""
 
 

@@ -30,6 +30,7 @@ from typing import Protocol
 
 import numpy as np
 
+from motionref.errors import InputError
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.runtime.observations import ObservationComputer, ObservationDataError
@@ -48,11 +49,11 @@ _SCALE_MJ = np.array(g1.ACTION_SCALE_MUJOCO)
 _IL2MJ = np.array(g1.ISAACLAB_TO_MUJOCO)
 
 
-class PolicyModelError(ValueError):
+class PolicyModelError(InputError):
     """An ONNX model that cannot be loaded or does not fit the observation config."""
 
 
-class PolicyInputError(ValueError):
+class PolicyInputError(InputError):
     """An observation that cannot be computed for a motion in any encoder mode."""
 
 

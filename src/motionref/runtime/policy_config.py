@@ -37,6 +37,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from motionref.errors import InputError
 from motionref.runtime.observations import (
     UnknownObservationError,
     parse_observation,
@@ -63,7 +64,7 @@ TOKEN_STATE = "token_state"
 _HISTORY_RE = re.compile(r"^his_(?P<term>[a-z_]+?)_(?P<frames>\d+)frame_step(?P<step>\d+)$")
 
 
-class PolicyConfigError(ValueError):
+class PolicyConfigError(InputError):
     """An observation config the stack would refuse (the message says why)."""
 
 

@@ -25,6 +25,7 @@ from typing import TextIO
 
 import numpy as np
 
+from motionref.errors import InputError
 from motionref.motion import Motion
 from motionref.runtime.observations import ObservationComputer
 from motionref.runtime.player import Player
@@ -36,7 +37,7 @@ QUAT_DECIMALS = 9
 """Decimals written for the base quaternion (fixed notation, as the fixture sessions)."""
 
 
-class SessionFormatError(ValueError):
+class SessionFormatError(InputError):
     """A session CSV does not follow the format (wrong header, bad row)."""
 
 

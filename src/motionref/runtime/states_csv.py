@@ -18,6 +18,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from motionref.errors import InputError
 from motionref.robot import g1
 from motionref.runtime.robot_state import RobotState
 
@@ -29,7 +30,7 @@ STATES_HEADER: tuple[str, ...] = (
 """The exact header of a robot-state session CSV."""
 
 
-class StatesFormatError(ValueError):
+class StatesFormatError(InputError):
     """A robot-state CSV that does not follow the format."""
 
 

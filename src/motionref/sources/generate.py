@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from motionref.errors import UsageError
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.robot.contact import foot_contact_centres
@@ -85,7 +86,7 @@ _LEFT, _RIGHT = 0, 1
 _BOTH = (True, True)
 
 
-class GenerateError(ValueError):
+class GenerateError(UsageError):
     """A request `generate` cannot satisfy (unknown kind, duration too short, bad name)."""
 
 

@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from motionref.io.folder import MotionIOError, write_file_atomically, write_files_atomically
+from motionref.errors import MotionIOError, SourceError
+from motionref.io.folder import write_file_atomically, write_files_atomically
 from motionref.io.layout import SPEC_BY_FIELD
 from motionref.io.limits import check_array_shape, check_file_size
 from motionref.io.metadata import format_summary
@@ -39,10 +40,6 @@ _ARRAY_KEYS = {
     "body_lin_vel_w": "body_lin_vel",
     "body_ang_vel_w": "body_ang_vel",
 }
-
-
-class SourceError(ValueError):
-    """An input file that cannot be converted (clear message, no traceback for the user)."""
 
 
 @dataclass

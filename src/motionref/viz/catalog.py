@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from motionref.errors import InputError
 from motionref.io.folder import (
     MotionFormatError,
     discover_motions,
@@ -40,7 +41,7 @@ FRAMES_FILE = "joint_pos.csv"
 _CHUNK = 1 << 20
 
 
-class MotionUnplayable(ValueError):
+class MotionUnplayable(InputError):
     """A motion that cannot be played; the message is its (first) validation error."""
 
 

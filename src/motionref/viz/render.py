@@ -28,8 +28,10 @@ from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
+from motionref.errors import MotionrefError  # noqa: E402
 
-class RenderError(RuntimeError):
+
+class RenderError(MotionrefError, RuntimeError):
     """Rendering cannot run (no OpenGL backend, bad size, unknown output type)."""
 
 

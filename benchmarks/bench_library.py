@@ -26,7 +26,7 @@ def make_clips(folder: Path, count: int, seed: int = 0) -> int:
     """BONES-style clips in ``folder/batch_XX/``; returns the total number of frames."""
     from motionref.io.table import format_rows
     from motionref.robot import g1
-    from motionref.sources.bones_csv import JOINT_COLUMNS, ROOT_COLUMNS
+    from motionref.formats.bones_csv import JOINT_COLUMNS, ROOT_COLUMNS
 
     header = (", ".join(ROOT_COLUMNS + JOINT_COLUMNS) + "\n").encode()
     rng = np.random.default_rng(seed)

@@ -185,7 +185,7 @@ def _pickle_seeds() -> list[bytes]:
 
 
 def _run_pickle(data: bytes, tmp: Path) -> object:
-    from motionref.sources.sonic_pkl import SourceError, convert_sonic_pickle
+    from motionref.formats.sonic_pkl import SourceError, convert_sonic_pickle
 
     path = tmp / "in.pkl"
     path.write_bytes(data)
@@ -198,7 +198,7 @@ def _run_pickle(data: bytes, tmp: Path) -> object:
 
 
 def default_targets() -> list[Target]:
-    from motionref.sources.sonic_pkl import SourceError
+    from motionref.errors import SourceError
 
     clear_pickle = (UnsafePickleError, PickleLoadError, SourceError, MotionIOError, UnsafeNameError,
                     ResourceLimitError)
@@ -215,10 +215,10 @@ def default_targets() -> list[Target]:
 def _importer_targets() -> list[Target]:
     """One target per importer, seeded with files its own exporter writes for a small motion."""
     from motionref.robot.kinematics import KinematicsError
-    from motionref.sources import beyondmimic_npz, bones_csv, gmr_pkl, lafan_csv, phc_pkl, qpos
-    from motionref.sources.common import ImportOptions, SourceError
+    from motionref.formats import beyondmimic_npz, bones_csv, gmr_pkl, lafan_csv, phc_pkl, qpos
+    from motionref.formats.common import ImportOptions, SourceError
     from motionref.sources.generate import generate
-    from motionref.sources.registry import read_file
+    from motionref.formats import read_file
 
     motion = generate("wave", seconds=3.0, seed=0, name="seed")
     motion = motion.copy(**{k: v[::10] for k, v in motion.arrays().items()})  # small seeds: 15 frames

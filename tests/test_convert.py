@@ -167,7 +167,7 @@ def test_missing_input(tmp_path):
 
 
 def test_interrupted_conversion_leaves_no_partial_folder(tmp_path, monkeypatch):
-    import motionref.sources.sonic_pkl as sp
+    import motionref.formats.sonic_pkl as sp
 
     rng = np.random.default_rng(5)
     data = {f"m{i}": _entry(rng, 8, 14) for i in range(4)}

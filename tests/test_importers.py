@@ -23,8 +23,9 @@ from motionref.io import load_dataset, load_motion
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
-from motionref.sources import beyondmimic_npz, gmr_pkl, lafan_csv, phc_pkl, qpos, registry
-from motionref.sources.common import ImportOptions, SourceError
+from motionref import formats as registry
+from motionref.formats import beyondmimic_npz, gmr_pkl, lafan_csv, phc_pkl, qpos
+from motionref.formats.common import ImportOptions, SourceError
 from motionref.sources.export import write_sonic_pickle
 
 runner = CliRunner()
@@ -232,7 +233,7 @@ def test_writer_round_trip(tmp_path, module, ext):
     m = known_motion()
     path = module.write(m, tmp_path / f"m{ext}")
     fps = {"input_fps": 50.0} if ext == ".csv" else {}
-    assert_same(m, read(path, module.FORMAT, **fps))
+    assert_same(m, read(path, module.NAME, **fps))
 
 
 def test_phc_writer_round_trip(tmp_path):

@@ -21,8 +21,8 @@ from motionref.cli import app
 from motionref.io import load_motion
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
-from motionref.sources import registry
-from motionref.sources.common import ImportOptions, SourceError
+from motionref import formats as registry
+from motionref.formats.common import ImportOptions, SourceError
 from tests.test_importers import (
     IL,
     MJ,
@@ -74,7 +74,7 @@ def test_bones_intrinsic_euler_would_not_match(tmp_path):
 
 def test_bones_own_euler_matches_scipy():
     rotation = pytest.importorskip("scipy.spatial.transform").Rotation
-    from motionref.sources.bones_csv import euler_xyz_to_quat, quat_to_euler_xyz
+    from motionref.formats.bones_csv import euler_xyz_to_quat, quat_to_euler_xyz
 
     angles = np.random.default_rng(0).uniform(-np.pi, np.pi, (200, 3)) * [1, 0.45, 1]
     mine = euler_xyz_to_quat(angles)
@@ -269,7 +269,7 @@ def test_resume_of_a_many_motion_pickle_builds_only_the_missing(tmp_path, monkey
     assert runner.invoke(app, ["convert", str(tmp_path / "lib.pkl"), str(out)]).exit_code == 0
     shutil.rmtree(out / "m1")
     built = []
-    import motionref.sources.phc_pkl as phc
+    import motionref.formats.phc_pkl as phc
 
     real = phc._entry_motion
     monkeypatch.setattr(phc, "_entry_motion", lambda name, *a: built.append(name) or real(name, *a))

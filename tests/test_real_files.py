@@ -497,8 +497,8 @@ def test_protomotions_labels_are_kept_and_globals_refused(tmp_path):
 def test_quaternion_order_is_never_misread_at_any_heading(relative, order):
     """Every heading of a real clip (and the LAFAN walk played backwards): the right order or a
     refusal naming --from, never the wrong order."""
-    from motionref.sources.evidence import decide_quat_order
-    from motionref.sources.sonic_pkl import SourceError
+    from motionref.formats.evidence import decide_quat_order
+    from motionref.errors import SourceError
 
     v = np.loadtxt(shared_path("fixtures", "real", relative), delimiter=",")
     clips = [v, v[::-1]] if order == "xyzw" else [v]

@@ -37,6 +37,7 @@ def run_demo(dataset: Path, out: Console, err: Console, *, force: bool = False) 
     from rich.markup import escape
     from rich.table import Table
 
+    from motionref.datasets import BatchOptions
     from motionref.io.folder import MotionIOError
     from motionref.jobs import fk_dataset
     from motionref.validate import validate
@@ -58,7 +59,7 @@ def run_demo(dataset: Path, out: Console, err: Console, *, force: bool = False) 
         table.add_row(escape(r.name), "loads" if r.compatible else "SKIPPED", str(frames), f"{frames / 50:.2f} s",
                       str(len(r.errors)), str(len(r.warnings)), ", ".join(codes) or "none")
     out.print(table)
-    recomputed = fk_dataset(dataset, fk_dir, force=True)  # fk_dir was checked above
+    recomputed = fk_dataset(dataset, fk_dir, batch=BatchOptions(force=True))  # fk_dir was checked above
     fk_reports = validate(fk_dir)
     done = sum(o.ok for o in recomputed)
     out.print(f"recomputed FK + filtered velocities for {done} motion(s) into {escape(str(fk_dir))}")

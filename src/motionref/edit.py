@@ -21,12 +21,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from motionref import quat
-from motionref.errors import UsageError
+from motionref.errors import MotionIOError, UsageError
+from motionref.io.folder import is_motion_folder, load_motion, save_motion
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.contact import lowest_foot_height
@@ -498,3 +500,24 @@ class EditOp:
 
     def __repr__(self) -> str:
         return f"EditOp({self.name!r}, {', '.join(f'{k}={v!r}' for k, v in self.params.items())})"
+
+
+def edit_motion_folders(op: EditOp, sources: Sequence[Path], out_dir: Path, precision: int = 6,
+                        force: bool = False) -> Motion:
+    """Edit the motion folders ``sources`` (in play order) into the motion folder ``out_dir``
+    (named after it), written atomically; `MotionIOError` for a source that is not a motion
+    folder or an existing ``out_dir`` without ``force``."""
+    for src in sources:
+        if not src.exists():
+            raise MotionIOError(f"{src}: no such directory")
+        if not src.is_dir():
+            raise MotionIOError(f"{src}: not a directory")
+    for src in sources:
+        if not is_motion_folder(src):
+            raise MotionIOError(f"{src}: not a motion folder (no motion CSV files); for a dataset folder use --dataset")
+    if out_dir.exists() and not force:
+        raise MotionIOError(f"{out_dir}: already exists (use --force to overwrite)")
+    result = op([load_motion(src) for src in sources])
+    result.name = out_dir.name
+    save_motion(result, out_dir, precision, force=force)
+    return result

@@ -20,6 +20,7 @@ from functools import lru_cache, partial
 from pathlib import Path
 from typing import NamedTuple
 
+from motionref.errors import SourceError
 from motionref.executor import Outcome, run_batch
 from motionref.io.folder import MotionIOError
 from motionref.motion import Motion
@@ -28,7 +29,6 @@ from motionref.sources.human import HumanMotion, human_from_bvh
 from motionref.sources.retarget import ProgressFn, ik_model, retarget_human
 from motionref.sources.retarget_quality import RetargetQuality, measure
 from motionref.sources.skeletons import resolve_skeleton
-from motionref.sources.sonic_pkl import SourceError
 
 BVH_EXTENSIONS = (".bvh",)
 

@@ -11,6 +11,7 @@
 It imports none of the command modules (they all import it).
 """
 
+
 from __future__ import annotations
 
 import json
@@ -35,15 +36,7 @@ from rich.progress import (
 )
 from rich.text import Text
 
-from motionref.io.folder import MotionFormatError, MotionIOError
-from motionref.io.safe_pickle import PickleLoadError, UnsafePickleError
-
-EXIT_OK = 0
-EXIT_FINDINGS = 1
-"""Findings, or motions skipped / failed (the others were processed)."""
-EXIT_USAGE = 2
-"""Usage or I/O error: nothing (more) could be done."""
-EXIT_INTERRUPTED = 130
+from motionref.errors import EXIT_FINDINGS, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, MotionrefError  # noqa: F401 - re-exported
 
 err = Console(stderr=True, soft_wrap=True, highlight=False)
 out = Console(highlight=False)
@@ -54,10 +47,7 @@ never as markup, whatever names or paths the text holds."""
 T = TypeVar("T")
 
 USER_ERRORS: tuple[type[BaseException], ...] = (
-    MotionIOError,
-    MotionFormatError,
-    UnsafePickleError,
-    PickleLoadError,
+    MotionrefError,
     FileNotFoundError,
     NotADirectoryError,
     IsADirectoryError,
@@ -200,6 +190,8 @@ def report_outcomes(outcomes: Sequence[Any], done: str) -> NoReturn:
 
 def _kept(value: Any) -> bool:
     """A batch value that says "already complete, kept" (``existing``, or a row ending with it)."""
+    if getattr(value, "status", None) == "existing":
+        return True
     return value == "existing" or (isinstance(value, tuple) and bool(value) and value[-1] == "existing")
 
 

@@ -16,7 +16,13 @@ from motionref.cli.console import (
     run_user,
     text,
 )
+from motionref.cli.format import motion_folders_or_fail
 from motionref.cli.options import Executor, Force, Jobs, Model, Precision, RayAddress, Resume
+from motionref.datasets import BatchOptions
+from motionref.formats.common import ImportOptions
+from motionref.formats.qpos import record_log
+from motionref.jobs import FkOptions, fk_dataset
+from motionref.robot.g1 import parse_body_set
 
 PANEL = "Create"
 
@@ -34,23 +40,14 @@ def record(
     From Python, `motionref.sim.SimulationRecorder(model).sample(data)` records a running
     simulation directly.
     """
-    from motionref.io.folder import save_motion
-    from motionref.robot.g1 import parse_body_set
-    from motionref.sources import qpos
-    from motionref.sources.common import ImportOptions, SourceError
-
     if not log.is_file():
         fail(f"{log}: no such file")
     body_set = run_user(lambda: parse_body_set(bodies)) if bodies is not None else None
-    try:
-        options = ImportOptions(input_fps=input_fps, bodies=None if body_set is None else tuple(body_set))
-        result = qpos.read(log, options, name=out.name)
-    except SourceError as exc:
-        fail(str(exc))
+    result = run_user(lambda: record_log(log, out, ImportOptions(
+        input_fps=input_fps, bodies=None if body_set is None else tuple(body_set)), precision, force))
     for note in result.notes:
         err.print(text(note), highlight=False)
     (motion,) = result.motions
-    run_user(lambda: save_motion(motion, out, precision, force=force))
     err.print(f"wrote {text(out)} ({motion.frames} frames at 50 Hz)")
 
 
@@ -72,20 +69,16 @@ def fk(
     Every motion folder is written atomically; `--resume` keeps the ones an interrupted run
     finished. Exit 1 when some motions failed (the others are written).
     """
-    from motionref.cli.format import motion_folders_or_fail
-    from motionref.jobs import fk_dataset
-    from motionref.robot.g1 import parse_body_set
-
     if velocities not in ("filtered", "central", "keep"):
         fail(f"--velocities must be filtered, central or keep (got {velocities!r})")
     body_set = run_user(lambda: parse_body_set(bodies)) if bodies is not None else None
     folders = motion_folders_or_fail(in_dir)
     load_tree(model)  # a bad model is a usage error before any work
+    options = FkOptions(None if body_set is None else tuple(body_set), velocities,  # type: ignore[arg-type]
+                        None if model is None else str(model), precision)
+    batch = run_user(lambda: BatchOptions(jobs, executor, ray_address, resume, force))
     with progress_bar(len(folders), "fk") as advance:
-        outcomes = run_user(lambda: fk_dataset(
-            in_dir, out_dir, bodies=body_set, velocities=velocities, model_path=model,  # type: ignore[arg-type]
-            precision=precision, force=force, resume=resume, jobs=jobs, executor=executor,
-            ray_address=ray_address, progress=advance))
+        outcomes = run_user(lambda: fk_dataset(in_dir, out_dir, options, batch, advance))
     report_outcomes(outcomes, f"written to {text(out_dir)}")
 
 

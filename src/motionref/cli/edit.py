@@ -14,14 +14,26 @@ dataset failed (the others are written), 2 usage or I/O error.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from motionref.cli.console import (
+    err,
+    fail,
+    progress_bar,
+    report_outcomes,
+    require_dir,
+    run_user,
+    say,
+    text,
+)
 from motionref.cli.options import Executor, Force, Jobs, Precision, RayAddress
-from motionref.motion import Motion
+from motionref.datasets import BatchOptions
+from motionref.edit import EditOp, edit_motion_folders
+from motionref.io.folder import discover_motions
+from motionref.jobs import edit_dataset
 
 PANEL = "Create"
 
@@ -86,53 +98,25 @@ def generate_command(
 
 
 # ---- edit plumbing -------------------------------------------------------------------------------
-def _run_edit(
-    sources: list[Path], out_dir: Path, *, dataset: bool, force: bool, precision: int,
-    edit: Callable[[list[Motion]], Motion], label: str, jobs: int = 1, executor: str = "process",
-    ray_address: str | None = None,
-) -> None:
-    """Load ``sources`` (motion folders, or datasets matched by motion name), edit, write ``out_dir``."""
-    from motionref.cli.console import (
-        err,
-        fail,
-        progress_bar,
-        report_outcomes,
-        require_dir,
-        run_user,
-        text,
-    )
-    from motionref.io.folder import (
-        discover_motions,
-        is_motion_folder,
-        load_motion,
-        save_motion,
-    )
-
+def _run_edit(op: EditOp, label: str, sources: list[Path], out_dir: Path, dataset: bool, force: bool,
+              precision: int, batch: tuple[int, str, str | None]) -> None:
+    """One library call: the motion folders ``sources`` edited into ``out_dir``, or with
+    ``dataset`` every motion of the datasets (``batch``: jobs, executor, Ray address)."""
     for src in sources:
         require_dir(src)
     if not dataset:
-        for src in sources:
-            if not is_motion_folder(src):
-                fail(f"{src}: not a motion folder (no motion CSV files); for a dataset folder use --dataset")
-        if out_dir.exists() and not force:
-            fail(f"{out_dir}: already exists (use --force to overwrite)")
-        motions = [run_user(lambda src=src: load_motion(src)) for src in sources]
-        result = run_user(lambda: edit(motions))
-        result.name = out_dir.name
-        run_user(lambda: save_motion(result, out_dir, precision, force=force))
+        result = run_user(lambda: edit_motion_folders(op, sources, out_dir, precision, force))
         err.print(f"{text(label)}: wrote {text(out_dir)} ({result.frames} frames, {result.duration:.2f} s)")
         return
-
-    from motionref.jobs import edit_dataset
-
+    options = run_user(lambda: BatchOptions(*batch, force=force))
     names = [f.name for f in run_user(lambda: discover_motions(sources[0]))]
     with progress_bar(len(names), label) as advance:
-        outcomes = run_user(lambda: edit_dataset(sources, out_dir, edit, precision=precision, force=force, jobs=jobs,
-                                                 executor=executor, ray_address=ray_address, progress=advance))
+        outcomes = run_user(lambda: edit_dataset(sources, out_dir, op, precision, options, advance))
     report_outcomes(outcomes, f"{text(label)}: written to {text(out_dir)}")
 
 
 # ---- edit commands -------------------------------------------------------------------------------
+# Every edit takes the same tail of options: --dataset --force --precision and the batch ones.
 @edit_app.command("trim", epilog="Examples:  motionref edit trim walk walk_short --start 10 --end 200  ·  motionref edit trim walk walk_1s --end-s 1.0")
 def trim_command(
     src: SrcArg,
@@ -141,52 +125,36 @@ def trim_command(
     end: Annotated[int | None, typer.Option("--end", help="Last frame kept (included).")] = None,
     start_s: Annotated[float | None, typer.Option("--start-s", help="Start time (s) instead of --start.")] = None,
     end_s: Annotated[float | None, typer.Option("--end-s", help="End time (s, included) instead of --end.")] = None,
-    dataset: DatasetOpt = False,
-    force: ForceOpt = False,
-    precision: PrecisionOpt = 6,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
-    ray_address: RayAddress = None,
+    dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
 ) -> None:
     """Keep frames START..END (both included), or the frames in START_S..END_S seconds."""
-    from motionref import edit
-    from motionref.cli.console import fail
-
     if (start is not None or end is not None) and (start_s is not None or end_s is not None):
         fail("give frames (--start/--end) or seconds (--start-s/--end-s), not both")
     if start is None and end is None and start_s is None and end_s is None:
         fail("nothing to trim: give --start/--end (frames) or --start-s/--end-s (seconds)")
     if start_s is not None or end_s is not None:
-        op = edit.EditOp("trim_seconds", start_seconds=start_s, end_seconds=end_s)
+        op = EditOp("trim_seconds", start_seconds=start_s, end_seconds=end_s)
     else:
-        op = edit.EditOp("trim", start_frame=start, end_frame=end)
-    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision, edit=op, label="trim",
-              jobs=jobs, executor=executor, ray_address=ray_address)
+        op = EditOp("trim", start_frame=start, end_frame=end)
+    _run_edit(op, "trim", [src], out_dir, dataset, force, precision, (jobs, executor, ray_address))
 
 
 @edit_app.command("concat", epilog="Example:  motionref edit concat walk turn walk_turn --blend 0.2")
 def concat_command(
     paths: Annotated[list[Path], typer.Argument(help="SRC SRC2 [SRC3 ...] OUT: the motions in play order, then the output.")],
     blend: Annotated[float, typer.Option("--blend", min=0.0, help="Cross-fade at each seam (s).")] = 0.0,
-    dataset: DatasetOpt = False,
-    force: ForceOpt = False,
-    precision: PrecisionOpt = 6,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
-    ray_address: RayAddress = None,
+    dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
 ) -> None:
     """Play SRC, SRC2, SRC3... in a row, each re-based to continue where the previous ends; write OUT."""
-    from motionref import edit
-    from motionref.cli.console import fail, say, text
-
     if len(paths) < 3:
         fail("concat needs at least two sources and the output: SRC SRC2 [SRC3 ...] OUT")
     sources, out_dir = concat_arguments(paths)
     if out_dir != paths[-1]:
         say(f"[yellow]deprecated:[/] the order SRC OUT SRC2 ...; write {text(' '.join(map(str, [*sources, out_dir])))}")
-    _run_edit(sources, out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("concat", blend_seconds=blend), label="concat", jobs=jobs, executor=executor,
-              ray_address=ray_address)  # fmt: skip
+    _run_edit(EditOp("concat", blend_seconds=blend), "concat", sources, out_dir, dataset, force, precision,
+              (jobs, executor, ray_address))
 
 
 def concat_arguments(paths: list[Path]) -> tuple[list[Path], Path]:
@@ -198,15 +166,11 @@ def concat_arguments(paths: list[Path]) -> tuple[list[Path], Path]:
 
 
 @edit_app.command("mirror", epilog="Example:  motionref edit mirror wave wave_left")
-def mirror_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, force: ForceOpt = False,
-                   precision: PrecisionOpt = 6, jobs: Jobs = 1, executor: Executor = "process",
-                   ray_address: RayAddress = None) -> None:  # fmt: skip
+def mirror_command(src: SrcArg, out_dir: OutArg,
+                   dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
+                   jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None) -> None:
     """Swap left and right (reflection in the XZ plane)."""
-    from motionref import edit
-
-    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("mirror"), label="mirror", jobs=jobs, executor=executor,
-              ray_address=ray_address)  # fmt: skip
+    _run_edit(EditOp("mirror"), "mirror", [src], out_dir, dataset, force, precision, (jobs, executor, ray_address))
 
 
 @edit_app.command("ground", epilog="Example:  motionref edit ground jump jump_grounded")
@@ -214,31 +178,21 @@ def ground_command(
     src: SrcArg,
     out_dir: OutArg,
     per_frame: Annotated[bool, typer.Option("--per-frame", help="Put the lowest foot point on the floor in every frame.")] = False,
-    dataset: DatasetOpt = False,
-    force: ForceOpt = False,
-    precision: PrecisionOpt = 6,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
-    ray_address: RayAddress = None,
+    dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
 ) -> None:
     """Shift the root height so the lowest foot contact point touches z = 0."""
-    from motionref import edit
-
-    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("ground", per_frame=per_frame), label="ground", jobs=jobs, executor=executor,
-              ray_address=ray_address)  # fmt: skip
+    _run_edit(EditOp("ground", per_frame=per_frame), "ground", [src], out_dir, dataset, force, precision,
+              (jobs, executor, ray_address))
 
 
 @edit_app.command("recenter", epilog="Example:  motionref edit recenter walk walk_origin")
-def recenter_command(src: SrcArg, out_dir: OutArg, dataset: DatasetOpt = False, force: ForceOpt = False,
-                     precision: PrecisionOpt = 6, jobs: Jobs = 1, executor: Executor = "process",
-                     ray_address: RayAddress = None) -> None:  # fmt: skip
+def recenter_command(src: SrcArg, out_dir: OutArg,
+                     dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
+                     jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None) -> None:
     """Move the motion rigidly: first root at x = y = 0, heading 0."""
-    from motionref import edit
-
-    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("recenter"), label="recenter", jobs=jobs, executor=executor,
-              ray_address=ray_address)  # fmt: skip
+    _run_edit(EditOp("recenter"), "recenter", [src], out_dir, dataset, force, precision,
+              (jobs, executor, ray_address))
 
 
 @edit_app.command("speed", epilog="Example:  motionref edit speed walk walk_fast --factor 1.5")
@@ -246,19 +200,12 @@ def speed_command(
     src: SrcArg,
     out_dir: OutArg,
     factor: Annotated[float, typer.Option("--factor", help="Playback speed: 2 = twice as fast, 0.5 = twice as long.")] = 1.0,
-    dataset: DatasetOpt = False,
-    force: ForceOpt = False,
-    precision: PrecisionOpt = 6,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
-    ray_address: RayAddress = None,
+    dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
 ) -> None:
     """Re-time the motion by resampling (same 50 Hz, more or fewer frames)."""
-    from motionref import edit
-
-    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("speed", factor=factor), label="speed", jobs=jobs, executor=executor,
-              ray_address=ray_address)  # fmt: skip
+    _run_edit(EditOp("speed", factor=factor), "speed", [src], out_dir, dataset, force, precision,
+              (jobs, executor, ray_address))
 
 
 @edit_app.command("pad", epilog="Example:  motionref edit pad squat squat_padded --before 1 --after 0.5")
@@ -267,19 +214,12 @@ def pad_command(
     out_dir: OutArg,
     before: Annotated[float, typer.Option("--before", min=0.0, help="Seconds blending in from the default pose.")] = 1.0,
     after: Annotated[float, typer.Option("--after", min=0.0, help="Seconds blending out to the default pose.")] = 1.0,
-    dataset: DatasetOpt = False,
-    force: ForceOpt = False,
-    precision: PrecisionOpt = 6,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
-    ray_address: RayAddress = None,
+    dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
 ) -> None:
     """Start and end in the default standing pose, blended over BEFORE / AFTER seconds."""
-    from motionref import edit
-
-    _run_edit([src], out_dir, dataset=dataset, force=force, precision=precision,
-              edit=edit.EditOp("pad", from_default_seconds=before, to_default_seconds=after), label="pad", jobs=jobs, executor=executor,
-              ray_address=ray_address)  # fmt: skip
+    _run_edit(EditOp("pad", from_default_seconds=before, to_default_seconds=after), "pad", [src], out_dir, dataset,
+              force, precision, (jobs, executor, ray_address))
 
 
 def register(app: typer.Typer) -> None:

@@ -8,6 +8,7 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
+from motionref import formats
 from motionref.cli.console import (
     fail,
     finish,
@@ -20,10 +21,17 @@ from motionref.cli.console import (
     run_user,
     text,
 )
+from motionref.cli.convert import run_convert
 from motionref.cli.options import Executor, Force, Jobs, Json, Precision, RayAddress, Resume
+from motionref.convert import ConvertOptions
+from motionref.datasets import BatchOptions
+from motionref.formats import ImportOptions
+from motionref.jobs import export_dataset
 from motionref.motion import FPS
 
 PANEL = "Format"
+FROM_HELP = f"Input format: auto, {', '.join(formats.names())}."
+TO_HELP = f"Output format: {', '.join(formats.writable())}."
 
 
 def validate(
@@ -160,7 +168,7 @@ def info(
 def convert(
     input: Annotated[Path, typer.Argument(help="An input file, or a folder (tree) of them: one dataset.")],
     output: Annotated[Path | None, typer.Argument(help="Output dataset folder (default: next to the input, named after it).")] = None,
-    source_format: Annotated[str, typer.Option("--from", help="Input format: auto, sonic-pkl, beyondmimic-npz, holosoma-npz, lafan-csv, kimodo-csv, gmr-pkl, phc-pkl, motion-lib, mimickit-pkl, protomotions-motion, qpos, bones-csv.")] = "auto",
+    source_format: Annotated[str, typer.Option("--from", help=FROM_HELP)] = "auto",
     force: Force = False,
     precision: Precision = 6,
     allow_unsafe_pickle: Annotated[bool, typer.Option("--allow-unsafe-pickle", help="Load pickles with joblib (runs any code in the file). Only for files you trust.")] = False,
@@ -185,14 +193,16 @@ def convert(
     rest; `OUTPUT/manifest.csv` lists every motion. A single upstream pickle is converted
     byte-identically to the upstream converter.
     """
-    from motionref.cli.convert import run_convert
-
-    run_convert(input, output, source_format=source_format, force=force, precision=precision,
-                allow_unsafe_pickle=allow_unsafe_pickle, rename_unsafe=rename_unsafe, input_fps=input_fps,
-                bodies=bodies, body_indexes=body_indexes, joint_names=joint_names, layout=layout,
-                joint_order=joint_order,
-                up_axis=up_axis, length_unit=length_unit, jobs=jobs, executor=executor,
-                ray_address=ray_address, resume=resume)
+    options = run_user(lambda: ConvertOptions(
+        source_format=source_format, precision=precision, rename_unsafe=rename_unsafe,
+        importer=ImportOptions.from_flags(input_fps=input_fps, bodies=bodies, body_indexes=body_indexes,
+                                          joint_names=joint_names, layout=layout, joint_order=joint_order,
+                                          up_axis=up_axis, length_unit=length_unit,
+                                          allow_unsafe_pickle=allow_unsafe_pickle)))
+    batch = run_user(lambda: BatchOptions(jobs, executor, ray_address, resume, force))
+    given = {"--input-fps": input_fps, "--bodies": bodies, "--body-indexes": body_indexes,
+             "--joint-names": joint_names, "--layout": layout}
+    run_convert(input, output, options, batch, [flag for flag, value in given.items() if value is not None])
 
 
 def layouts(
@@ -223,7 +233,7 @@ def layouts(
 def export(
     source: Annotated[Path, typer.Argument(help="A dataset folder or one motion folder.")],
     output: Annotated[Path, typer.Argument(help="Output folder (one file per motion), or file for sonic-pkl / phc-pkl.")],
-    to: Annotated[str, typer.Option("--to", help="beyondmimic-npz, sonic-pkl, qpos, lafan-csv, gmr-pkl, bones-csv, phc-pkl, motion-lib.")] = "beyondmimic-npz",
+    to: Annotated[str, typer.Option("--to", help=TO_HELP)] = "beyondmimic-npz",
     force: Force = False,
     resume: Resume = False,
     jobs: Jobs = 1,
@@ -233,19 +243,34 @@ def export(
     """Export motions to another format (`convert` reads every one of them back).
 
     One file per motion (written atomically; `--resume` keeps finished files), or one file for
-    the formats that hold every motion (sonic-pkl, phc-pkl, motion-lib). Exit 1 when some motions
+    the formats that hold every motion (see `motionref formats`). Exit 1 when some motions
     could not be exported (the others are written).
     """
-    from motionref.jobs import export_dataset
-
     folders = motion_folders_or_fail(source)
+    batch = run_user(lambda: BatchOptions(jobs, executor, ray_address, resume, force))
     with progress_bar(len(folders), "export") as advance:
-        outcomes = run_user(lambda: export_dataset(source, output, to, force=force, resume=resume, jobs=jobs,
-                                                   executor=executor, ray_address=ray_address, progress=advance))
+        outcomes = run_user(lambda: export_dataset(source, output, to, batch, progress=advance))
     report_outcomes(outcomes, f"exported to {text(output)} as {text(to)}")
 
 
+def formats_command(as_json: Json = False) -> None:
+    """Every file format: its name (for `--from` / `--to`), extensions, what it holds, and
+    whether motionref reads and writes it."""
+    rows = [{"name": f.name, "extensions": list(f.extensions), "read": True, "write": f.writes,
+             "description": f.description} for f in formats.FORMATS]
+    if as_json:
+        print_json({"formats": rows})
+        return
+    table = Table(title="formats (detection tries them in this order)", title_justify="left")
+    for column in ("format", "extensions", "read", "write", "holds"):
+        table.add_column(column, overflow="fold")
+    for r in rows:
+        table.add_row(r["name"], " ".join(r["extensions"]), "yes", "yes" if r["write"] else "-", r["description"])
+    out.print(table)
+
+
 EXAMPLES = {
+    "formats": "Examples:  motionref formats  ·  motionref formats --json",
     "validate": "Examples:  motionref validate motionref_demo  ·  motionref validate my_dataset --json > verdict.json",
     "info": "Examples:  motionref info motionref_demo  ·  motionref info motionref_demo/squat --json",
     "convert": "Examples:  motionref convert clips.pkl my_dataset  ·  motionref convert lafan_csvs/ my_dataset -j 2 --resume",
@@ -256,5 +281,5 @@ EXAMPLES = {
 
 def register(app: typer.Typer) -> None:
     for name, command in (("validate", validate), ("info", info), ("convert", convert), ("layouts", layouts),
-                          ("export", export)):
+                          ("export", export), ("formats", formats_command)):
         app.command(name, rich_help_panel=PANEL, epilog=EXAMPLES[name])(command)

@@ -37,6 +37,8 @@ from motionref.cli.options import (
     check_choice,
     harness_or_default,
 )
+from motionref.datasets import BatchOptions
+from motionref.jobs import RenderJob, render_dataset
 
 PANEL = "Verify"
 
@@ -197,16 +199,13 @@ def render_command(
         fail(f"{path}: no such file or directory")
     suffix = out_file.suffix.lower()
     if not suffix:  # a folder: one file per motion, on the executor
-        from motionref.jobs import render_dataset
-
         check_choice(as_type, tuple(s.lstrip(".") for s in OUTPUT_SUFFIXES), "--as")
         folders = motion_folders_or_fail(path)
         run_user(lambda: open_gl_context(16, 16).free())  # once here, not once per worker, if GL is missing
+        job = RenderJob(width, height, camera, None if model is None else str(model), shadows, check)
+        batch = run_user(lambda: BatchOptions(jobs, executor, ray_address, resume, force))
         with progress_bar(len(folders), "render") as advance:
-            outcomes = run_user(lambda: render_dataset(
-                path, out_file, "." + as_type, width=width, height=height, camera=camera, model_path=model,
-                shadows=shadows, check=check, force=force, resume=resume, jobs=jobs, executor=executor,
-                ray_address=ray_address, progress=advance))
+            outcomes = run_user(lambda: render_dataset(path, out_file, "." + as_type, job, batch, advance))
         report_outcomes(outcomes, f"rendered into {text(out_file)}")
     if suffix not in OUTPUT_SUFFIXES:
         fail(f"{out_file}: --out must end in {', '.join(OUTPUT_SUFFIXES)}, or be a folder")

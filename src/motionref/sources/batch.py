@@ -28,14 +28,14 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from motionref import formats as registry
+from motionref.formats.common import ImportOptions, SourceError
+from motionref.formats.sonic_pkl import check_motion_entry, upstream_files
 from motionref.io.folder import save_motion, write_file_atomically, write_files_atomically
 from motionref.io.layout import METADATA_FILE, SUMMARY_FILE
 from motionref.io.metadata import format_summary
 from motionref.io.names import UnsafeNameError, check_motion_name
 from motionref.motion import FPS
-from motionref.sources import registry
-from motionref.sources.common import ImportOptions, SourceError
-from motionref.sources.sonic_pkl import check_motion_entry, upstream_files
 
 MANIFEST_FILE = "manifest.csv"
 MANIFEST_HEADER = ("name", "source", "frames", "duration", "status", "note", "key")

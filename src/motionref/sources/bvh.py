@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from motionref.sources.sonic_pkl import SourceError
+from motionref.errors import SourceError
 
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")

@@ -40,6 +40,7 @@ import numpy as np
 import qpsolvers
 
 from motionref import quat
+from motionref.errors import SourceError
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.robot.contact import foot_heights
@@ -53,7 +54,6 @@ from motionref.sources.human import (
     resample_human,
 )
 from motionref.sources.skeletons import SIDES
-from motionref.sources.sonic_pkl import SourceError
 
 ProgressFn = Callable[[int, int], None]
 """progress(frames_done, frames_total), called while the IK runs."""

@@ -23,7 +23,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from motionref.sources.sonic_pkl import SourceError
+from motionref.errors import SourceError
 
 SIDES = ("left", "right")
 

@@ -12,32 +12,34 @@ such files is a dataset (one motion per file, named after it).
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from motionref import quat
-from motionref.motion import Motion
-from motionref.robot import g1
-from motionref.robot.layouts import MUJOCO_29, get_layout
-from motionref.sources.common import (
+from motionref.errors import SourceError
+from motionref.formats.base import Evidence, Format, PendingKind, Probe, ReadOptions
+from motionref.formats.common import (
     ImportOptions,
     ImportResult,
-    SourceError,
     format_csv,
     joints_to_isaaclab,
     motion_from_root_joints,
     read_csv_numbers,
     resolve_joints,
 )
-from motionref.sources.evidence import (
+from motionref.formats.evidence import (
     LayoutHints,
     decide_layout,
     decide_quat_order,
     frame_rate_from_name,
 )
+from motionref.motion import Motion
+from motionref.robot import g1
+from motionref.robot.layouts import MUJOCO_29, get_layout
 
-FORMAT = "lafan-csv"
+NAME = "lafan-csv"
 EXTENSIONS = (".csv",)
 DEFAULT_FPS = 30.0
 COLUMNS = 7 + g1.NUM_JOINTS
@@ -94,7 +96,7 @@ def _evidence(values: np.ndarray, path: Path, options: ImportOptions | None) -> 
 def decide_format(path: Path, values: np.ndarray | None = None, options: ImportOptions | None = None,
                   ) -> tuple[str, str, np.ndarray]:
     """(lafan-csv or kimodo-csv, the decision note, the values) of a headerless CSV, by evidence
-    (`motionref.sources.evidence.decide_quat_order`); `SourceError` when it cannot tell."""
+    (`motionref.formats.evidence.decide_quat_order`); `SourceError` when it cannot tell."""
     what = path.name
     values = read_values(path, what) if values is None else values
     order, note = _evidence(values, path, options)
@@ -102,7 +104,7 @@ def decide_format(path: Path, values: np.ndarray | None = None, options: ImportO
 
 
 def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None = None,
-         values: np.ndarray | None = None, *, format_name: str = FORMAT, decided: str | None = None,
+         values: np.ndarray | None = None, *, format_name: str = NAME, decided: str | None = None,
          ) -> ImportResult:
     """Read one headerless CSV into a 50 Hz `Motion` (see the module doc for the layout).
 
@@ -151,3 +153,39 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
     rows = np.concatenate([root_pos, quat.to_xyzw(root_quat), g1.isaaclab_to_mujoco(motion.joint_pos)], axis=1)
     path.write_bytes(format_csv(None, rows))
     return path
+
+
+HEADERLESS = PendingKind(
+    "headerless-csv", "headerless CSV (by data)",
+    "format: headerless CSV: the root quaternion order decides between lafan-csv (x y z w) and "
+    "kimodo-csv (w x y z), from the data",
+    "headerless CSV: root xyz, root quaternion, 29 joints MuJoCo order; the quaternion order "
+    "(x y z w: lafan-csv, w x y z: kimodo-csv) is decided from the data")
+"""A CSV whose first line is numbers: lafan-csv or kimodo-csv, by the data (`decide_format`)."""
+
+
+class LafanCsv(Format):
+    """Also decides kimodo-csv: a headerless CSV's quaternion order is weighed from its data."""
+
+    name = NAME
+    extensions = EXTENSIONS
+    description = DESCRIPTION
+    write_extension = ".csv"
+
+    def sniff(self, probe: Probe) -> Evidence | None:
+        if not probe.first_line_numeric():
+            return None
+        columns = len(probe.first_cells())
+        if not probe.content:
+            return probe.pending(HEADERLESS, f"CSV without header, {columns} columns")
+        fmt, note, values = decide_format(probe.path, options=probe.options)
+        return Evidence(fmt, f"CSV without header, {values.shape[1]} columns; {note}", values)
+
+    def read(self, path: Path, options: ReadOptions) -> ImportResult:
+        return read(path, options.importer, options.name, options.content, decided=options.decided)
+
+    def write(self, motions: Sequence[Motion], path: Path) -> Path:
+        return write(motions[0], path)
+
+
+FORMAT = LafanCsv()

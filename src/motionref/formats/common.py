@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +31,8 @@ from typing import Any
 import numpy as np
 
 from motionref import quat
+from motionref.errors import SourceError
+from motionref.formats.evidence import LayoutHints, decide_layout, frame_rate_from_name
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import (
@@ -41,8 +43,6 @@ from motionref.robot.kinematics import (
     resample,
 )
 from motionref.robot.layouts import LAYOUTS, UNITREE_G1_23DOF, get_layout
-from motionref.sources.evidence import LayoutHints, decide_layout, frame_rate_from_name
-from motionref.sources.sonic_pkl import SourceError
 
 __all__ = [
     "G1_23DOF_JOINT_NAMES",
@@ -98,7 +98,7 @@ class ImportOptions:
     ``length_unit``: ``m``, ``cm`` or ``mm`` (None: the format's own unit, and a root height
     that does not look like metres is refused; given explicitly, it is trusted).
     ``layout``: a `motionref.robot.layouts` name for the joint columns (``--layout``; None:
-    the format's order, else decided by evidence, see `motionref.sources.evidence`).
+    the format's order, else decided by evidence, see `motionref.formats.evidence`).
     """
 
     input_fps: float | None = None
@@ -126,6 +126,15 @@ class ImportOptions:
             raise SourceError(f"--length-unit must be one of {', '.join(LENGTH_UNITS)}, got {self.length_unit!r}")
         if self.joint_order not in JOINT_ORDERS:
             raise SourceError(f"--joint-order must be one of {', '.join(JOINT_ORDERS)}, got {self.joint_order!r}")
+
+    @classmethod
+    def from_flags(cls, **flags: Any) -> ImportOptions:
+        """The options from ``convert``'s flag values: ``bodies`` / ``body_indexes`` as body-set
+        text (``tracking``, ``all``, ``0,4,10``), ``joint_names`` as the path of a names file."""
+        bodies, indexes, names = flags.pop("bodies", None), flags.pop("body_indexes", None), flags.pop("joint_names", None)
+        return cls(bodies=None if bodies is None else tuple(g1.parse_body_set(bodies)),
+                   body_indexes=None if indexes is None else tuple(g1.parse_body_set(indexes)),
+                   joint_names=None if names is None else read_joint_names_file(names), **flags)
 
     def fps(self, from_file: float | None, default: float | None, what: str,
             path: str | os.PathLike[str] | None = None, warnings: list[str] | None = None,
@@ -171,6 +180,9 @@ class ImportResult:
     skipped: dict[str, str] = field(default_factory=dict)
     kept: list[str] = field(default_factory=list)
     """Motions not built because the caller did not want them (``--resume``: already complete)."""
+
+    def __iter__(self) -> Iterator[Motion]:
+        return iter(self.motions)
 
 
 # ---- reading helpers ---------------------------------------------------------------------------
@@ -294,7 +306,7 @@ def joints_to_isaaclab(
     With ``names`` (one per column, any G1 joint names, suffixes allowed) columns map by name:
     unknown names are dropped and missing G1 joints filled with 0, each with a warning.
     Without: N = 29 is taken as ``order`` (``mujoco`` or ``isaaclab``); another N is decided
-    among the known layouts of N columns by the data (`motionref.sources.evidence.decide_layout`:
+    among the known layouts of N columns by the data (`motionref.formats.evidence.decide_layout`:
     the decision is appended to ``warnings``), or a `SourceError` names ``--layout`` and
     ``--joint-names``. Importers use `resolve_joints`, which also takes the user's options.
     """
@@ -320,7 +332,7 @@ def resolve_joints(values: Any, what: str, options: ImportOptions, result: Impor
     decision appended to ``result.notes``.
 
     ``--joint-names`` maps columns by name; ``--layout`` takes that layout; otherwise
-    `motionref.sources.evidence.decide_layout` decides from ``hints`` (the format's stated order,
+    `motionref.formats.evidence.decide_layout` decides from ``hints`` (the format's stated order,
     axes, signature) and the data, or raises a `SourceError` naming the options. Joints the
     layout lacks are 0 (said in the note); columns that are not 29-DoF joints are dropped.
     """

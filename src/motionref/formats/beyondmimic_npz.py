@@ -24,26 +24,28 @@ tracking bodies of a 30-body set, else every column).
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from motionref import quat
-from motionref.motion import Motion
-from motionref.robot import g1
-from motionref.robot.kinematics import KinematicsError, forward_kinematics
-from motionref.sources.common import (
+from motionref.errors import SourceError
+from motionref.formats.base import Evidence, Format, Probe, ReadOptions
+from motionref.formats.common import (
     LENGTH_UNITS,
     ImportOptions,
     ImportResult,
-    SourceError,
     load_npz,
     motion_from_bodies,
     numeric_array,
     scalar_fps,
 )
+from motionref.motion import Motion
+from motionref.robot import g1
+from motionref.robot.kinematics import KinematicsError, forward_kinematics
 
-FORMAT = "beyondmimic-npz"
+NAME = "beyondmimic-npz"
 EXTENSIONS = (".npz",)
 REQUIRED = ("joint_pos", "body_pos_w", "body_quat_w")
 DESCRIPTION = ("npz: fps, joint_pos/joint_vel, body_pos_w (m), body_quat_w w x y z, body velocities; "
@@ -119,7 +121,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
             "29 joints), as holosoma writes it, not BeyondMimic's 29 joint angles; without joint_names and "
             "body_names the joint order is not stated: pass --from holosoma-npz after adding them, or "
             "convert the qpos (--from qpos with a 'qpos' array)")
-    result = ImportResult(FORMAT)
+    result = ImportResult(NAME)
     fps, note = options.fps(scalar_fps(arrays["fps"], what) if "fps" in arrays else None, None, what, path,
                             result.warnings)
     result.notes.append(note)
@@ -187,7 +189,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
          "body_ang_vel": arrays.get("body_ang_vel_w")},
         columns, options, what=what,
         default_bodies=g1.TRACKING_BODIES if len(columns) == g1.NUM_BODIES else None,
-        info={"source": path.name, "source_format": FORMAT, "joint_order": order},
+        info={"source": path.name, "source_format": NAME, "joint_order": order},
     )
     result.motions.append(motion)
     return result
@@ -351,3 +353,24 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
     with open(path, "wb") as fh:
         np.savez(fh, **arrays)
     return path
+
+
+class BeyondMimicNpz(Format):
+    name = NAME
+    extensions = EXTENSIONS
+    description = DESCRIPTION
+    write_extension = ".npz"
+
+    def sniff(self, probe: Probe) -> Evidence | None:
+        if all(k in probe.npz_keys() for k in REQUIRED):
+            return Evidence(NAME, "npz with joint_pos, body_pos_w, body_quat_w")
+        return None
+
+    def read(self, path: Path, options: ReadOptions) -> ImportResult:
+        return read(path, options.importer, options.name, options.content)
+
+    def write(self, motions: Sequence[Motion], path: Path) -> Path:
+        return write(motions[0], path)
+
+
+FORMAT = BeyondMimicNpz()

@@ -11,24 +11,26 @@ clips are resampled to 50 Hz by interpolation.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from motionref import quat
-from motionref.motion import Motion
-from motionref.robot import g1
-from motionref.sources.common import (
+from motionref.errors import SourceError
+from motionref.formats.base import Evidence, Format, Probe, ReadOptions
+from motionref.formats.common import (
     ImportOptions,
     ImportResult,
-    SourceError,
     canonical_joint_name,
     joints_to_isaaclab,
     motion_from_root_joints,
     read_csv_numbers,
 )
+from motionref.motion import Motion
+from motionref.robot import g1
 
-FORMAT = "bones-csv"
+NAME = "bones-csv"
 EXTENSIONS = (".csv",)
 DEFAULT_FPS = 120.0
 ROOT_COLUMNS = ("Frame", "root_translateX", "root_translateY", "root_translateZ",
@@ -77,7 +79,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
         raise SourceError(f"{what}: not a BONES CSV: the header must start with {', '.join(ROOT_COLUMNS)}")
     if values.shape[1] != len(header):
         raise SourceError(f"{what}: {len(header)} header cells but {values.shape[1]} values per row")
-    result = ImportResult(FORMAT)
+    result = ImportResult(NAME)
     fps, note = options.fps(None, DEFAULT_FPS, what)
     result.notes.append(note)
     result.notes.append("units: cm and degrees (root Euler extrinsic xyz); joints by header name (MuJoCo order)")
@@ -91,7 +93,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
                                 warnings=result.warnings)
     root_quat = euler_xyz_to_quat(np.deg2rad(values[:, 4:7]))
     motion = motion_from_root_joints(name, fps, values[:, 1:4], root_quat, joints, options, what=what,
-                                     default_unit="cm", info={"source": path.name, "source_format": FORMAT})
+                                     default_unit="cm", info={"source": path.name, "source_format": NAME})
     result.motions.append(motion)
     return result
 
@@ -115,3 +117,24 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
     return path
 
 
+
+
+class BonesCsv(Format):
+    name = NAME
+    extensions = EXTENSIONS
+    description = DESCRIPTION
+    write_extension = ".csv"
+
+    def sniff(self, probe: Probe) -> Evidence | None:
+        if header_matches(probe.first_cells()):
+            return Evidence(NAME, "CSV header Frame, root_translateX, ...")
+        return None
+
+    def read(self, path: Path, options: ReadOptions) -> ImportResult:
+        return read(path, options.importer, options.name)
+
+    def write(self, motions: Sequence[Motion], path: Path) -> Path:
+        return write(motions[0], path)
+
+
+FORMAT = BonesCsv()

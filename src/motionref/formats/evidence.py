@@ -31,9 +31,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from motionref import quat
+from motionref.errors import SourceError
 from motionref.robot import g1
 from motionref.robot.layouts import JointLayout, layouts_with
-from motionref.sources.sonic_pkl import SourceError
 
 if TYPE_CHECKING:
     from motionref.validate.self_collision import SelfCollisionChecker

@@ -9,7 +9,7 @@ of the layout), ``contact_mask``.
 
 ``dof`` widths: 29 is the G1 29-DoF MuJoCo order (checked against the joint limits). Other
 widths with more than one known layout (`motionref.robot.layouts`) are decided by evidence
-(`motionref.sources.evidence.decide_layout`): the joint axes in ``pose_aa`` (HumanoidVerse
+(`motionref.formats.evidence.decide_layout`): the joint axes in ``pose_aa`` (HumanoidVerse
 files — ASAP, PBHC — hold its 23-joint layout: 3-joint waist, no wrists), joint limits and
 self-collision of each reading, the HumanoidVerse keys; else refused naming ``--layout`` /
 ``--joint-names FILE``. Keys that are paths (``/home/.../SharedMotions/kick``) name the motion
@@ -20,7 +20,10 @@ by their last component (`motionref.io.names.name_from_key`); the original is ke
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import (
+    Callable,
+    Sequence,
+)
 from pathlib import Path
 from typing import Any
 
@@ -28,22 +31,23 @@ import joblib
 import numpy as np
 
 from motionref import quat
+from motionref.errors import SourceError
+from motionref.formats.base import Format, ReadOptions
+from motionref.formats.common import (
+    ImportOptions,
+    ImportResult,
+    motion_from_root_joints,
+    resolve_joints,
+    scalar_fps,
+)
+from motionref.formats.evidence import LayoutHints, axes_from_pose_aa
 from motionref.io.names import UnsafeNameError, name_from_key
 from motionref.io.safe_pickle import load_pickle
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.layouts import MUJOCO_29
-from motionref.sources.common import (
-    ImportOptions,
-    ImportResult,
-    SourceError,
-    motion_from_root_joints,
-    resolve_joints,
-    scalar_fps,
-)
-from motionref.sources.evidence import LayoutHints, axes_from_pose_aa
 
-FORMAT = "phc-pkl"
+NAME = "phc-pkl"
 EXTENSIONS = (".pkl", ".pickle")
 KEYS = ("root_trans_offset", "root_rot", "dof")
 DESCRIPTION = ("pickle {name: {root_trans_offset (m), root_rot x y z w, dof MuJoCo order (rad), fps, "
@@ -59,7 +63,7 @@ def matches(data: Any) -> bool:
 
 
 def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None = None,
-         data: Any = None, *, format_name: str = FORMAT, rename_unsafe: bool = False,
+         data: Any = None, *, format_name: str = NAME, rename_unsafe: bool = False,
          want: Callable[[str], bool] | None = None) -> ImportResult:
     """Read every motion of a PHC-layout pickle into 50 Hz `Motion` s.
 
@@ -190,3 +194,25 @@ def write(motions: list[Motion], path: str | os.PathLike[str]) -> Path:
     path = Path(path)
     joblib.dump({m.name: entry_for(m) for m in motions}, path)
     return path
+
+
+class PhcPickle(Format):
+    """Not detected on its own: files of this layout are detected as motion-lib (the same
+    layout under the name SONIC users know); ``--from phc-pkl`` reads them by this name."""
+
+    name = NAME
+    extensions = EXTENSIONS
+    description = DESCRIPTION
+    many_motions = True
+    bundle = True
+    write_extension = ".pkl"
+
+    def read(self, path: Path, options: ReadOptions) -> ImportResult:
+        return read(path, options.importer, options.name, options.content, format_name=self.name,
+                    rename_unsafe=options.rename_unsafe, want=options.want)
+
+    def write(self, motions: Sequence[Motion], path: Path) -> Path:
+        return write(list(motions), path)
+
+
+FORMAT = PhcPickle()

@@ -23,22 +23,23 @@ from typing import Any
 import numpy as np
 
 from motionref import quat
-from motionref.io.torch_zip import PickledLabel, load_torch_zip
-from motionref.robot import g1
-from motionref.robot.kinematics import forward_kinematics
-from motionref.robot.layouts import ISAACLAB_29, MUJOCO_29, JointLayout
-from motionref.sources.common import (
+from motionref.errors import SourceError
+from motionref.formats.base import Evidence, Format, Probe, ReadOptions
+from motionref.formats.common import (
     ImportOptions,
     ImportResult,
-    SourceError,
     motion_from_root_joints,
     numeric_array,
     resolve_joints,
     scalar_fps,
 )
-from motionref.sources.evidence import LayoutHints
+from motionref.formats.evidence import LayoutHints
+from motionref.io.torch_zip import PickledLabel, is_torch_zip, load_torch_zip
+from motionref.robot import g1
+from motionref.robot.kinematics import forward_kinematics
+from motionref.robot.layouts import ISAACLAB_29, MUJOCO_29, JointLayout
 
-FORMAT = "protomotions-motion"
+NAME = "protomotions-motion"
 EXTENSIONS = (".motion", ".pt")
 KEYS = ("dof_pos", "rigid_body_pos", "rigid_body_rot")
 DESCRIPTION = ("torch.save zip {fps, dof_pos MuJoCo order, rigid_body_pos, rigid_body_rot x y z w, ...}; "
@@ -70,7 +71,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     if not matches(data):
         keys = ", ".join(map(str, list(data)[:12])) if isinstance(data, dict) else type(data).__name__
         raise SourceError(f"{what}: not a ProtoMotions motion (needs {', '.join(KEYS)}; has {keys})")
-    result = ImportResult(FORMAT)
+    result = ImportResult(NAME)
     from_file = scalar_fps(data["fps"], what) if "fps" in data else None
     fps, note = options.fps(from_file, None, what, path, result.warnings)
     result.notes.append(note)
@@ -114,10 +115,28 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
                             LayoutHints(stated=stated, stated_by="checked by FK",
                                         root_pos=root_pos, root_quat=quat.normalize(root_quat)))
     labels = {str(k): str(v) for k, v in data.items() if isinstance(v, PickledLabel)}
-    info = {"source": path.name, "source_format": FORMAT}
+    info = {"source": path.name, "source_format": NAME}
     for key, label in labels.items():
         result.notes.append(f"{key}: {label} (a ProtoMotions label, not imported)")
         info[key] = label
     motion = motion_from_root_joints(name, fps, root_pos, root_quat, joints, options, what=what, info=info)
     result.motions.append(motion)
     return result
+
+
+class ProtoMotionsMotion(Format):
+    name = NAME
+    extensions = EXTENSIONS
+    description = DESCRIPTION
+
+    def sniff(self, probe: Probe) -> Evidence | None:
+        if not is_torch_zip(probe.path):
+            raise SourceError(f"{probe.path.name}: not a torch.save zip archive (no data.pkl inside); pass --from")
+        return Evidence(NAME, "torch.save zip archive (ProtoMotions motion)",
+                        load_torch_zip(probe.path) if probe.content else None)
+
+    def read(self, path: Path, options: ReadOptions) -> ImportResult:
+        return read(path, options.importer, options.name, options.content)
+
+
+FORMAT = ProtoMotionsMotion()

@@ -3,7 +3,7 @@
 Layout: a dict with ``fps`` (Hz), ``root_pos`` (T, 3) world position (m, Z up), ``root_rot``
 (T, 4) world orientation **x, y, z, w** (scalar last), ``dof_pos`` (T, N) joint angles (rad):
 N = 29 in **MuJoCo order**; other widths (GMT's 23-joint HumanoidVerse layout: 3-joint waist,
-no wrists) by evidence (`motionref.sources.evidence.decide_layout`) or ``--layout``. ``local_body_pos`` (T, L, 3) with ``link_body_list`` (root-frame link positions) are evidence of
+no wrists) by evidence (`motionref.formats.evidence.decide_layout`) or ``--layout``. ``local_body_pos`` (T, L, 3) with ``link_body_list`` (root-frame link positions) are evidence of
 the joint layout (FK of each reading against them); other keys are ignored. Loaded
 with the restricted unpickler (no code from the file runs).
 """
@@ -11,6 +11,7 @@ with the restricted unpickler (no code from the file runs).
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,21 +19,22 @@ import joblib
 import numpy as np
 
 from motionref import quat
-from motionref.io.safe_pickle import load_pickle
-from motionref.motion import Motion
-from motionref.robot import g1
-from motionref.robot.layouts import MUJOCO_29
-from motionref.sources.common import (
+from motionref.errors import SourceError
+from motionref.formats.base import PICKLE, Evidence, Format, Probe, ReadOptions
+from motionref.formats.common import (
     ImportOptions,
     ImportResult,
-    SourceError,
     motion_from_root_joints,
     resolve_joints,
     scalar_fps,
 )
-from motionref.sources.evidence import LayoutHints
+from motionref.formats.evidence import LayoutHints
+from motionref.io.safe_pickle import load_pickle
+from motionref.motion import Motion
+from motionref.robot import g1
+from motionref.robot.layouts import MUJOCO_29
 
-FORMAT = "gmr-pkl"
+NAME = "gmr-pkl"
 EXTENSIONS = (".pkl", ".pickle")
 KEYS = ("fps", "root_pos", "root_rot", "dof_pos")
 DESCRIPTION = "pickle dict: fps, root_pos (m), root_rot x y z w, dof_pos 29 joints MuJoCo order (rad)"
@@ -56,7 +58,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     missing = [k for k in KEYS if k not in data]
     if missing:
         raise SourceError(f"{what}: not a GMR motion: missing key(s) {', '.join(missing)}")
-    result = ImportResult(FORMAT)
+    result = ImportResult(NAME)
     fps, note = options.fps(scalar_fps(data["fps"], what), None, what, path, result.warnings)
     result.notes.append(note)
     result.notes.append("root_rot x y z w; units m, rad")
@@ -76,7 +78,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
         body_from="local_body_pos"))
     motion = motion_from_root_joints(
         name, fps, data["root_pos"], root_quat, joints, options, what=what,
-        info={"source": path.name, "source_format": FORMAT},
+        info={"source": path.name, "source_format": NAME},
     )
     result.motions.append(motion)
     return result
@@ -94,3 +96,29 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
         "dof_pos": g1.isaaclab_to_mujoco(motion.joint_pos).copy(),
     }, path)
     return path
+
+
+class GmrPickle(Format):
+    name = NAME
+    extensions = EXTENSIONS
+    description = DESCRIPTION
+    write_extension = ".pkl"
+
+    def sniff(self, probe: Probe) -> Evidence | None:
+        if not probe.content:
+            return probe.pending(PICKLE, "pickle: its content decides")
+        if matches(probe.pickle()):
+            return Evidence(NAME, "pickle dict with fps, root_pos, root_rot, dof_pos", probe.pickle())
+        return None
+
+    def peek(self, head: bytes) -> bool:
+        return b"dof_pos" in head and b"root_rot" in head
+
+    def read(self, path: Path, options: ReadOptions) -> ImportResult:
+        return read(path, options.importer, options.name, options.content)
+
+    def write(self, motions: Sequence[Motion], path: Path) -> Path:
+        return write(motions[0], path)
+
+
+FORMAT = GmrPickle()

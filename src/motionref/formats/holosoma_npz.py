@@ -24,21 +24,22 @@ from pathlib import Path
 import numpy as np
 
 from motionref import quat
-from motionref.motion import Motion
-from motionref.robot import g1
-from motionref.robot.kinematics import forward_kinematics
-from motionref.sources.common import (
+from motionref.errors import SourceError
+from motionref.formats.base import Evidence, Format, Probe, ReadOptions
+from motionref.formats.common import (
     ImportOptions,
     ImportResult,
-    SourceError,
     joints_to_isaaclab,
     load_npz,
     motion_from_bodies,
     numeric_array,
     scalar_fps,
 )
+from motionref.motion import Motion
+from motionref.robot import g1
+from motionref.robot.kinematics import forward_kinematics
 
-FORMAT = "holosoma-npz"
+NAME = "holosoma-npz"
 EXTENSIONS = (".npz",)
 REQUIRED = ("joint_pos", "joint_names", "body_names", "body_pos_w", "body_quat_w")
 DESCRIPTION = ("holosoma npz: joint_pos = MuJoCo qpos (root xyz, quat w x y z, joints by joint_names), "
@@ -71,7 +72,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     missing = [k for k in REQUIRED if k not in arrays]
     if missing:
         raise SourceError(f"{what}: not a holosoma npz: missing {', '.join(missing)} (keys: {', '.join(sorted(arrays))})")
-    result = ImportResult(FORMAT)
+    result = ImportResult(NAME)
     fps, note = options.fps(scalar_fps(arrays["fps"], what) if "fps" in arrays else None, None, what, path,
                             result.warnings)
     result.notes.append(note)
@@ -122,7 +123,34 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
         {"joint_pos": joints, "joint_vel": None, "body_pos": body_pos[:, take],
          "body_quat": np.asarray(arrays["body_quat_w"])[:, take]},
         list(range(g1.NUM_BODIES)), options, what=what, default_bodies=g1.TRACKING_BODIES,
-        info={"source": path.name, "source_format": FORMAT},
+        info={"source": path.name, "source_format": NAME},
     )
     result.motions.append(motion)
     return result
+
+
+def _qpos_shaped(path: Path) -> bool:
+    """True when the npz's joint_pos is a qpos for its joint_names (holosoma), reading only those two."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            return qpos_wide(archive["joint_pos"], archive["joint_names"])
+    except Exception:  # noqa: BLE001 - unreadable: the importer reports it
+        return False
+
+
+class HolosomaNpz(Format):
+    name = NAME
+    extensions = EXTENSIONS
+    description = DESCRIPTION
+
+    def sniff(self, probe: Probe) -> Evidence | None:
+        if all(k in probe.npz_keys() for k in REQUIRED) and _qpos_shaped(probe.path):
+            return Evidence(NAME, "npz with joint_pos, joint_names, body_names, body_pos_w "
+                                  "(holosoma: joint_pos is the MuJoCo qpos)")
+        return None
+
+    def read(self, path: Path, options: ReadOptions) -> ImportResult:
+        return read(path, options.importer, options.name, options.content)
+
+
+FORMAT = HolosomaNpz()

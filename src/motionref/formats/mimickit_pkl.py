@@ -14,20 +14,21 @@ from pathlib import Path
 from typing import Any
 
 from motionref import quat
-from motionref.io.safe_pickle import load_pickle
-from motionref.robot.layouts import MUJOCO_29
-from motionref.sources.common import (
+from motionref.errors import SourceError
+from motionref.formats.base import PICKLE, Evidence, Format, Probe, ReadOptions
+from motionref.formats.common import (
     ImportOptions,
     ImportResult,
-    SourceError,
     motion_from_root_joints,
     numeric_array,
     resolve_joints,
     scalar_fps,
 )
-from motionref.sources.evidence import LayoutHints
+from motionref.formats.evidence import LayoutHints
+from motionref.io.safe_pickle import load_pickle
+from motionref.robot.layouts import MUJOCO_29
 
-FORMAT = "mimickit-pkl"
+NAME = "mimickit-pkl"
 EXTENSIONS = (".pkl", ".pickle")
 KEYS = ("fps", "frames")
 DESCRIPTION = ("MimicKit pickle {loop_mode, fps, frames}: rows root xyz (m), root rotation exp map (rad), "
@@ -54,7 +55,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     if frames.shape[1] < 7:
         raise SourceError(f"{what}: frames rows have {frames.shape[1]} values; MimicKit G1 rows are 35 "
                           "(root xyz, exp-map rotation, 29 joints)")
-    result = ImportResult(FORMAT)
+    result = ImportResult(NAME)
     fps, note = options.fps(scalar_fps(data["fps"], what), None, what, path, result.warnings)
     result.notes.append(note)
     result.notes.append("root rotation: exponential map (axis x angle, rad); units m, rad")
@@ -62,9 +63,31 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     joints = resolve_joints(frames[:, 6:], f"{what}: frames joints", options, result,
                             LayoutHints(stated=MUJOCO_29, stated_by="MimicKit G1 rows are MuJoCo order",
                                         root_pos=frames[:, 0:3], root_quat=root_quat))
-    info = {"source": path.name, "source_format": FORMAT}
+    info = {"source": path.name, "source_format": NAME}
     if "loop_mode" in data:
         info["loop_mode"] = str(data["loop_mode"])
     motion = motion_from_root_joints(name, fps, frames[:, 0:3], root_quat, joints, options, what=what, info=info)
     result.motions.append(motion)
     return result
+
+
+class MimicKitPickle(Format):
+    name = NAME
+    extensions = EXTENSIONS
+    description = DESCRIPTION
+
+    def sniff(self, probe: Probe) -> Evidence | None:
+        if not probe.content:
+            return probe.pending(PICKLE, "pickle: its content decides")
+        if matches(probe.pickle()):
+            return Evidence(NAME, "pickle dict with fps and frames rows (MimicKit)", probe.pickle())
+        return None
+
+    def peek(self, head: bytes) -> bool:
+        return b"frames" in head and b"loop_mode" in head
+
+    def read(self, path: Path, options: ReadOptions) -> ImportResult:
+        return read(path, options.importer, options.name, options.content)
+
+
+FORMAT = MimicKitPickle()

@@ -12,18 +12,17 @@ z** (MuJoCo's free joint), then the 29 joint angles (rad) in **MuJoCo order** â€
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from motionref import quat
-from motionref.motion import FPS, Motion
-from motionref.robot import g1
-from motionref.robot.layouts import MUJOCO_29
-from motionref.sources.common import (
+from motionref.errors import SourceError
+from motionref.formats.base import Evidence, Format, Probe, ReadOptions
+from motionref.formats.common import (
     ImportOptions,
     ImportResult,
-    SourceError,
     canonical_joint_name,
     format_csv,
     joints_to_isaaclab,
@@ -34,9 +33,16 @@ from motionref.sources.common import (
     resolve_joints,
     scalar_fps,
 )
-from motionref.sources.evidence import LayoutHints
+from motionref.formats.evidence import LayoutHints
+from motionref.io.folder import save_motion
+from motionref.motion import (
+    FPS,
+    Motion,
+)
+from motionref.robot import g1
+from motionref.robot.layouts import MUJOCO_29
 
-FORMAT = "qpos"
+NAME = "qpos"
 EXTENSIONS = (".npz", ".csv")
 WIDTH = 7 + g1.NUM_JOINTS
 DESCRIPTION = "MuJoCo qpos rows: root xyz (m), root quat w x y z, 29 joints MuJoCo order (rad)"
@@ -50,7 +56,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     path = Path(path)
     name = name or path.stem
     what = path.name
-    result = ImportResult(FORMAT)
+    result = ImportResult(NAME)
     names = options.joint_names
     if path.suffix.lower() == ".csv":
         header, qpos = read_csv_numbers(path, header=True, what=what)
@@ -80,7 +86,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
             stated=MUJOCO_29, stated_by="qpos[7:] of the G1 MJCF", root_pos=qpos[:, 0:3],
             root_quat=quat.normalize(qpos[:, 3:7])))
     motion = motion_from_root_joints(name, fps, qpos[:, 0:3], qpos[:, 3:7], joints, options, what=what,
-                                     info={"source": path.name, "source_format": FORMAT})
+                                     info={"source": path.name, "source_format": NAME})
     result.motions.append(motion)
     return result
 
@@ -102,3 +108,35 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
         with open(path, "wb") as fh:
             np.savez(fh, qpos=rows, fps=np.array([float(motion.fps)]))
     return path
+
+
+def record_log(log: Path, out: Path, options: ImportOptions, precision: int = 6, force: bool = False) -> ImportResult:
+    """``motionref record``: a MuJoCo qpos log -> the 50 Hz motion folder ``out`` (named after it),
+    written atomically; the result holds the motion and the notes on how it was read."""
+    result = read(log, options, name=out.name)
+    save_motion(result.motions[0], out, precision, force=force)
+    return result
+
+
+class Qpos(Format):
+    name = NAME
+    extensions = EXTENSIONS
+    description = DESCRIPTION
+    write_extension = ".npz"
+
+    def sniff(self, probe: Probe) -> Evidence | None:
+        if probe.suffix == ".npz":
+            return Evidence(NAME, "npz with a 'qpos' array") if "qpos" in probe.npz_keys() else None
+        cells = probe.first_cells()
+        if probe.first_line().strip() and not probe.first_line_numeric() and len(cells) == WIDTH:
+            return Evidence(NAME, f"CSV with a header of {len(cells)} columns (qpos rows)")
+        return None
+
+    def read(self, path: Path, options: ReadOptions) -> ImportResult:
+        return read(path, options.importer, options.name)
+
+    def write(self, motions: Sequence[Motion], path: Path) -> Path:
+        return write(motions[0], path)
+
+
+FORMAT = Qpos()

@@ -11,14 +11,25 @@ every extra key the pickle carries.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import joblib
 import numpy as np
 
 from motionref.errors import MotionIOError, SourceError
+from motionref.formats.base import (
+    PICKLE,
+    PICKLE_EXTENSIONS,
+    Evidence,
+    FolderSink,
+    Format,
+    Probe,
+    ReadOptions,
+)
+from motionref.formats.common import ImportOptions, ImportResult
 from motionref.io.folder import write_file_atomically, write_files_atomically
 from motionref.io.layout import SPEC_BY_FIELD
 from motionref.io.limits import check_array_shape, check_file_size
@@ -26,8 +37,11 @@ from motionref.io.metadata import format_summary
 from motionref.io.names import UnsafeNameError, check_motion_name
 from motionref.io.safe_pickle import load_pickle
 from motionref.io.table import format_table
-from motionref.motion import Motion
+from motionref.motion import FPS, Motion
 
+NAME = "sonic-pkl"
+DESCRIPTION = ("upstream joblib pickle {name: {joint_pos, joint_vel, body_pos_w, body_quat_w w x y z, ...}}, "
+               "50 fps, IsaacLab order")
 REQUIRED_KEYS = ("joint_pos", "joint_vel", "body_pos_w", "body_quat_w", "body_lin_vel_w", "body_ang_vel_w")
 OPTIONAL_KEYS = ("_body_indexes", "time_step_total")
 
@@ -210,3 +224,117 @@ def convert_sonic_pickle(
             progress(name)
     write_file_atomically(out / "motion_summary.txt", format_summary(summary).encode())
     return result
+
+
+# ---- export ----------------------------------------------------------------------------------
+def sonic_entry(motion: Motion) -> dict[str, Any]:
+    """The upstream pickle entry of ``motion`` (float64 arrays, as the motion holds them)."""
+    arrays = {"joint_pos": motion.joint_pos, "joint_vel": motion.joint_vel, "body_pos_w": motion.body_pos,
+              "body_quat_w": motion.body_quat, "body_lin_vel_w": motion.body_lin_vel,
+              "body_ang_vel_w": motion.body_ang_vel}
+    absent = [k for k, v in arrays.items() if v is None]
+    if absent:
+        raise SourceError(f"motion {motion.name!r}: sonic-pkl needs {', '.join(absent)}")
+    entry: dict[str, Any] = {k: np.array(v, dtype=np.float64) for k, v in arrays.items()}
+    if motion.body_indexes is not None:
+        entry["_body_indexes"] = np.asarray(motion.body_indexes, dtype=np.int64)
+    entry["time_step_total"] = np.int64(motion.frames)
+    return entry
+
+
+def write_sonic_pickle(motions: Sequence[Motion], path: str | os.PathLike[str]) -> Path:
+    """Write motions as one upstream joblib pickle ``{name: entry}`` (see `sonic_entry`)."""
+    path = Path(path)
+    joblib.dump({m.name: sonic_entry(m) for m in motions}, path)
+    return path
+
+
+# ---- the format ------------------------------------------------------------------------------
+def matches(data: Any) -> bool:
+    """True when unpickled ``data`` is a dict of upstream motion entries."""
+    if isinstance(data, dict) and data and all(isinstance(v, dict) for v in data.values()):
+        first = next(iter(data.values()))
+        return all(k in first for k in REQUIRED_KEYS)
+    return False
+
+
+def read_motions(path: Path, options: ImportOptions, data: Any = None) -> ImportResult:
+    """The motions of an upstream pickle, as stored (50 Hz, IsaacLab order; no FK)."""
+    data = read_sonic_pickle(path, allow_unsafe=options.allow_unsafe_pickle) if data is None else data
+    if not isinstance(data, dict):
+        raise SourceError(f"{path.name}: expected a dict of motions, got {type(data).__name__}")
+    result = ImportResult(NAME)
+    result.notes.append(f"fps {FPS:g} (the upstream format); joints IsaacLab order; body quaternions w x y z")
+    for key, entry in data.items():
+        problem = check_motion_entry(str(key), entry)
+        if problem is not None:
+            result.skipped[str(key)] = problem
+            continue
+        motion = motion_from_entry(str(key), entry)
+        motion.info = {"source": f"{path.name} [{key}]", "source_format": NAME}
+        result.motions.append(motion)
+    return result
+
+
+class SonicPickle(Format):
+    """The upstream pickle. Its motion folders are written as the upstream converter writes
+    them (`upstream_files`), byte for byte, not through `Motion`."""
+
+    name = NAME
+    extensions = PICKLE_EXTENSIONS
+    description = DESCRIPTION
+    title = "upstream joblib pickle"
+    many_motions = True
+    bundle = True
+    write_extension = ".pkl"
+
+    def sniff(self, probe: Probe) -> Evidence | None:
+        if not probe.content:
+            return probe.pending(PICKLE, "pickle: its content decides")
+        if matches(probe.pickle()):
+            return Evidence(NAME, "pickle of motions with joint_pos, body_pos_w, ... (upstream layout)",
+                            probe.pickle())
+        return None
+
+    def peek(self, head: bytes) -> bool:
+        return b"joint_pos" in head or b"body_pos_w" in head
+
+    def read(self, path: Path, options: ReadOptions) -> ImportResult:
+        return read_motions(path, options.importer, options.content)
+
+    def write(self, motions: Sequence[Motion], path: Path) -> Path:
+        return write_sonic_pickle(motions, path)
+
+    def write_folders(self, path: Path, options: ReadOptions, sink: FolderSink) -> str:
+        """Every entry as the upstream converter writes it (a bad name or entry: a failure)."""
+        data = options.content
+        if data is None:
+            data = load_pickle(path, allow_unsafe=options.importer.allow_unsafe_pickle)
+        if not isinstance(data, dict):
+            raise SourceError(f"{path.name}: expected a dict of motions, got {type(data).__name__}")
+        taken: set[str] = set()
+        for key, entry in data.items():
+            label = str(key)
+            try:
+                name = check_motion_name(label, rename=options.rename_unsafe, taken=taken)
+            except UnsafeNameError as exc:
+                sink.fail(label, str(exc))
+                continue
+            taken.add(name)
+            problem = check_motion_entry(label, entry) if isinstance(entry, dict) else "not a dict"
+            if problem is not None:
+                sink.fail(label, problem)
+                continue
+            frames, joints = entry["joint_pos"].shape[:2]
+            sink.save(name, upstream_files(label, entry, sink.precision), frames=int(frames), joints=int(joints),
+                      bodies=int(entry["body_pos_w"].shape[1]))
+        return NAME
+
+    def convert_file(self, path: Path, output: Path | None, options: ReadOptions, *, precision: int,
+                     force: bool) -> ConversionResult:
+        return convert_sonic_pickle(path, output, precision=precision, force=force,
+                                    allow_unsafe=options.importer.allow_unsafe_pickle,
+                                    rename_unsafe=options.rename_unsafe)
+
+
+FORMAT = SonicPickle()

@@ -1,0 +1,270 @@
+"""One way to run a per-motion job over a dataset: discovery, ``--force`` / ``--resume``,
+name claims, the executor, ``manifest.csv`` and ``motion_summary.txt``.
+
+Every batch command (convert, fk, export, edit, render, retarget, check, simulate, validate)
+is a per-motion function handed to `run_motions` with one `BatchOptions`; what it returns for
+each motion is one `Outcome` (its value, or the one-line error). Outputs never depend on the
+executor or the number of workers: each motion's files are a function of its input alone, and
+the dataset files are written once at the end, sorted by name.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import os
+import re
+import shutil
+import uuid
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar
+
+from motionref.errors import MotionIOError, UsageError
+from motionref.executor import EXECUTORS, Outcome, run_batch
+from motionref.io.folder import discover_motions, is_motion_folder, write_file_atomically
+from motionref.io.layout import METADATA_FILE, SUMMARY_FILE
+from motionref.io.metadata import format_summary
+from motionref.motion import FPS
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+@dataclass(frozen=True)
+class BatchOptions:
+    """How a batch command runs: ``jobs`` worker processes (1 = in this process), on
+    ``executor`` ``process`` or ``ray`` (``ray_address``: a running cluster), keeping complete
+    outputs (``resume``) or replacing them (``force``); nothing is replaced with neither."""
+
+    jobs: int = 1
+    executor: str = "process"
+    ray_address: str | None = None
+    resume: bool = False
+    force: bool = False
+
+    def __post_init__(self) -> None:
+        if self.executor not in EXECUTORS:
+            raise UsageError(f"unknown --executor {self.executor!r} (known: {', '.join(EXECUTORS)})")
+        if self.jobs < 1:
+            raise UsageError(f"--jobs must be at least 1 (got {self.jobs})")
+        if self.resume and self.force:
+            raise UsageError("--resume keeps complete motions and --force overwrites them: pass one of them")
+        if self.ray_address and self.executor != "ray":
+            raise UsageError("--ray-address needs --executor ray")
+
+    @property
+    def replace(self) -> bool:
+        """Whether a motion's own output may be replaced (``force``, or an incomplete one on ``resume``)."""
+        return self.force or self.resume
+
+
+def run_motions(
+    job: Callable[[T], R],
+    items: Sequence[T],
+    names: Sequence[str],
+    batch: BatchOptions = BatchOptions(),
+    progress: Callable[[str], None] | None = None,
+    start_method: str | None = None,
+) -> list[Outcome[R]]:
+    """``job(item)`` for every item on the batch's executor; one outcome per item, in order."""
+    return run_batch(job, items, names=names, jobs=batch.jobs, executor=batch.executor,
+                     ray_address=batch.ray_address, progress=progress, start_method=start_method)
+
+
+# ---- inputs and outputs ----------------------------------------------------------------------------
+def motion_folders(path: str | os.PathLike[str], *, require: bool = True) -> list[Path]:
+    """``path`` itself when it is a motion folder, else the motions of the dataset ``path``.
+
+    `MotionIOError` for a path that is not a folder, and (``require``) for one without motions.
+    """
+    path = Path(path)
+    folders = [path] if is_motion_folder(path) else discover_motions(path)
+    if require and not folders:
+        raise MotionIOError(f"{path}: no motion folders found (a dataset holds one motion folder per subfolder)")
+    return folders
+
+
+def refuse_existing(targets: Iterable[Path], batch: BatchOptions, *, resumable: bool = True,
+                    what: str = "") -> None:
+    """`MotionIOError` when outputs exist and the batch may not replace them (``--force``, or
+    ``--resume`` when the job can resume)."""
+    if batch.force or (batch.resume and resumable):
+        return
+    clash = [t for t in targets if t.exists()]
+    if not clash:
+        return
+    hint = "use --force to overwrite" + (" or --resume to keep finished files" if resumable else "")
+    if what:
+        listed = ", ".join(c.name for c in clash[:3])
+        raise MotionIOError(f"{what}: {len(clash)} motion folder(s) already exist ({listed}); {hint}")
+    more = f" (and {len(clash) - 1} more)" if len(clash) > 1 else ""
+    raise MotionIOError(f"{clash[0]}{more} already exists; {hint}")
+
+
+def is_complete(folder: Path) -> bool:
+    """True when ``folder`` is a finished motion folder (folders are renamed into place whole)."""
+    return (folder / METADATA_FILE).is_file() and (folder / "joint_pos.csv").is_file()
+
+
+def remove_stale_temporaries(output: Path) -> list[Path]:
+    """Delete the temporary folders an interrupted run left in ``output`` (hidden ``.x.tmp-*`` /
+    ``.x.old-*`` of the atomic writer); returns them."""
+    removed: list[Path] = []
+    if not output.is_dir():
+        return removed
+    for entry in output.iterdir():
+        if entry.is_dir() and entry.name.startswith(".") and (".tmp-" in entry.name or ".old-" in entry.name):
+            shutil.rmtree(entry, ignore_errors=True)
+            removed.append(entry)
+    return removed
+
+
+def replace_into(path: Path, write: Callable[[Path], Any]) -> None:
+    """Write the file ``path`` atomically: ``write(temporary)`` in the same folder, then one rename."""
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+# ---- what a job did to one motion --------------------------------------------------------------------
+@dataclass(frozen=True)
+class MotionResult:
+    """What a per-motion job wrote: the motion's name, shape, and ``written`` or ``existing``
+    (kept by ``--resume``)."""
+
+    name: str
+    frames: int = 0
+    joints: int = 0
+    bodies: int = 0
+    status: str = "written"
+
+    @property
+    def summary_entry(self) -> tuple[str, int, int, int]:
+        return self.name, self.frames, self.joints, self.bodies
+
+
+def write_summary(output: Path, results: Iterable[MotionResult | None]) -> None:
+    """``motion_summary.txt`` of the motions written or kept (none: no file)."""
+    entries = [r.summary_entry for r in results if r is not None]
+    if entries:
+        write_file_atomically(output / SUMMARY_FILE, format_summary(entries).encode())
+
+
+# ---- the manifest ----------------------------------------------------------------------------------
+MANIFEST_FILE = "manifest.csv"
+MANIFEST_HEADER = ("name", "source", "frames", "duration", "status", "note", "key")
+"""``manifest.csv`` columns: motion name, input file (relative to the input root), frames and
+duration (s) at 50 Hz, status (``converted``, ``existing`` = already complete, kept by
+``--resume``, ``failed``), why for a failure, and the motion's original key in a many-motion file
+(a pickle key such as ``/home/.../walk``; empty when the motion is named after its file). The
+``key`` column is last so that readers of the older six columns keep working."""
+
+
+@dataclass
+class Row:
+    """One motion's line of the manifest (plus what ``motion_summary.txt`` needs)."""
+
+    name: str
+    source: str
+    frames: int | None
+    status: str
+    note: str = ""
+    joints: int = 0
+    bodies: int = 0
+    key: str = ""
+    """The motion's key in its many-motion input file (the manifest's ``key`` column)."""
+
+    @property
+    def duration(self) -> float | None:
+        """Length in seconds at 50 Hz."""
+        return None if self.frames is None else self.frames / FPS
+
+
+_SHAPE = re.compile(r"^\s+(\w+): \(([\d, ]+)\)", re.MULTILINE)
+
+
+def existing_row(folder: Path, source: str) -> Row:
+    """The manifest row of a complete motion folder (frames, joints, bodies from metadata.txt)."""
+    text = (folder / METADATA_FILE).read_text(encoding="utf-8", errors="replace")
+    shapes = {m.group(1): [int(v) for v in m.group(2).replace(" ", "").split(",") if v]
+              for m in _SHAPE.finditer(text)}
+    joints = shapes.get("joint_pos", [0, 0])
+    bodies = shapes.get("body_pos", shapes.get("body_pos_w", [0, 0]))
+    frames = joints[0] if joints else None
+    match = re.search(r"Total timesteps: (\d+)", text)
+    if match:
+        frames = int(match.group(1))
+    return Row(folder.name, source, frames, "existing", "", joints[1] if len(joints) > 1 else 0,
+               bodies[1] if len(bodies) > 1 else 0)
+
+
+def existing_result(folder: Path) -> MotionResult:
+    """The `MotionResult` of a complete motion folder kept by ``--resume``."""
+    row = existing_row(folder, folder.name)
+    return MotionResult(row.name, int(row.frames or 0), row.joints, row.bodies, "existing")
+
+
+def format_manifest(rows: list[Row]) -> bytes:
+    """``manifest.csv`` bytes (see `MANIFEST_HEADER`)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(MANIFEST_HEADER)
+    for r in rows:
+        writer.writerow([r.name, r.source, "" if r.frames is None else r.frames,
+                         "" if r.duration is None else f"{r.duration:.2f}", r.status,
+                         r.note.splitlines()[0] if r.note else "", r.key])
+    return buffer.getvalue().encode()
+
+
+def finish_dataset(output: Path, rows: list[Row]) -> None:
+    """Write ``manifest.csv`` and ``motion_summary.txt`` (the complete motions) into ``output``."""
+    write_file_atomically(output / MANIFEST_FILE, format_manifest(rows))
+    complete = [r for r in rows if r.status in ("converted", "existing")]
+    entries = [(r.name, int(r.frames or 0), r.joints, r.bodies) for r in complete]
+    write_file_atomically(output / SUMMARY_FILE, format_summary(entries).encode())
+
+
+# ---- claims ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Claims:
+    """Motion names written in one run, claimed atomically across worker processes: when two
+    inputs end up with one name, the second is refused (never overwritten). With several
+    workers which one comes second depends on timing; serially it is the later input."""
+
+    output: Path
+    run_id: str = ""
+
+    @classmethod
+    def new(cls, output: Path) -> Claims:
+        return cls(output, uuid.uuid4().hex[:12])
+
+    @property
+    def folder(self) -> Path:
+        return self.output / f".claims.tmp-{self.run_id}"
+
+    def claim(self, name: str, owner: str) -> str | None:
+        """None when ``name`` is now ``owner``'s; else the first owner."""
+        if not self.run_id:
+            return None
+        marker = self.folder / hashlib.sha1(name.encode("utf-8", "surrogateescape")).hexdigest()
+        try:
+            fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                return marker.read_text(encoding="utf-8", errors="replace")
+            except OSError:
+                return "another input"
+        with os.fdopen(fd, "w", encoding="utf-8", errors="surrogateescape") as fh:
+            fh.write(owner)
+        return None
+
+
+__all__ = ["MANIFEST_FILE", "MANIFEST_HEADER", "BatchOptions", "Claims", "MotionResult", "Outcome", "Row",
+           "existing_result", "existing_row", "finish_dataset", "format_manifest", "is_complete", "motion_folders",
+           "refuse_existing", "remove_stale_temporaries", "replace_into", "run_motions", "write_summary"]

@@ -66,7 +66,7 @@ def test_json_keeps_names_as_they_are(tricky):
 
 def test_convert_pickle_keys_with_brackets_print_verbatim(tmp_path):
     from motionref.io import load_motion
-    from motionref.sources.export import write_sonic_pickle
+    from motionref.formats.sonic_pkl import write_sonic_pickle
 
     motion = load_motion(DEMO_DIR / "demo_stand")
     source = tmp_path / "in.pkl"

@@ -26,7 +26,7 @@ from motionref.robot.kinematics import motion_from_root_and_joints
 from motionref import formats as registry
 from motionref.formats import beyondmimic_npz, gmr_pkl, lafan_csv, phc_pkl, qpos
 from motionref.formats.common import ImportOptions, SourceError
-from motionref.sources.export import write_sonic_pickle
+from motionref.formats.sonic_pkl import write_sonic_pickle
 
 runner = CliRunner()
 TOL = 1e-6

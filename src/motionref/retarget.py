@@ -219,7 +219,7 @@ def retarget_one(
     resume: bool,
 ) -> ClipRow:
     """Retarget one file of a dataset into ``output/<name>`` (a picklable top-level function)."""
-    from motionref.sources.batch import existing_row, is_complete
+    from motionref.datasets import existing_row, is_complete
 
     path, source, name = item
     target = output / name
@@ -258,12 +258,8 @@ def retarget_dataset(
     refused. ``manifest.csv`` and ``motion_summary.txt`` are written at the end. One outcome per
     file, in path order; ``progress(name)`` after each.
     """
-    from motionref.sources.batch import (
-        Row,
-        finish_dataset,
-        motion_name_for,
-        remove_stale_temporaries,
-    )
+    from motionref.convert import motion_name_for
+    from motionref.datasets import Row, finish_dataset, remove_stale_temporaries
 
     input_dir, output = Path(input_dir), Path(output)
     if not input_dir.is_dir():

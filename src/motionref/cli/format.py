@@ -233,7 +233,7 @@ def layouts(
 def export(
     source: Annotated[Path, typer.Argument(help="A dataset folder or one motion folder.")],
     output: Annotated[Path, typer.Argument(help="Output folder (one file per motion), or file for sonic-pkl / phc-pkl.")],
-    to: Annotated[str, typer.Option("--to", help=TO_HELP)] = "beyondmimic-npz",
+    to: Annotated[str, typer.Option("--to", help=TO_HELP)] = formats.DEFAULT_EXPORT,
     force: Force = False,
     resume: Resume = False,
     jobs: Jobs = 1,

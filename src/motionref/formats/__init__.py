@@ -60,6 +60,9 @@ FORMATS: list[Format] = [
 ]
 """Every format, in detection order."""
 
+DEFAULT_EXPORT = beyondmimic_npz.NAME
+"""``export --to`` when none is given."""
+
 PENDING_KINDS: tuple[PendingKind, ...] = (PICKLE, lafan_csv.HEADERLESS)
 """Containers whose format their content decides (a folder plan counts them as such)."""
 

@@ -13,7 +13,6 @@ import pytest
 from motionref import quat
 from motionref.motion import Motion
 from motionref.robot import g1
-from motionref.robot.build_model import ASSET_PATH, build_xml
 from motionref.robot.kinematics import (
     KinematicsError,
     angular_velocity,
@@ -40,6 +39,23 @@ REV_1_0_XML = SHARED / "reference" / "g1_rev_1_0_meshes" / "g1_29dof_rev_1_0.xml
 FK_FIXTURE = SHARED / "fixtures" / "fk"
 
 needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="../shared is not available")
+
+
+def _load_build_model():
+    """The development tool ``tools/build_model.py`` (not part of the installed package)."""
+    import importlib.util
+    import sys
+
+    path = Path(__file__).resolve().parents[1] / "tools" / "build_model.py"
+    spec = importlib.util.spec_from_file_location("build_model", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+_BUILD = _load_build_model()
+ASSET_PATH, build_xml = _BUILD.ASSET_PATH, _BUILD.build_xml
 
 
 # ---- helpers -----------------------------------------------------------------------------------

@@ -5,5 +5,5 @@
 - `motionref.robot.model`: `load_model` (bundled MJCF or a user file), `KinematicTree`.
 - `motionref.robot.kinematics`: forward kinematics, the stack's velocities, resampling,
   `recompute_bodies`, `motion_from_root_and_joints`.
-- `motionref.robot.build_model`: development tool that writes ``assets/g1_29dof.xml``.
+- ``assets/g1_29dof.xml`` is written by the development tool ``tools/build_model.py`` (not installed).
 """

@@ -35,7 +35,7 @@ try:
     import viser
 except ImportError as _error:  # pragma: no cover - exercised only without the [web] extra
     raise ImportError(
-        "the browser viewer needs viser: pip install 'motionref[web]' (or pip install viser)"
+        "the browser viewer needs viser: pip install viser"
     ) from _error
 
 from motionref.motion import FPS

@@ -262,12 +262,12 @@ def test_ctrl_c_prints_one_line_and_exits_130(monkeypatch, capsys):
 
     from motionref.cli import main
 
-    validate_package = importlib.import_module("motionref.validate")
+    format_commands = importlib.import_module("motionref.cli.format")
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(validate_package, "validate", interrupted)
+    monkeypatch.setattr(format_commands, "run_validate", interrupted)
     with pytest.raises(SystemExit) as stop:
         main(["validate", str(DEMO_DIR)])
     assert stop.value.code == 130

@@ -81,6 +81,10 @@ def motion_folders(path: str | os.PathLike[str], *, require: bool = True) -> lis
     `MotionIOError` for a path that is not a folder, and (``require``) for one without motions.
     """
     path = Path(path)
+    if not path.exists():
+        raise MotionIOError(f"{path}: no such directory")
+    if not path.is_dir():
+        raise MotionIOError(f"{path}: not a directory")
     folders = [path] if is_motion_folder(path) else discover_motions(path)
     if require and not folders:
         raise MotionIOError(f"{path}: no motion folders found (a dataset holds one motion folder per subfolder)")

@@ -10,24 +10,25 @@ from rich.table import Table
 
 from motionref import formats
 from motionref.cli.console import (
-    fail,
     finish,
     name_width,
     out,
     print_json,
     progress_bar,
     report_outcomes,
-    require_dir,
     run_user,
     text,
 )
 from motionref.cli.convert import run_convert
 from motionref.cli.options import Executor, Force, Jobs, Json, Precision, RayAddress, Resume
 from motionref.convert import ConvertOptions
-from motionref.datasets import BatchOptions
+from motionref.datasets import BatchOptions, motion_folders
 from motionref.formats import ImportOptions
 from motionref.jobs import export_dataset
 from motionref.motion import FPS
+from motionref.robot.layouts import LAYOUTS
+from motionref.validate import validate as run_validate
+from motionref.validate.info import dataset_info
 
 PANEL = "Format"
 FROM_HELP = f"Input format: auto, {', '.join(formats.names())}."
@@ -49,8 +50,6 @@ def validate(
     load nothing, and every motion says so. Exit 0 when every motion is compatible and error-free,
     1 otherwise, 2 for a bad path or a folder without motions.
     """
-    from motionref.validate import validate as run_validate
-
     folders = motion_folders_or_fail(path)
     with progress_bar(len(folders), "validate") as advance:
         reports = run_user(lambda: run_validate(path, jobs=jobs, executor=executor, ray_address=ray_address,
@@ -64,13 +63,7 @@ def validate(
 
 def motion_folders_or_fail(path: Path) -> list[Path]:
     """The motion folders of ``path`` (itself when it is one); exit 2 when there are none."""
-    from motionref.io.folder import discover_motions, is_motion_folder
-
-    require_dir(path)
-    folders = [path] if is_motion_folder(path) else run_user(lambda: discover_motions(path))
-    if not folders:
-        fail(f"{path}: no motion folders found (a dataset holds one motion folder per subfolder)")
-    return folders
+    return run_user(lambda: motion_folders(path))
 
 
 def _print_validate_table(path: Path, reports: list[Any]) -> None:
@@ -121,30 +114,7 @@ def info(
     as_json: Json = False,
 ) -> None:
     """Per motion: frames, duration at 50 Hz, joints, bodies, files."""
-    from motionref.io.folder import scan_folder
-    from motionref.validate.compat import reader_verdict
-
-    folders = motion_folders_or_fail(path)
-    from motionref.validate.compat import dataset_verdicts
-
-    own = {f.name: reader_verdict(run_user(lambda f=f: scan_folder(f))) for f in folders}
-    # a motion that aborts the C++ program makes the whole dataset load nothing
-    verdicts = own if len(folders) == 1 and folders[0] == path else dataset_verdicts(own)
-    rows = []
-    for folder in folders:
-        v = verdicts[folder.name]
-        files = sorted(p.name for p in folder.iterdir() if p.is_file())
-        rows.append({
-            "name": folder.name,
-            "compatible": v.compatible,
-            "frames": v.frames if v.compatible else None,
-            "duration_s": (v.frames / FPS) if v.compatible and v.frames and v.frames > 0 else None,
-            "joints": v.joints,
-            "bodies": v.bodies,
-            "body_quaternions": v.body_quaternions,
-            "body_part_indexes": v.body_part_indexes if v.compatible else [],
-            "files": files,
-        })
+    rows = [r.to_json() for r in run_user(lambda: dataset_info(path))]
     if as_json:
         print_json({"motions": rows})
         return
@@ -213,8 +183,6 @@ def layouts(
     Files that do not state their layout are read by the one their format documents, or the one
     the data supports (joint axes, limits, self-collision), and refused when the evidence is close.
     """
-    from motionref.robot.layouts import LAYOUTS
-
     rows = [{"name": lay.name, "columns": lay.width, "summary": lay.summary, "source": lay.source,
              "joints": [c if c is not None else None for c in lay.columns],
              "column_names": list(lay.column_names), "missing": list(lay.missing)}

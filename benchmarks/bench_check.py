@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import motionref
-from motionref.sources.generate import generate
+from motionref.generate import generate
 from motionref.validate.physical import check_motion, check_path
 from motionref.validate.self_collision import SelfCollisionChecker
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from motionref.sources.generate import generate  # noqa: E402
+from motionref.generate import generate  # noqa: E402
 from motionref.viz.render import MotionRenderer, render_motions  # noqa: E402
 
 

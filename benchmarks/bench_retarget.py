@@ -33,7 +33,7 @@ DEFAULT_BVH = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "rea
 def repeated_clip(source: Path, repeats: int, target: Path) -> int:
     """Write ``source`` repeated ``repeats`` times to ``target`` (the horizontal root position of
     every repetition continues from the previous one); returns the frame count."""
-    from motionref.sources.bvh import POSITION_CHANNELS, read_bvh, up_axis, world_poses, write_bvh
+    from motionref.retarget.bvh import POSITION_CHANNELS, read_bvh, up_axis, world_poses, write_bvh
 
     clip = read_bvh(source)
     positions, _ = world_poses(clip)

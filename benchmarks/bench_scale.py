@@ -27,7 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import motionref
-from motionref.sources.generate import generate
+from motionref.generate import generate
 
 KINDS = ("squat", "wave", "step-in-place")
 EXECUTORS = (("jobs 1", {"jobs": 1}), ("jobs 2", {"jobs": 2}), ("ray", {"executor": "ray", "jobs": 2}))

@@ -43,7 +43,7 @@ def wave(seconds: float, name: str = "wave", phase: float = 0.0) -> Motion:
 def dataset_motions(count: int) -> list[Motion]:
     """``count`` procedural motions (the generator when available, else waves)."""
     try:
-        from motionref.sources.generate import generate
+        from motionref.generate import generate
     except ImportError:  # pragma: no cover - before the generator exists
         return [wave(3.0 + (k % 6), f"wave_{k:03d}", 0.1 * k) for k in range(count)]
     kinds = ("stand", "squat", "wave", "step-in-place")

@@ -10,7 +10,7 @@ import shutil
 from pathlib import Path
 
 import motionref
-from motionref.sources.generate import generate
+from motionref.generate import generate
 
 TARGET = Path(__file__).resolve().parents[1] / "src" / "motionref" / "data" / "demo"
 KINDS = {"stand": 2.0, "squat": 4.0, "wave": 4.0, "step-in-place": 4.0}

@@ -3,7 +3,7 @@ frame rates, Euler orders and channel layouts, and broken files.
 
 Independent of the retargeter: rotations go through SciPy (``Rotation.from_euler`` with the
 upper-case, intrinsic axis order a BVH ``CHANNELS`` line lists), not through
-`motionref.sources.bvh`'s own matrices. Every function takes and returns a `BvhClip`.
+`motionref.retarget.bvh`'s own matrices. Every function takes and returns a `BvhClip`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from motionref.sources.bvh import POSITION_CHANNELS, ROTATION_CHANNELS, BvhClip, BvhJoint
+from motionref.retarget.bvh import POSITION_CHANNELS, ROTATION_CHANNELS, BvhClip, BvhJoint
 
 # ---- joint names of the families, from a LAFAN1 or Bandai clip ---------------------------------
 LAFAN_TO_BANDAI_ROLES = {

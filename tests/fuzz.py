@@ -214,10 +214,10 @@ def default_targets() -> list[Target]:
 
 def _importer_targets() -> list[Target]:
     """One target per importer, seeded with files its own exporter writes for a small motion."""
+    from motionref.generate import generate
     from motionref.robot.kinematics import KinematicsError
     from motionref.sources import beyondmimic_npz, bones_csv, gmr_pkl, lafan_csv, phc_pkl, qpos
     from motionref.sources.common import ImportOptions, SourceError
-    from motionref.sources.generate import generate
     from motionref.sources.registry import read_file
 
     motion = generate("wave", seconds=3.0, seed=0, name="seed")

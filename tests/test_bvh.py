@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from motionref.sources.bvh import (
+from motionref.retarget.bvh import (
     BvhError,
     format_bvh,
     length_unit,
@@ -24,7 +24,7 @@ from motionref.sources.bvh import (
     up_axis,
     world_poses,
 )
-from motionref.sources.skeletons import (
+from motionref.retarget.skeletons import (
     ROLES,
     SkeletonError,
     read_mapping_file,
@@ -237,7 +237,7 @@ def test_families_of_renamed_clips():
 
 
 def test_feet_without_toe_joints_use_what_follows_the_ankle():
-    from motionref.sources.human import human_from_bvh
+    from motionref.retarget.human import human_from_bvh
 
     lafan = read_bvh(shared_path("fixtures", "real", "bvh", "lafan1_dance1_subject2_10frames.bvh"))
     renamed = bvh_synth.rename(lafan, {"LeftToe": "LeftToeTip", "RightToe": "RightToeTip"})
@@ -250,8 +250,8 @@ def test_feet_without_toe_joints_use_what_follows_the_ankle():
     # an End Site on the ankle stands in the same way
     text = CHAIN.replace("JOINT Leg", "JOINT LeftFoot")
     clip = parse_bvh(text)
-    from motionref.sources.human import role_positions
-    from motionref.sources.skeletons import SkeletonMap
+    from motionref.retarget.human import role_positions
+    from motionref.retarget.skeletons import SkeletonMap
 
     pos, rot = world_poses(clip)
     toe = role_positions(clip, SkeletonMap("test", {"left_ankle": "LeftFoot"}), "left_toe", pos, rot)
@@ -306,7 +306,7 @@ def test_mapping_files_yaml_and_json(tmp_path):
 
 
 def test_leg_length_decides_the_unit_of_renamed_and_rescaled_clips():
-    from motionref.sources.human import human_from_bvh
+    from motionref.retarget.human import human_from_bvh
 
     bandai = read_bvh(shared_path("fixtures", "real", "bvh", "bandai_dataset-1_walk_normal_001.bvh"))
     for factor, unit in ((1 / 2.54, "inch"), (0.01, "m"), (10.0, "mm")):

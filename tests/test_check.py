@@ -1,6 +1,6 @@
 """Acceptance tests of ``motionref check``: one realistic fault per motion, found with its frames.
 
-Every faulty motion starts from a clean generated motion (`motionref.sources.generate`) and gets
+Every faulty motion starts from a clean generated motion (`motionref.generate`) and gets
 one mistake the way it happens in practice (a converter writing MuJoCo-ordered joints, data made
 at 30 Hz with its own velocities and labelled 50 Hz, a root height offset, ...). Each must get its
 code with a frame range covering the faulty frames; the clean motions get no finding at all.
@@ -17,10 +17,10 @@ from typer.testing import CliRunner
 
 import motionref
 from motionref.cli import app
+from motionref.generate import generate
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints, resample
-from motionref.sources.generate import generate
 from motionref.validate.physical import CheckLimits, check_motion, check_path
 
 runner = CliRunner()

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from motionref import quat
+from motionref.generate import generate
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints, recompute_bodies
-from motionref.sources.generate import generate
 from motionref.validate.check_findings import frame_segments, grow_segments
 from motionref.validate.physical import check_motion
 from motionref.validate.self_collision import SelfCollisionChecker

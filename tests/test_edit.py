@@ -15,9 +15,9 @@ import motionref
 from motionref import edit, quat
 from motionref.cli import app
 from motionref.edit import EditError
+from motionref.generate import generate
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
-from motionref.sources.generate import generate
 from tests.g1_mujoco import mujoco_poses, same_rotation_error
 
 runner = CliRunner()

@@ -1,4 +1,4 @@
-"""Procedural motions (`motionref.sources.generate`) and ``motionref generate``.
+"""Procedural motions (`motionref.generate`) and ``motionref generate``.
 
 Body poses and foot heights are checked against MuJoCo's own kinematics (`tests.g1_mujoco`), not
 against motionref's FK.
@@ -12,14 +12,14 @@ from typer.testing import CliRunner
 
 import motionref
 from motionref.cli import app
-from motionref.robot import g1
-from motionref.sources.generate import (
+from motionref.generate import (
     GENERATOR_KINDS,
     SWEEP_LIMIT_MARGIN,
     GenerateError,
     contact_schedule,
     generate,
 )
+from motionref.robot import g1
 from tests.g1_mujoco import mujoco_poses, same_rotation_error
 
 runner = CliRunner()

@@ -13,10 +13,10 @@ from typer.testing import CliRunner  # noqa: E402
 
 import motionref  # noqa: E402
 from motionref.cli import app  # noqa: E402
+from motionref.generate import generate  # noqa: E402
 from motionref.robot import g1  # noqa: E402
 from motionref.robot.kinematics import forward_kinematics  # noqa: E402
 from motionref.robot.model import load_model  # noqa: E402
-from motionref.sources.generate import generate  # noqa: E402
 from motionref.viz.scene import PoseWriter  # noqa: E402
 from tests.conftest import shared_path  # noqa: E402
 

@@ -13,8 +13,8 @@ from typer.testing import CliRunner
 
 import motionref
 from motionref.cli import app
+from motionref.generate import generate
 from motionref.robot import g1
-from motionref.sources.generate import generate
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 runner = CliRunner()

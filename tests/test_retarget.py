@@ -25,9 +25,9 @@ from typer.testing import CliRunner
 
 from motionref.cli import app
 from motionref.io.folder import load_motion
+from motionref.retarget.bvh import read_bvh, write_bvh
 from motionref.robot import g1
 from motionref.robot.model import load_model
-from motionref.sources.bvh import read_bvh, write_bvh
 from tests import bvh_synth
 from tests.conftest import shared_path
 from tests.g1_mujoco import mujoco_poses
@@ -412,7 +412,7 @@ def test_progress_json_and_a_user_model(tmp_path):
     import json
 
     from motionref.retarget import retarget_clip
-    from motionref.sources.retarget import IKSettings
+    from motionref.retarget.ik import IKSettings
 
     path = _lafan_copy(tmp_path)
     calls = []

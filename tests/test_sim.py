@@ -163,7 +163,7 @@ def test_gentle_wave_tracks_with_the_reference_harness():
 
 
 def test_generated_wave_tracks_with_the_reference_harness():
-    generate = pytest.importorskip("motionref.sources.generate").generate
+    generate = pytest.importorskip("motionref.generate").generate
     report, _ = run_one(generate("wave"), SimOptions(harness="reference"))
     assert report.tracking_rmse_rad < 0.05
     assert report.findings == []

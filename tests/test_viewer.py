@@ -11,7 +11,7 @@ import time
 import pytest
 
 import motionref
-from motionref.sources.generate import generate
+from motionref.generate import generate
 from motionref.viz.viewer import (
     KEY_COMMA,
     KEY_EQUAL,

@@ -27,11 +27,11 @@ import numpy as np
 
 from motionref import quat
 from motionref.errors import UsageError
+from motionref.generate import minimum_jerk
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.contact import lowest_foot_height
 from motionref.robot.kinematics import recompute_bodies, resample
-from motionref.sources.generate import minimum_jerk
 
 EDIT_OPS: tuple[str, ...] = ("trim", "concat", "mirror", "ground", "recenter", "speed", "pad")
 """The edit operations (names used in ``info["edits"]`` and by ``motionref edit``)."""

@@ -56,10 +56,10 @@ def generate_command(
 ) -> None:
     """Write a procedural G1 motion (50 Hz, FK bodies, feet on the floor) as one motion folder."""
     from motionref.cli.console import err, fail, run_user, text
+    from motionref.generate import GENERATOR_KINDS, generate
     from motionref.io.folder import discover_motions, save_dataset, save_motion
     from motionref.io.names import check_motion_name
     from motionref.robot.g1 import parse_body_set
-    from motionref.sources.generate import GENERATOR_KINDS, generate
 
     if kind not in GENERATOR_KINDS:
         fail(f"unknown motion kind {kind!r}; known: {', '.join(GENERATOR_KINDS)}")

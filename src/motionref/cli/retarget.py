@@ -95,7 +95,7 @@ def retarget(
 def _retarget_file(input_path: Path, out: Path, skeleton: str, height: float | None, bodies: list[int] | None,
                    model: Path | None, precision: int, force: bool, json_out: bool) -> None:
     from motionref.retarget import read_human, retarget_performer, save_clip
-    from motionref.sources.human import resampled_frames
+    from motionref.retarget.human import resampled_frames
 
     if out.exists() and not force:
         fail(f"{out}: already exists (use --force to overwrite)")

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from motionref.sources.sonic_pkl import SourceError
+from motionref.errors import SourceError
 
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
@@ -410,15 +410,6 @@ def world_poses(clip: BvhClip) -> tuple[np.ndarray, np.ndarray]:
             positions[:, index] = positions[:, joint.parent] + np.einsum("tij,tj->ti", parent_rotation, offset)
             rotations[:, index] = parent_rotation @ rotation
     return positions, rotations
-
-
-def end_site_positions(clip: BvhClip, positions: np.ndarray, rotations: np.ndarray) -> dict[str, np.ndarray]:
-    """(T, 3) world position of each joint's End Site, by joint name (file units)."""
-    out = {}
-    for index, joint in enumerate(clip.joints):
-        if joint.end_site is not None:
-            out[joint.name] = positions[:, index] + np.einsum("tij,j->ti", rotations[:, index], joint.end_site)
-    return out
 
 
 # ---- units and up axis -------------------------------------------------------------------------

@@ -4,7 +4,7 @@ All figures compare the 50 Hz G1 motion with the 50 Hz human key points (world f
 metres); they are written to ``info.txt`` and returned by `motionref.retarget`:
 
 - ``limb_angle_error``: mean |G1 - human| over frames of the 8 limb angles of
-  `motionref.sources.human.LIMB_ANGLE_NAMES` (deg); they do not depend on scale or heading.
+  `motionref.retarget.human.LIMB_ANGLE_NAMES` (deg); they do not depend on scale or heading.
 - ``stance_foot_speed``: mean horizontal speed (cm/s) of a G1 foot (the ankle roll link, the
   foot body) while it stands: lowest contact point within 2 cm of the floor for at least 5
   frames, the first and last frame of each stance left out.
@@ -29,18 +29,18 @@ import numpy as np
 
 from motionref import quat
 from motionref.motion import Motion
-from motionref.robot import g1
-from motionref.robot.contact import foot_contact_centres
-from motionref.robot.kinematics import forward_kinematics
-from motionref.robot.model import KinematicTree, default_tree
-from motionref.sources.human import (
+from motionref.retarget.human import (
     LIMB_ANGLE_NAMES,
     HumanMotion,
     human_limb_angles,
     leg_length,
     limb_angles,
 )
-from motionref.sources.skeletons import SIDES
+from motionref.retarget.skeletons import SIDES
+from motionref.robot import g1
+from motionref.robot.contact import foot_contact_centres
+from motionref.robot.kinematics import forward_kinematics
+from motionref.robot.model import KinematicTree, default_tree
 
 STANCE_FLOOR_DISTANCE = 0.02
 """m: a foot whose lowest point is this close to the floor counts as standing."""

@@ -3,12 +3,12 @@
     from motionref.retarget import retarget_bvh
     motion = retarget_bvh("walk.bvh")              # a 50 Hz G1 Motion, quality in motion.info
 
-Everything is decided from the file: the skeleton's naming family (`motionref.sources.skeletons`),
+Everything is decided from the file: the skeleton's naming family (`motionref.retarget.skeletons`),
 its length unit (from the legs' size), up axis (head above the feet), frame rate (``Frame Time``),
 and the scale (the G1's leg length over the performer's). `retarget_to_folder` writes one
 validated motion folder, `retarget_dataset` a folder of BVH files into a dataset (parallel,
-resumable). The IK and foot handling are described in `motionref.sources.retarget`, the quality
-figures in `motionref.sources.retarget_quality`.
+resumable). The IK and foot handling are described in `motionref.retarget.ik`, the quality
+figures in `motionref.retarget.quality`.
 """
 
 from __future__ import annotations
@@ -20,15 +20,15 @@ from functools import lru_cache, partial
 from pathlib import Path
 from typing import NamedTuple
 
+from motionref.errors import SourceError
 from motionref.executor import Outcome, run_batch
 from motionref.io.folder import MotionIOError
 from motionref.motion import Motion
-from motionref.sources.bvh import read_bvh
-from motionref.sources.human import HumanMotion, human_from_bvh
-from motionref.sources.retarget import ProgressFn, ik_model, retarget_human
-from motionref.sources.retarget_quality import RetargetQuality, measure
-from motionref.sources.skeletons import resolve_skeleton
-from motionref.sources.sonic_pkl import SourceError
+from motionref.retarget.bvh import read_bvh
+from motionref.retarget.human import HumanMotion, human_from_bvh
+from motionref.retarget.ik import ProgressFn, ik_model, retarget_human
+from motionref.retarget.quality import RetargetQuality, measure
+from motionref.retarget.skeletons import resolve_skeleton
 
 BVH_EXTENSIONS = (".bvh",)
 

@@ -23,7 +23,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from motionref.sources.sonic_pkl import SourceError
+from motionref.errors import SourceError
 
 SIDES = ("left", "right")
 
@@ -40,7 +40,7 @@ ROLE_INDEX: dict[str, int] = {role: i for i, role in enumerate(ROLES)}
 
 OPTIONAL_ROLES: tuple[str, ...] = ("left_toe", "right_toe")
 """Roles a skeleton may lack: a foot without a toe joint uses its ankle's End Site (or first
-child joint) as the toe (`motionref.sources.human.human_from_bvh`)."""
+child joint) as the toe (`motionref.retarget.human.human_from_bvh`)."""
 
 ROLE_HELP: dict[str, str] = {
     "pelvis": "the root / hips joint",

@@ -1,6 +1,6 @@
 """A human performer as key point trajectories: from a BVH file, resampled, measured.
 
-`HumanMotion` holds the world positions of the 17 key roles of `motionref.sources.skeletons`
+`HumanMotion` holds the world positions of the 17 key roles of `motionref.retarget.skeletons`
 (world frame Z up, metres). `human_from_bvh` builds it from a parsed BVH clip: FK of the BVH
 skeleton, the file's unit decided from the legs' size (or the performer's height), its up axis
 from where the head is relative to the feet. `limb_angles` measures the 8 scale- and rotation-free
@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from motionref.motion import FPS
-from motionref.sources.bvh import (
+from motionref.retarget.bvh import (
     LENGTH_UNITS,
     PLAUSIBLE_LEG_LENGTH,
     UP_AXES,
@@ -24,7 +24,7 @@ from motionref.sources.bvh import (
     up_axis,
     world_poses,
 )
-from motionref.sources.skeletons import ROLE_INDEX, ROLES, SIDES, SkeletonMap
+from motionref.retarget.skeletons import ROLE_INDEX, ROLES, SIDES, SkeletonMap
 
 LIMB_ANGLE_NAMES: tuple[str, ...] = (
     "left_knee", "right_knee", "left_elbow", "right_elbow",
@@ -119,7 +119,7 @@ def human_from_bvh(clip: BvhClip, skeleton: SkeletonMap, height: float | None = 
         clip: the parsed file.
         skeleton: which joint plays which role.
         height: the performer's standing height (m). Without it, the unit is decided from the
-            legs (`motionref.sources.bvh.length_unit`); with it, file units are scaled so that the
+            legs (`motionref.retarget.bvh.length_unit`); with it, file units are scaled so that the
             skeleton's head-over-ankles height is `HEAD_OVER_ANKLES_FRACTION` of it.
     """
     what = str(clip.path)

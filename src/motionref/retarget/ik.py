@@ -40,20 +40,20 @@ import numpy as np
 import qpsolvers
 
 from motionref import quat
+from motionref.errors import SourceError
 from motionref.motion import FPS, Motion
-from motionref.robot import g1
-from motionref.robot.contact import foot_heights
-from motionref.robot.kinematics import motion_from_root_and_joints
-from motionref.robot.model import KinematicTree, load_model
-from motionref.sources.human import (
+from motionref.retarget.human import (
     HumanMotion,
     arm_length,
     human_limb_angles,
     leg_length,
     resample_human,
 )
-from motionref.sources.skeletons import SIDES
-from motionref.sources.sonic_pkl import SourceError
+from motionref.retarget.skeletons import SIDES
+from motionref.robot import g1
+from motionref.robot.contact import foot_heights
+from motionref.robot.kinematics import motion_from_root_and_joints
+from motionref.robot.model import KinematicTree, load_model
 
 ProgressFn = Callable[[int, int], None]
 """progress(frames_done, frames_total), called while the IK runs."""
@@ -197,11 +197,6 @@ def rot_z_y(yaw: np.ndarray, pitch: np.ndarray) -> np.ndarray:
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def _tilt(forward: np.ndarray) -> np.ndarray:
-    """(T,) angle (rad) of (T, 3) vectors below the horizontal."""
-    return np.arctan2(-forward[:, 2], np.linalg.norm(forward[:, :2], axis=-1))
 
 
 def flat_foot_tilt(ankle: np.ndarray, toe: np.ndarray, ankle_floor: float, toe_floor: float) -> float:

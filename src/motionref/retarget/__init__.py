@@ -4,9 +4,10 @@
     motion = retarget_bvh("walk.bvh")              # a 50 Hz G1 Motion, quality in motion.info
 
 The modules: `bvh` (BVH files: parsing, FK, units, up axis, writing), `skeletons` (joint naming
-families and mapping files), `human` (the performer as key points), `ik` (targets, feet, the mink
-IK: `retarget_human`), `quality` (the quality figures) and `pipeline` (files and folders of BVH
-files to validated motion folders and datasets; what this package exports).
+families and mapping files), `human` (the performer as key points), `targets` (scale, bone
+directions, stance feet: the IK targets), `ik` (the mink IK and grounding: `retarget_human`),
+`quality` (the quality figures) and `pipeline` (files and folders of BVH files to validated motion
+folders and datasets; what this package exports).
 """
 
 from motionref.retarget.pipeline import (

@@ -7,8 +7,8 @@ Everything is decided from the file: the skeleton's naming family (`motionref.re
 its length unit (from the legs' size), up axis (head above the feet), frame rate (``Frame Time``),
 and the scale (the G1's leg length over the performer's). `retarget_to_folder` writes one
 validated motion folder, `retarget_dataset` a folder of BVH files into a dataset (parallel,
-resumable). The IK and foot handling are described in `motionref.retarget.ik`, the quality
-figures in `motionref.retarget.quality`.
+resumable). The targets and foot handling are described in `motionref.retarget.targets`, the IK
+in `motionref.retarget.ik`, the quality figures in `motionref.retarget.quality`.
 """
 
 from __future__ import annotations

@@ -26,6 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from motionref.retarget import retarget_to_folder
+from motionref.retarget.bvh import POSITION_CHANNELS, read_bvh, up_axis, world_poses, write_bvh
+
 DEFAULT_BVH = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "real" / "bvh" / (
     "bandai_dataset-1_walk_normal_001.bvh")
 
@@ -33,8 +36,6 @@ DEFAULT_BVH = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "rea
 def repeated_clip(source: Path, repeats: int, target: Path) -> int:
     """Write ``source`` repeated ``repeats`` times to ``target`` (the horizontal root position of
     every repetition continues from the previous one); returns the frame count."""
-    from motionref.retarget.bvh import POSITION_CHANNELS, read_bvh, up_axis, world_poses, write_bvh
-
     clip = read_bvh(source)
     positions, _ = world_poses(clip)
     up = up_axis(positions[:, -1] - positions[:, 0])  # any two joints far apart: only the axis matters
@@ -88,8 +89,6 @@ def main() -> None:
         for line in proc.stderr.splitlines():
             if line.startswith(("limb angle", "stance foot", "max joint")):
                 print("  " + line)
-
-        from motionref.retarget import retarget_to_folder
 
         profiler = cProfile.Profile() if args.profile else None
         start, cpu_start = time.perf_counter(), time.process_time()

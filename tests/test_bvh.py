@@ -24,9 +24,11 @@ from motionref.retarget.bvh import (
     up_axis,
     world_poses,
 )
+from motionref.retarget.human import human_from_bvh, role_positions
 from motionref.retarget.skeletons import (
     ROLES,
     SkeletonError,
+    SkeletonMap,
     read_mapping_file,
     resolve_skeleton,
 )
@@ -237,8 +239,6 @@ def test_families_of_renamed_clips():
 
 
 def test_feet_without_toe_joints_use_what_follows_the_ankle():
-    from motionref.retarget.human import human_from_bvh
-
     lafan = read_bvh(shared_path("fixtures", "real", "bvh", "lafan1_dance1_subject2_10frames.bvh"))
     renamed = bvh_synth.rename(lafan, {"LeftToe": "LeftToeTip", "RightToe": "RightToeTip"})
     mapping = resolve_skeleton(renamed.joint_names)
@@ -250,9 +250,6 @@ def test_feet_without_toe_joints_use_what_follows_the_ankle():
     # an End Site on the ankle stands in the same way
     text = CHAIN.replace("JOINT Leg", "JOINT LeftFoot")
     clip = parse_bvh(text)
-    from motionref.retarget.human import role_positions
-    from motionref.retarget.skeletons import SkeletonMap
-
     pos, rot = world_poses(clip)
     toe = role_positions(clip, SkeletonMap("test", {"left_ankle": "LeftFoot"}), "left_toe", pos, rot)
     np.testing.assert_allclose(toe[0], [0, -11, 0])
@@ -306,8 +303,6 @@ def test_mapping_files_yaml_and_json(tmp_path):
 
 
 def test_leg_length_decides_the_unit_of_renamed_and_rescaled_clips():
-    from motionref.retarget.human import human_from_bvh
-
     bandai = read_bvh(shared_path("fixtures", "real", "bvh", "bandai_dataset-1_walk_normal_001.bvh"))
     for factor, unit in ((1 / 2.54, "inch"), (0.01, "m"), (10.0, "mm")):
         clip = bvh_synth.scale_units(bandai, factor)

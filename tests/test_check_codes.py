@@ -13,10 +13,12 @@ from motionref.generate import generate
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints, recompute_bodies
+from motionref.robot.model import KinematicTree, load_model
 from motionref.validate.check_findings import frame_segments, grow_segments
 from motionref.validate.physical import check_motion
 from motionref.validate.self_collision import SelfCollisionChecker
 from motionref.validate.velocity_consistency import snap_rate
+from tests.conftest import shared_path
 
 
 @pytest.fixture(scope="module")
@@ -126,9 +128,6 @@ def test_zero_velocities_and_one_stale_array(squat):
 
 def test_body_data_recomputed_with_another_model_pass(squat):
     """Rev 1.0 kinematics differ by < 1.4 cm from the SONIC numbers: inside the FK tolerance."""
-    from motionref.robot.model import KinematicTree, load_model
-    from tests.conftest import shared_path
-
     tree = KinematicTree.from_model(load_model(shared_path("reference", "g1_rev_1_0_meshes", "g1_29dof_rev_1_0.xml")))
     other = recompute_bodies(squat, tree=tree)
     assert check_motion(other) == []

@@ -25,9 +25,13 @@ from typer.testing import CliRunner
 
 from motionref.cli import app
 from motionref.io.folder import load_motion
+from motionref.retarget import read_human, retarget_bvh, retarget_clip, retarget_to_folder
 from motionref.retarget.bvh import read_bvh, write_bvh
+from motionref.retarget.ik import IKSettings
 from motionref.robot import g1
 from motionref.robot.model import load_model
+from motionref.sim.simulate import SimOptions, run_one
+from motionref.validate.strict import validate_folder
 from tests import bvh_synth
 from tests.conftest import shared_path
 from tests.g1_mujoco import mujoco_poses
@@ -185,9 +189,6 @@ def synthetic_cases(tmp_path_factory) -> dict[str, Case]:
 # ---- the acceptance measurements -------------------------------------------------------------------
 def check_acceptance(case: Case, folder: Path) -> dict[str, float]:
     """Every acceptance figure of one retargeted clip, asserted; returns them for the report."""
-    from motionref.sim.simulate import SimOptions, run_one
-    from motionref.validate.strict import validate_folder
-
     assert validate_folder(folder).ok
     motion = load_motion(folder)
     names, raw, fps = _raw_bvh(case.path)
@@ -293,8 +294,6 @@ SYNTHETIC = ["xsens_inches_120fps", "mixamo_metres_z_up", "cmu_three_channels_xy
 
 @pytest.mark.parametrize("name", SYNTHETIC)
 def test_unseen_clip(tmp_path, synthetic_cases, name):
-    from motionref.retarget import retarget_to_folder
-
     case = synthetic_cases[name]
     clip = retarget_to_folder(case.path, tmp_path / name)
     check_acceptance(case, tmp_path / name)
@@ -305,8 +304,6 @@ def test_unseen_clip(tmp_path, synthetic_cases, name):
 def test_same_walk_in_any_unit_and_axis_gives_the_same_motion(synthetic_cases):
     """Units and up axis are decided from the file: the walk in metres and Z up retargets to the
     walk in centimetres and Y up."""
-    from motionref.retarget import retarget_bvh
-
     original = retarget_bvh(shared_path("fixtures", "real", "bvh", "bandai_dataset-1_walk_normal_001.bvh"))
     converted = retarget_bvh(synthetic_cases["mixamo_metres_z_up"].path)
     assert converted.frames == original.frames
@@ -371,8 +368,6 @@ def test_usage_errors(tmp_path):
 
 
 def test_height_sets_the_scale(tmp_path):
-    from motionref.retarget import read_human
-
     path = _lafan_copy(tmp_path)
     tall = read_human(path, height=2.0)
     natural = read_human(path)
@@ -410,9 +405,6 @@ def test_progress_json_and_a_user_model(tmp_path):
     """Progress reaches every frame; --json prints the figures; --model runs the IK on the user's
     MJCF (the SONIC model of ../shared, whose mesh files are absent)."""
     import json
-
-    from motionref.retarget import retarget_clip
-    from motionref.retarget.ik import IKSettings
 
     path = _lafan_copy(tmp_path)
     calls = []

@@ -9,8 +9,10 @@ import sys
 import time
 
 import pytest
+from typer.testing import CliRunner
 
 import motionref
+from motionref.cli import app
 from motionref.generate import generate
 from motionref.viz.viewer import (
     KEY_COMMA,
@@ -130,10 +132,6 @@ def test_view_window_opens_under_xvfb(tmp_path):
 
 
 def test_view_without_display_is_a_usage_error(tmp_path, monkeypatch):
-    from typer.testing import CliRunner
-
-    from motionref.cli import app
-
     if not sys.platform.startswith("linux"):
         pytest.skip("DISPLAY check is Linux-only")
     motionref.save_motion(generate("stand", seconds=1.0), tmp_path / "m")

@@ -20,8 +20,28 @@ from typing import Annotated
 
 import typer
 
+from motionref.cli.console import (
+    err,
+    fail,
+    progress_bar,
+    report_outcomes,
+    require_dir,
+    run_user,
+    say,
+    text,
+)
 from motionref.cli.options import Executor, Force, Jobs, Precision, RayAddress
+from motionref.io.folder import (
+    discover_motions,
+    is_motion_folder,
+    load_motion,
+    save_dataset,
+    save_motion,
+)
+from motionref.io.names import check_motion_name
+from motionref.jobs import edit_dataset
 from motionref.motion import Motion
+from motionref.robot.g1 import parse_body_set
 
 PANEL = "Create"
 
@@ -55,11 +75,7 @@ def generate_command(
     precision: PrecisionOpt = 6,
 ) -> None:
     """Write a procedural G1 motion (50 Hz, FK bodies, feet on the floor) as one motion folder."""
-    from motionref.cli.console import err, fail, run_user, text
     from motionref.generate import GENERATOR_KINDS, generate
-    from motionref.io.folder import discover_motions, save_dataset, save_motion
-    from motionref.io.names import check_motion_name
-    from motionref.robot.g1 import parse_body_set
 
     if kind not in GENERATOR_KINDS:
         fail(f"unknown motion kind {kind!r}; known: {', '.join(GENERATOR_KINDS)}")
@@ -92,22 +108,6 @@ def _run_edit(
     ray_address: str | None = None,
 ) -> None:
     """Load ``sources`` (motion folders, or datasets matched by motion name), edit, write ``out_dir``."""
-    from motionref.cli.console import (
-        err,
-        fail,
-        progress_bar,
-        report_outcomes,
-        require_dir,
-        run_user,
-        text,
-    )
-    from motionref.io.folder import (
-        discover_motions,
-        is_motion_folder,
-        load_motion,
-        save_motion,
-    )
-
     for src in sources:
         require_dir(src)
     if not dataset:
@@ -122,8 +122,6 @@ def _run_edit(
         run_user(lambda: save_motion(result, out_dir, precision, force=force))
         err.print(f"{text(label)}: wrote {text(out_dir)} ({result.frames} frames, {result.duration:.2f} s)")
         return
-
-    from motionref.jobs import edit_dataset
 
     names = [f.name for f in run_user(lambda: discover_motions(sources[0]))]
     with progress_bar(len(names), label) as advance:
@@ -150,7 +148,6 @@ def trim_command(
 ) -> None:
     """Keep frames START..END (both included), or the frames in START_S..END_S seconds."""
     from motionref import edit
-    from motionref.cli.console import fail
 
     if (start is not None or end is not None) and (start_s is not None or end_s is not None):
         fail("give frames (--start/--end) or seconds (--start-s/--end-s), not both")
@@ -177,7 +174,6 @@ def concat_command(
 ) -> None:
     """Play SRC, SRC2, SRC3... in a row, each re-based to continue where the previous ends; write OUT."""
     from motionref import edit
-    from motionref.cli.console import fail, say, text
 
     if len(paths) < 3:
         fail("concat needs at least two sources and the output: SRC SRC2 [SRC3 ...] OUT")

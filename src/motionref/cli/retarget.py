@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -33,6 +33,11 @@ from motionref.cli.options import (
     Resume,
     check_choice,
 )
+from motionref.executor import EXECUTORS
+from motionref.robot.g1 import parse_body_set
+
+if TYPE_CHECKING:
+    from motionref.retarget import RetargetOptions
 
 PANEL = "Create"
 
@@ -64,9 +69,6 @@ def retarget(
     move faster than the mocap allows. info.txt gets the skeleton, scale and quality figures.
     Exit 1 when some clips of a folder failed (the others are written), 2 on usage errors.
     """
-    from motionref.executor import EXECUTORS
-    from motionref.robot.g1 import parse_body_set
-
     check_choice(executor, EXECUTORS, "--executor")
     if resume and force:
         fail("--resume keeps complete motions and --force overwrites them: pass one of them")
@@ -85,21 +87,23 @@ def retarget(
         run_user(lambda: load_model(model))
     if not input_path.exists():
         fail(f"{input_path}: no such file or directory")
+    # the retargeting modules load mink and MuJoCo (about a second): only this command imports them
+    from motionref.retarget import RetargetOptions
+
+    options = RetargetOptions(skeleton=skeleton, height=height, model=model, bodies=body_set, precision=precision)
     if input_path.is_dir():
-        _retarget_folder(input_path, out, skeleton, height, body_set, model, precision, force, resume, jobs,
-                         executor, ray_address, json_out)
+        _retarget_folder(input_path, out, options, force, resume, jobs, executor, ray_address, json_out)
     else:
-        _retarget_file(input_path, out, skeleton, height, body_set, model, precision, force, json_out)
+        _retarget_file(input_path, out, options, force, json_out)
 
 
-def _retarget_file(input_path: Path, out: Path, skeleton: str, height: float | None, bodies: list[int] | None,
-                   model: Path | None, precision: int, force: bool, json_out: bool) -> None:
+def _retarget_file(input_path: Path, out: Path, options: RetargetOptions, force: bool, json_out: bool) -> None:
     from motionref.retarget import read_human, retarget_performer, save_clip
     from motionref.retarget.human import resampled_frames
 
     if out.exists() and not force:
         fail(f"{out}: already exists (use --force to overwrite)")
-    human = run_user(lambda: read_human(input_path, skeleton=skeleton, height=height))
+    human = run_user(lambda: read_human(input_path, skeleton=options.skeleton, height=options.height))
     for key in ("skeleton", "length_unit", "up_axis", "source_fps"):
         say(f"{key.replace('_', ' ')}: {text(human.info[key])}")
     total = resampled_frames(human.frames, human.fps)
@@ -111,8 +115,9 @@ def _retarget_file(input_path: Path, out: Path, skeleton: str, height: float | N
                 advance(input_path.name)
             done[0] = count
 
-        clip = run_user(lambda: retarget_performer(human, model=model, bodies=bodies, progress=frames))
-    run_user(lambda: save_clip(clip, out, precision, force=force))
+        clip = run_user(lambda: retarget_performer(human, model=options.model, bodies=options.bodies, progress=frames,
+                                                   self_collision_check=options.self_collision_check))
+    run_user(lambda: save_clip(clip, out, options.precision, force=force))
     info = clip.motion.info
     say(f"scale: {text(info['scale'])}")
     say(f"stance: {text(info['stance'])}")
@@ -124,9 +129,8 @@ def _retarget_file(input_path: Path, out: Path, skeleton: str, height: float | N
                     "quality": clip.quality.to_json()})
 
 
-def _retarget_folder(input_path: Path, out: Path, skeleton: str, height: float | None, bodies: list[int] | None,
-                     model: Path | None, precision: int, force: bool, resume: bool, jobs: int, executor: str,
-                     ray_address: str | None, json_out: bool) -> None:
+def _retarget_folder(input_path: Path, out: Path, options: RetargetOptions, force: bool, resume: bool, jobs: int,
+                     executor: str, ray_address: str | None, json_out: bool) -> None:
     from motionref.retarget import find_bvh_files, retarget_dataset
 
     if out.exists() and not out.is_dir():
@@ -137,9 +141,8 @@ def _retarget_folder(input_path: Path, out: Path, skeleton: str, height: float |
     say(f"inputs: {len(files)} BVH file(s)")
     with progress_bar(len(files), "retargeting") as advance:
         outcomes = run_user(lambda: retarget_dataset(
-            input_path, out, skeleton=skeleton, height=height, model=model, bodies=bodies, precision=precision,
-            force=force, resume=resume, jobs=jobs, executor=executor, ray_address=ray_address,
-            progress=advance))
+            input_path, out, options, force=force, resume=resume, jobs=jobs, executor=executor,
+            ray_address=ray_address, progress=advance))
     if json_out:
         print_json({"motions": [{"name": o.name, "error": o.error,
                                  **({} if o.value is None else o.value._asdict())} for o in outcomes]})

@@ -13,6 +13,7 @@ folders and datasets; what this package exports).
 from motionref.retarget.pipeline import (
     ClipRow,
     RetargetedClip,
+    RetargetOptions,
     RetargetQuality,
     find_bvh_files,
     read_human,
@@ -28,6 +29,7 @@ from motionref.retarget.pipeline import (
 
 __all__ = [
     "ClipRow",
+    "RetargetOptions",
     "RetargetQuality",
     "RetargetedClip",
     "find_bvh_files",

@@ -20,17 +20,55 @@ from functools import lru_cache, partial
 from pathlib import Path
 from typing import NamedTuple
 
-from motionref.errors import SourceError
+from motionref.errors import MotionIOError, SourceError
 from motionref.executor import Outcome, run_batch
-from motionref.io.folder import MotionIOError
+from motionref.io.folder import atomic_folder, motion_files
 from motionref.motion import Motion
 from motionref.retarget.bvh import read_bvh
 from motionref.retarget.human import HumanMotion, human_from_bvh
 from motionref.retarget.ik import ProgressFn, ik_model, retarget_human
 from motionref.retarget.quality import RetargetQuality, measure
 from motionref.retarget.skeletons import resolve_skeleton
+from motionref.robot.model import KinematicTree
+from motionref.sources.batch import (
+    Row,
+    existing_row,
+    finish_dataset,
+    is_complete,
+    motion_name_for,
+    remove_stale_temporaries,
+)
+from motionref.validate.strict import validate_folder
 
 BVH_EXTENSIONS = (".bvh",)
+
+
+@dataclass(frozen=True)
+class RetargetOptions:
+    """The settings of a retarget run, the same for every clip of a folder (picklable: they go
+    to the worker processes with each clip).
+
+    Attributes:
+        skeleton: naming family or mapping file (see `read_human`).
+        height: the performer's height (m), optional.
+        model: a G1 MJCF for the IK and FK instead of the bundled model (kept as a ``str``).
+        bodies: IsaacLab bodies stored (default: the 14 tracking bodies; kept as a tuple).
+        precision: decimals per value in the written CSV files.
+        self_collision_check: measure self-collisions for the quality figures.
+    """
+
+    skeleton: str = "auto"
+    height: float | None = None
+    model: str | os.PathLike[str] | None = None
+    bodies: Sequence[int] | None = None
+    precision: int = 6
+    self_collision_check: bool = True
+
+    def __post_init__(self) -> None:
+        if self.model is not None:
+            object.__setattr__(self, "model", str(self.model))
+        if self.bodies is not None:
+            object.__setattr__(self, "bodies", tuple(self.bodies))
 
 
 @dataclass(frozen=True)
@@ -95,8 +133,6 @@ def retarget_performer(
     self_collision_check: bool = True,
 ) -> RetargetedClip:
     """Retarget a performer read by `read_human` (see `retarget_clip` for the arguments)."""
-    from motionref.robot.model import KinematicTree
-
     ik = _cached_ik_model(None if model is None else str(model))
     result = retarget_human(human, model=ik, bodies=None if bodies is None else list(bodies), progress=progress)
     tree = KinematicTree.from_model(ik)
@@ -138,9 +174,6 @@ def save_validated(motion: Motion, folder: Path, precision: int = 6, *, force: b
     """Write ``motion`` as the motion folder ``folder``, validated as the C++ reader would before
     it is put in place (atomically): a motion the reader would refuse raises `SourceError` and
     leaves ``folder`` as it was."""
-    from motionref.io.folder import atomic_folder, motion_files
-    from motionref.validate.strict import validate_folder
-
     with atomic_folder(Path(folder), force=force) as staging:
         for name, data in motion_files(motion, precision).items():
             (staging / name).write_bytes(data)
@@ -154,21 +187,26 @@ def save_validated(motion: Motion, folder: Path, precision: int = 6, *, force: b
 def retarget_to_folder(
     path: str | os.PathLike[str],
     output: str | os.PathLike[str],
+    options: RetargetOptions | None = None,
     *,
-    skeleton: str = "auto",
-    height: float | None = None,
-    model: str | os.PathLike[str] | None = None,
-    bodies: Sequence[int] | None = None,
-    precision: int = 6,
     force: bool = False,
     progress: ProgressFn | None = None,
 ) -> RetargetedClip:
-    """Retarget one BVH file into the motion folder ``output`` (atomic, validated)."""
+    """Retarget one BVH file into the motion folder ``output`` (atomic, validated) with the
+    settings of ``options`` (default: `RetargetOptions`)."""
     output = Path(output)
     if output.exists() and not force:
         raise MotionIOError(f"{output}: already exists (use --force to overwrite)")
-    clip = retarget_clip(path, skeleton=skeleton, height=height, model=model, bodies=bodies, progress=progress)
-    return save_clip(clip, output, precision, force=force)
+    return _retarget_and_save(path, output, RetargetOptions() if options is None else options, force, progress)
+
+
+def _retarget_and_save(path: str | os.PathLike[str], output: Path, options: RetargetOptions, force: bool,
+                       progress: ProgressFn | None = None) -> RetargetedClip:
+    """Retarget ``path`` with ``options`` and write it as the motion folder ``output``."""
+    clip = retarget_clip(path, skeleton=options.skeleton, height=options.height, model=options.model,
+                         bodies=options.bodies, progress=progress,
+                         self_collision_check=options.self_collision_check)
+    return save_clip(clip, output, options.precision, force=force)
 
 
 def save_clip(clip: RetargetedClip, output: str | os.PathLike[str], precision: int = 6, *,
@@ -210,25 +248,17 @@ def retarget_one(
     item: tuple[Path, str, str],
     *,
     output: Path,
-    skeleton: str,
-    height: float | None,
-    model: str | None,
-    bodies: tuple[int, ...] | None,
-    precision: int,
+    options: RetargetOptions,
     force: bool,
     resume: bool,
 ) -> ClipRow:
     """Retarget one file of a dataset into ``output/<name>`` (a picklable top-level function)."""
-    from motionref.sources.batch import existing_row, is_complete
-
     path, source, name = item
     target = output / name
     if resume and is_complete(target):
         row = existing_row(target, source)
         return ClipRow(name, source, int(row.frames or 0), row.joints, row.bodies, None, None, "existing")
-    clip = retarget_clip(path, skeleton=skeleton, height=height, model=model, bodies=bodies)
-    clip.motion.name = name
-    save_validated(clip.motion, target, precision, force=force or resume)
+    clip = _retarget_and_save(path, target, options, force or resume)
     m = clip.motion
     return ClipRow(name, source, m.frames, m.num_joints, m.num_bodies, clip.quality.limb_angle_error_deg,
                    clip.quality.stance_foot_speed_cm_s, "written")
@@ -237,12 +267,8 @@ def retarget_one(
 def retarget_dataset(
     input_dir: str | os.PathLike[str],
     output: str | os.PathLike[str],
+    options: RetargetOptions | None = None,
     *,
-    skeleton: str = "auto",
-    height: float | None = None,
-    model: str | os.PathLike[str] | None = None,
-    bodies: Sequence[int] | None = None,
-    precision: int = 6,
     force: bool = False,
     resume: bool = False,
     jobs: int = 1,
@@ -256,15 +282,9 @@ def retarget_dataset(
     ``__``. ``resume`` keeps motion folders an earlier run finished (and removes the temporary
     folders an interrupted run left); without it or ``force`` existing motion folders are
     refused. ``manifest.csv`` and ``motion_summary.txt`` are written at the end. One outcome per
-    file, in path order; ``progress(name)`` after each.
+    file, in path order; ``progress(name)`` after each. ``options``: the settings of every clip
+    (default: `RetargetOptions`).
     """
-    from motionref.sources.batch import (
-        Row,
-        finish_dataset,
-        motion_name_for,
-        remove_stale_temporaries,
-    )
-
     input_dir, output = Path(input_dir), Path(output)
     if not input_dir.is_dir():
         raise MotionIOError(f"{input_dir}: no such directory")
@@ -282,10 +302,8 @@ def retarget_dataset(
     output.mkdir(parents=True, exist_ok=True)
     if resume:
         remove_stale_temporaries(output)
-    work = partial(retarget_one, output=output, skeleton=skeleton, height=height,
-                   model=None if model is None else str(model),
-                   bodies=None if bodies is None else tuple(bodies), precision=precision, force=force,
-                   resume=resume)
+    work = partial(retarget_one, output=output, options=RetargetOptions() if options is None else options,
+                   force=force, resume=resume)
     items = list(zip(files, sources, names, strict=True))
     outcomes = run_batch(work, items, names=names, jobs=jobs, executor=executor, ray_address=ray_address,
                          progress=progress)
@@ -305,6 +323,7 @@ def retarget_dataset(
 
 __all__ = [
     "ClipRow",
+    "RetargetOptions",
     "RetargetQuality",
     "RetargetedClip",
     "find_bvh_files",

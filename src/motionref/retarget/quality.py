@@ -41,6 +41,7 @@ from motionref.robot import g1
 from motionref.robot.contact import foot_contact_centres
 from motionref.robot.kinematics import forward_kinematics
 from motionref.robot.model import KinematicTree, default_tree
+from motionref.validate.self_collision import SelfCollisionChecker
 
 STANCE_FLOOR_DISTANCE = 0.02
 """m: a foot whose lowest point is this close to the floor counts as standing."""
@@ -183,8 +184,6 @@ def measure(
 
     collision_frames, collision_depth = 0, 0.0
     if self_collision:
-        from motionref.validate.self_collision import SelfCollisionChecker
-
         result = SelfCollisionChecker(0.01).run(motion.joint_pos, motion.root_pos, motion.root_quat)
         if result.depth:
             stacked = np.stack(list(result.depth.values()))

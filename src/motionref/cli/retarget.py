@@ -115,8 +115,7 @@ def _retarget_file(input_path: Path, out: Path, options: RetargetOptions, force:
                 advance(input_path.name)
             done[0] = count
 
-        clip = run_user(lambda: retarget_performer(human, model=options.model, bodies=options.bodies, progress=frames,
-                                                   self_collision_check=options.self_collision_check))
+        clip = run_user(lambda: retarget_performer(human, options, progress=frames))
     run_user(lambda: save_clip(clip, out, options.precision, force=force))
     info = clip.motion.info
     say(f"scale: {text(info['scale'])}")

@@ -74,22 +74,23 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.maximum(norm, 1e-12)
 
 
-def leg_length(points: np.ndarray) -> float:
-    """Median hip-to-ankle length (thigh plus shank, both sides) of (T, 17, 3) key points."""
+def _limb_length(points: np.ndarray, roles: tuple[str, str, str]) -> float:
+    """Median length of a two-bone limb (first to middle role plus middle to last, both sides)."""
     total = []
     for side in SIDES:
-        hip, knee, ankle = (points[:, ROLE_INDEX[f"{side}_{r}"]] for r in ("hip", "knee", "ankle"))
-        total.append(np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1))
+        start, middle, end = (points[:, ROLE_INDEX[f"{side}_{r}"]] for r in roles)
+        total.append(np.linalg.norm(middle - start, axis=-1) + np.linalg.norm(end - middle, axis=-1))
     return float(np.median(np.concatenate(total)))
+
+
+def leg_length(points: np.ndarray) -> float:
+    """Median hip-to-ankle length (thigh plus shank, both sides) of (T, 17, 3) key points."""
+    return _limb_length(points, ("hip", "knee", "ankle"))
 
 
 def arm_length(points: np.ndarray) -> float:
     """Median shoulder-to-wrist length (upper arm plus forearm, both sides)."""
-    total = []
-    for side in SIDES:
-        sh, el, wr = (points[:, ROLE_INDEX[f"{side}_{r}"]] for r in ("shoulder", "elbow", "wrist"))
-        total.append(np.linalg.norm(el - sh, axis=-1) + np.linalg.norm(wr - el, axis=-1))
-    return float(np.median(np.concatenate(total)))
+    return _limb_length(points, ("shoulder", "elbow", "wrist"))
 
 
 def role_positions(clip: BvhClip, skeleton: SkeletonMap, role: str, positions: np.ndarray,

@@ -100,50 +100,43 @@ def _cached_ik_model(model_path: str | None):
 
 def retarget_clip(
     path: str | os.PathLike[str],
+    options: RetargetOptions | None = None,
     *,
-    skeleton: str = "auto",
-    height: float | None = None,
-    model: str | os.PathLike[str] | None = None,
-    bodies: Sequence[int] | None = None,
     progress: ProgressFn | None = None,
-    self_collision_check: bool = True,
 ) -> RetargetedClip:
     """Retarget one BVH file; returns the motion, its quality figures and the 50 Hz performer.
 
     Args:
         path: the BVH file.
-        skeleton: naming family or mapping file (see `read_human`).
-        height: the performer's height (m), optional.
-        model: a G1 MJCF for the IK and FK instead of the bundled model.
-        bodies: IsaacLab bodies stored (default: the 14 tracking bodies).
+        options: skeleton, height, model, bodies, self-collision check (default: `RetargetOptions`).
         progress: ``progress(frames_done, frames_total)`` during the IK.
-        self_collision_check: measure self-collisions for the quality figures.
     """
-    human = read_human(path, skeleton=skeleton, height=height)
-    return retarget_performer(human, model=model, bodies=bodies, progress=progress,
-                              self_collision_check=self_collision_check)
+    options = RetargetOptions() if options is None else options
+    human = read_human(path, skeleton=options.skeleton, height=options.height)
+    return retarget_performer(human, options, progress=progress)
 
 
 def retarget_performer(
     human: HumanMotion,
+    options: RetargetOptions | None = None,
     *,
-    model: str | os.PathLike[str] | None = None,
-    bodies: Sequence[int] | None = None,
     progress: ProgressFn | None = None,
-    self_collision_check: bool = True,
 ) -> RetargetedClip:
-    """Retarget a performer read by `read_human` (see `retarget_clip` for the arguments)."""
-    ik = _cached_ik_model(None if model is None else str(model))
+    """Retarget a performer read by `read_human` (see `retarget_clip` for the arguments; the
+    skeleton and height of ``options`` were `read_human`'s)."""
+    options = RetargetOptions() if options is None else options
+    model, bodies = options.model, options.bodies
+    ik = _cached_ik_model(model)
     result = retarget_human(human, model=ik, bodies=None if bodies is None else list(bodies), progress=progress)
     tree = KinematicTree.from_model(ik)
-    quality = measure(result.motion, result.human, result.joint_step_bound, tree, self_collision_check)
+    quality = measure(result.motion, result.human, result.joint_step_bound, tree, options.self_collision_check)
     motion = result.motion
     stance = result.targets.stance.mean(axis=0) * 100.0
     motion.info = {
         **human.info,
         "retargeted": "motionref retarget (mink IK, frame tasks on pelvis, torso, knees, ankles, elbows, "
                       "wrists; joint, velocity and collision limits; stance feet pinned)",
-        "model": "bundled G1" if model is None else str(model),
+        "model": "bundled G1" if model is None else model,
         "scale": f"{result.scale:.4f} (G1 leg / human leg; arms {result.arm_scale:.4f})",
         "ik": f"{result.solver_calls_per_frame:.2f} QP solves per frame (warm-started from the previous frame)",
         "stance": f"left {stance[0]:.0f} %, right {stance[1]:.0f} % of frames",
@@ -154,11 +147,8 @@ def retarget_performer(
 
 def retarget_bvh(
     path: str | os.PathLike[str],
+    options: RetargetOptions | None = None,
     *,
-    skeleton: str = "auto",
-    height: float | None = None,
-    model: str | os.PathLike[str] | None = None,
-    bodies: Sequence[int] | None = None,
     progress: ProgressFn | None = None,
 ) -> Motion:
     """A BVH file as a 50 Hz G1 `Motion` (IsaacLab order, FK bodies, filtered velocities).
@@ -166,8 +156,7 @@ def retarget_bvh(
     The skeleton, unit, up axis, scale and quality figures are in ``motion.info`` (they go to
     ``info.txt``). See `retarget_clip` for the arguments.
     """
-    return retarget_clip(path, skeleton=skeleton, height=height, model=model, bodies=bodies,
-                         progress=progress).motion
+    return retarget_clip(path, options, progress=progress).motion
 
 
 def save_validated(motion: Motion, folder: Path, precision: int = 6, *, force: bool = False) -> Path:
@@ -194,19 +183,11 @@ def retarget_to_folder(
 ) -> RetargetedClip:
     """Retarget one BVH file into the motion folder ``output`` (atomic, validated) with the
     settings of ``options`` (default: `RetargetOptions`)."""
+    options = RetargetOptions() if options is None else options
     output = Path(output)
     if output.exists() and not force:
         raise MotionIOError(f"{output}: already exists (use --force to overwrite)")
-    return _retarget_and_save(path, output, RetargetOptions() if options is None else options, force, progress)
-
-
-def _retarget_and_save(path: str | os.PathLike[str], output: Path, options: RetargetOptions, force: bool,
-                       progress: ProgressFn | None = None) -> RetargetedClip:
-    """Retarget ``path`` with ``options`` and write it as the motion folder ``output``."""
-    clip = retarget_clip(path, skeleton=options.skeleton, height=options.height, model=options.model,
-                         bodies=options.bodies, progress=progress,
-                         self_collision_check=options.self_collision_check)
-    return save_clip(clip, output, options.precision, force=force)
+    return save_clip(retarget_clip(path, options, progress=progress), output, options.precision, force=force)
 
 
 def save_clip(clip: RetargetedClip, output: str | os.PathLike[str], precision: int = 6, *,
@@ -258,7 +239,7 @@ def retarget_one(
     if resume and is_complete(target):
         row = existing_row(target, source)
         return ClipRow(name, source, int(row.frames or 0), row.joints, row.bodies, None, None, "existing")
-    clip = _retarget_and_save(path, target, options, force or resume)
+    clip = save_clip(retarget_clip(path, options), target, options.precision, force=force or resume)
     m = clip.motion
     return ClipRow(name, source, m.frames, m.num_joints, m.num_bodies, clip.quality.limb_angle_error_deg,
                    clip.quality.stance_foot_speed_cm_s, "written")
@@ -320,20 +301,3 @@ def retarget_dataset(
     finish_dataset(output, rows)
     return outcomes
 
-
-__all__ = [
-    "ClipRow",
-    "RetargetOptions",
-    "RetargetQuality",
-    "RetargetedClip",
-    "find_bvh_files",
-    "read_human",
-    "retarget_bvh",
-    "retarget_clip",
-    "retarget_dataset",
-    "retarget_one",
-    "retarget_performer",
-    "save_clip",
-    "retarget_to_folder",
-    "save_validated",
-]

@@ -214,11 +214,18 @@ def default_targets() -> list[Target]:
 
 def _importer_targets() -> list[Target]:
     """One target per importer, seeded with files its own exporter writes for a small motion."""
-    from motionref.robot.kinematics import KinematicsError
-    from motionref.formats import beyondmimic_npz, bones_csv, gmr_pkl, lafan_csv, phc_pkl, qpos
+    from motionref.formats import (
+        beyondmimic_npz,
+        bones_csv,
+        gmr_pkl,
+        lafan_csv,
+        phc_pkl,
+        qpos,
+        read_file,
+    )
     from motionref.formats.common import ImportOptions, SourceError
-    from motionref.sources.generate import generate
-    from motionref.formats import read_file
+    from motionref.generate import generate
+    from motionref.robot.kinematics import KinematicsError
 
     motion = generate("wave", seconds=3.0, seed=0, name="seed")
     motion = motion.copy(**{k: v[::10] for k, v in motion.arrays().items()})  # small seeds: 15 frames

@@ -17,16 +17,16 @@ import pytest
 from typer.testing import CliRunner
 
 import motionref
+from motionref import formats as registry
 from motionref import quat
 from motionref.cli import app
+from motionref.formats import beyondmimic_npz, gmr_pkl, lafan_csv, phc_pkl, qpos
+from motionref.formats.common import ImportOptions, SourceError
+from motionref.formats.sonic_pkl import write_sonic_pickle
 from motionref.io import load_dataset, load_motion
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
-from motionref import formats as registry
-from motionref.formats import beyondmimic_npz, gmr_pkl, lafan_csv, phc_pkl, qpos
-from motionref.formats.common import ImportOptions, SourceError
-from motionref.formats.sonic_pkl import write_sonic_pickle
 
 runner = CliRunner()
 TOL = 1e-6

@@ -17,12 +17,12 @@ import pytest
 from typer.testing import CliRunner
 
 import motionref
+from motionref import formats as registry
 from motionref.cli import app
+from motionref.formats.common import ImportOptions, SourceError
 from motionref.io import load_motion
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
-from motionref import formats as registry
-from motionref.formats.common import ImportOptions, SourceError
 from tests.test_importers import (
     IL,
     MJ,

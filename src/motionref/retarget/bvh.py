@@ -412,15 +412,6 @@ def world_poses(clip: BvhClip) -> tuple[np.ndarray, np.ndarray]:
     return positions, rotations
 
 
-def end_site_positions(clip: BvhClip, positions: np.ndarray, rotations: np.ndarray) -> dict[str, np.ndarray]:
-    """(T, 3) world position of each joint's End Site, by joint name (file units)."""
-    out = {}
-    for index, joint in enumerate(clip.joints):
-        if joint.end_site is not None:
-            out[joint.name] = positions[:, index] + np.einsum("tij,j->ti", rotations[:, index], joint.end_site)
-    return out
-
-
 # ---- units and up axis -------------------------------------------------------------------------
 def length_unit(leg_length_file_units: float, what: str = "the BVH file") -> tuple[str, float]:
     """The file's unit from its hip-to-ankle length: ``(name, metres per unit)``.

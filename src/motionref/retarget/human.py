@@ -1,6 +1,6 @@
 """A human performer as key point trajectories: from a BVH file, resampled, measured.
 
-`HumanMotion` holds the world positions of the 17 key roles of `motionref.sources.skeletons`
+`HumanMotion` holds the world positions of the 17 key roles of `motionref.retarget.skeletons`
 (world frame Z up, metres). `human_from_bvh` builds it from a parsed BVH clip: FK of the BVH
 skeleton, the file's unit decided from the legs' size (or the performer's height), its up axis
 from where the head is relative to the feet. `limb_angles` measures the 8 scale- and rotation-free
@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from motionref.motion import FPS
-from motionref.sources.bvh import (
+from motionref.retarget.bvh import (
     LENGTH_UNITS,
     PLAUSIBLE_LEG_LENGTH,
     UP_AXES,
@@ -24,7 +24,7 @@ from motionref.sources.bvh import (
     up_axis,
     world_poses,
 )
-from motionref.sources.skeletons import ROLE_INDEX, ROLES, SIDES, SkeletonMap
+from motionref.retarget.skeletons import ROLE_INDEX, ROLES, SIDES, SkeletonMap
 
 LIMB_ANGLE_NAMES: tuple[str, ...] = (
     "left_knee", "right_knee", "left_elbow", "right_elbow",
@@ -74,22 +74,23 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.maximum(norm, 1e-12)
 
 
-def leg_length(points: np.ndarray) -> float:
-    """Median hip-to-ankle length (thigh plus shank, both sides) of (T, 17, 3) key points."""
+def _limb_length(points: np.ndarray, roles: tuple[str, str, str]) -> float:
+    """Median length of a two-bone limb (first to middle role plus middle to last, both sides)."""
     total = []
     for side in SIDES:
-        hip, knee, ankle = (points[:, ROLE_INDEX[f"{side}_{r}"]] for r in ("hip", "knee", "ankle"))
-        total.append(np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1))
+        start, middle, end = (points[:, ROLE_INDEX[f"{side}_{r}"]] for r in roles)
+        total.append(np.linalg.norm(middle - start, axis=-1) + np.linalg.norm(end - middle, axis=-1))
     return float(np.median(np.concatenate(total)))
+
+
+def leg_length(points: np.ndarray) -> float:
+    """Median hip-to-ankle length (thigh plus shank, both sides) of (T, 17, 3) key points."""
+    return _limb_length(points, ("hip", "knee", "ankle"))
 
 
 def arm_length(points: np.ndarray) -> float:
     """Median shoulder-to-wrist length (upper arm plus forearm, both sides)."""
-    total = []
-    for side in SIDES:
-        sh, el, wr = (points[:, ROLE_INDEX[f"{side}_{r}"]] for r in ("shoulder", "elbow", "wrist"))
-        total.append(np.linalg.norm(el - sh, axis=-1) + np.linalg.norm(wr - el, axis=-1))
-    return float(np.median(np.concatenate(total)))
+    return _limb_length(points, ("shoulder", "elbow", "wrist"))
 
 
 def role_positions(clip: BvhClip, skeleton: SkeletonMap, role: str, positions: np.ndarray,
@@ -119,7 +120,7 @@ def human_from_bvh(clip: BvhClip, skeleton: SkeletonMap, height: float | None = 
         clip: the parsed file.
         skeleton: which joint plays which role.
         height: the performer's standing height (m). Without it, the unit is decided from the
-            legs (`motionref.sources.bvh.length_unit`); with it, file units are scaled so that the
+            legs (`motionref.retarget.bvh.length_unit`); with it, file units are scaled so that the
             skeleton's head-over-ankles height is `HEAD_OVER_ANKLES_FRACTION` of it.
     """
     what = str(clip.path)

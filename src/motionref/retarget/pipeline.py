@@ -3,12 +3,12 @@
     from motionref.retarget import retarget_bvh
     motion = retarget_bvh("walk.bvh")              # a 50 Hz G1 Motion, quality in motion.info
 
-Everything is decided from the file: the skeleton's naming family (`motionref.sources.skeletons`),
+Everything is decided from the file: the skeleton's naming family (`motionref.retarget.skeletons`),
 its length unit (from the legs' size), up axis (head above the feet), frame rate (``Frame Time``),
 and the scale (the G1's leg length over the performer's). `retarget_to_folder` writes one
 validated motion folder, `retarget_dataset` a folder of BVH files into a dataset (parallel,
-resumable). The IK and foot handling are described in `motionref.sources.retarget`, the quality
-figures in `motionref.sources.retarget_quality`.
+resumable). The targets and foot handling are described in `motionref.retarget.targets`, the IK
+in `motionref.retarget.ik`, the quality figures in `motionref.retarget.quality`.
 """
 
 from __future__ import annotations
@@ -20,17 +20,58 @@ from functools import lru_cache, partial
 from pathlib import Path
 from typing import NamedTuple
 
-from motionref.errors import SourceError
-from motionref.executor import Outcome, run_batch
-from motionref.io.folder import MotionIOError
+from motionref.convert import motion_name_for
+from motionref.datasets import (
+    BatchOptions,
+    Row,
+    existing_row,
+    finish_dataset,
+    is_complete,
+    refuse_existing,
+    remove_stale_temporaries,
+    run_motions,
+)
+from motionref.errors import MotionIOError, SourceError
+from motionref.executor import Outcome
+from motionref.io.folder import atomic_folder, motion_files
 from motionref.motion import Motion
-from motionref.sources.bvh import read_bvh
-from motionref.sources.human import HumanMotion, human_from_bvh
-from motionref.sources.retarget import ProgressFn, ik_model, retarget_human
-from motionref.sources.retarget_quality import RetargetQuality, measure
-from motionref.sources.skeletons import resolve_skeleton
+from motionref.retarget.bvh import read_bvh
+from motionref.retarget.human import HumanMotion, human_from_bvh
+from motionref.retarget.ik import ProgressFn, ik_model, retarget_human
+from motionref.retarget.quality import RetargetQuality, measure
+from motionref.retarget.skeletons import resolve_skeleton
+from motionref.robot.model import KinematicTree
+from motionref.validate.strict import validate_folder
 
 BVH_EXTENSIONS = (".bvh",)
+
+
+@dataclass(frozen=True)
+class RetargetOptions:
+    """The settings of a retarget run, the same for every clip of a folder (picklable: they go
+    to the worker processes with each clip).
+
+    Attributes:
+        skeleton: naming family or mapping file (see `read_human`).
+        height: the performer's height (m), optional.
+        model: a G1 MJCF for the IK and FK instead of the bundled model (kept as a ``str``).
+        bodies: IsaacLab bodies stored (default: the 14 tracking bodies; kept as a tuple).
+        precision: decimals per value in the written CSV files.
+        self_collision_check: measure self-collisions for the quality figures.
+    """
+
+    skeleton: str = "auto"
+    height: float | None = None
+    model: str | os.PathLike[str] | None = None
+    bodies: Sequence[int] | None = None
+    precision: int = 6
+    self_collision_check: bool = True
+
+    def __post_init__(self) -> None:
+        if self.model is not None:
+            object.__setattr__(self, "model", str(self.model))
+        if self.bodies is not None:
+            object.__setattr__(self, "bodies", tuple(self.bodies))
 
 
 @dataclass(frozen=True)
@@ -62,52 +103,43 @@ def _cached_ik_model(model_path: str | None):
 
 def retarget_clip(
     path: str | os.PathLike[str],
+    options: RetargetOptions | None = None,
     *,
-    skeleton: str = "auto",
-    height: float | None = None,
-    model: str | os.PathLike[str] | None = None,
-    bodies: Sequence[int] | None = None,
     progress: ProgressFn | None = None,
-    self_collision_check: bool = True,
 ) -> RetargetedClip:
     """Retarget one BVH file; returns the motion, its quality figures and the 50 Hz performer.
 
     Args:
         path: the BVH file.
-        skeleton: naming family or mapping file (see `read_human`).
-        height: the performer's height (m), optional.
-        model: a G1 MJCF for the IK and FK instead of the bundled model.
-        bodies: IsaacLab bodies stored (default: the 14 tracking bodies).
+        options: skeleton, height, model, bodies, self-collision check (default: `RetargetOptions`).
         progress: ``progress(frames_done, frames_total)`` during the IK.
-        self_collision_check: measure self-collisions for the quality figures.
     """
-    human = read_human(path, skeleton=skeleton, height=height)
-    return retarget_performer(human, model=model, bodies=bodies, progress=progress,
-                              self_collision_check=self_collision_check)
+    options = RetargetOptions() if options is None else options
+    human = read_human(path, skeleton=options.skeleton, height=options.height)
+    return retarget_performer(human, options, progress=progress)
 
 
 def retarget_performer(
     human: HumanMotion,
+    options: RetargetOptions | None = None,
     *,
-    model: str | os.PathLike[str] | None = None,
-    bodies: Sequence[int] | None = None,
     progress: ProgressFn | None = None,
-    self_collision_check: bool = True,
 ) -> RetargetedClip:
-    """Retarget a performer read by `read_human` (see `retarget_clip` for the arguments)."""
-    from motionref.robot.model import KinematicTree
-
-    ik = _cached_ik_model(None if model is None else str(model))
+    """Retarget a performer read by `read_human` (see `retarget_clip` for the arguments; the
+    skeleton and height of ``options`` were `read_human`'s)."""
+    options = RetargetOptions() if options is None else options
+    model, bodies = options.model, options.bodies
+    ik = _cached_ik_model(model)
     result = retarget_human(human, model=ik, bodies=None if bodies is None else list(bodies), progress=progress)
     tree = KinematicTree.from_model(ik)
-    quality = measure(result.motion, result.human, result.joint_step_bound, tree, self_collision_check)
+    quality = measure(result.motion, result.human, result.joint_step_bound, tree, options.self_collision_check)
     motion = result.motion
     stance = result.targets.stance.mean(axis=0) * 100.0
     motion.info = {
         **human.info,
         "retargeted": "motionref retarget (mink IK, frame tasks on pelvis, torso, knees, ankles, elbows, "
                       "wrists; joint, velocity and collision limits; stance feet pinned)",
-        "model": "bundled G1" if model is None else str(model),
+        "model": "bundled G1" if model is None else model,
         "scale": f"{result.scale:.4f} (G1 leg / human leg; arms {result.arm_scale:.4f})",
         "ik": f"{result.solver_calls_per_frame:.2f} QP solves per frame (warm-started from the previous frame)",
         "stance": f"left {stance[0]:.0f} %, right {stance[1]:.0f} % of frames",
@@ -118,11 +150,8 @@ def retarget_performer(
 
 def retarget_bvh(
     path: str | os.PathLike[str],
+    options: RetargetOptions | None = None,
     *,
-    skeleton: str = "auto",
-    height: float | None = None,
-    model: str | os.PathLike[str] | None = None,
-    bodies: Sequence[int] | None = None,
     progress: ProgressFn | None = None,
 ) -> Motion:
     """A BVH file as a 50 Hz G1 `Motion` (IsaacLab order, FK bodies, filtered velocities).
@@ -130,17 +159,13 @@ def retarget_bvh(
     The skeleton, unit, up axis, scale and quality figures are in ``motion.info`` (they go to
     ``info.txt``). See `retarget_clip` for the arguments.
     """
-    return retarget_clip(path, skeleton=skeleton, height=height, model=model, bodies=bodies,
-                         progress=progress).motion
+    return retarget_clip(path, options, progress=progress).motion
 
 
 def save_validated(motion: Motion, folder: Path, precision: int = 6, *, force: bool = False) -> Path:
     """Write ``motion`` as the motion folder ``folder``, validated as the C++ reader would before
     it is put in place (atomically): a motion the reader would refuse raises `SourceError` and
     leaves ``folder`` as it was."""
-    from motionref.io.folder import atomic_folder, motion_files
-    from motionref.validate.strict import validate_folder
-
     with atomic_folder(Path(folder), force=force) as staging:
         for name, data in motion_files(motion, precision).items():
             (staging / name).write_bytes(data)
@@ -154,21 +179,18 @@ def save_validated(motion: Motion, folder: Path, precision: int = 6, *, force: b
 def retarget_to_folder(
     path: str | os.PathLike[str],
     output: str | os.PathLike[str],
+    options: RetargetOptions | None = None,
     *,
-    skeleton: str = "auto",
-    height: float | None = None,
-    model: str | os.PathLike[str] | None = None,
-    bodies: Sequence[int] | None = None,
-    precision: int = 6,
     force: bool = False,
     progress: ProgressFn | None = None,
 ) -> RetargetedClip:
-    """Retarget one BVH file into the motion folder ``output`` (atomic, validated)."""
+    """Retarget one BVH file into the motion folder ``output`` (atomic, validated) with the
+    settings of ``options`` (default: `RetargetOptions`)."""
+    options = RetargetOptions() if options is None else options
     output = Path(output)
     if output.exists() and not force:
         raise MotionIOError(f"{output}: already exists (use --force to overwrite)")
-    clip = retarget_clip(path, skeleton=skeleton, height=height, model=model, bodies=bodies, progress=progress)
-    return save_clip(clip, output, precision, force=force)
+    return save_clip(retarget_clip(path, options, progress=progress), output, options.precision, force=force)
 
 
 def save_clip(clip: RetargetedClip, output: str | os.PathLike[str], precision: int = 6, *,
@@ -210,25 +232,17 @@ def retarget_one(
     item: tuple[Path, str, str],
     *,
     output: Path,
-    skeleton: str,
-    height: float | None,
-    model: str | None,
-    bodies: tuple[int, ...] | None,
-    precision: int,
+    options: RetargetOptions,
     force: bool,
     resume: bool,
 ) -> ClipRow:
     """Retarget one file of a dataset into ``output/<name>`` (a picklable top-level function)."""
-    from motionref.datasets import existing_row, is_complete
-
     path, source, name = item
     target = output / name
     if resume and is_complete(target):
         row = existing_row(target, source)
         return ClipRow(name, source, int(row.frames or 0), row.joints, row.bodies, None, None, "existing")
-    clip = retarget_clip(path, skeleton=skeleton, height=height, model=model, bodies=bodies)
-    clip.motion.name = name
-    save_validated(clip.motion, target, precision, force=force or resume)
+    clip = save_clip(retarget_clip(path, options), target, options.precision, force=force or resume)
     m = clip.motion
     return ClipRow(name, source, m.frames, m.num_joints, m.num_bodies, clip.quality.limb_angle_error_deg,
                    clip.quality.stance_foot_speed_cm_s, "written")
@@ -237,17 +251,8 @@ def retarget_one(
 def retarget_dataset(
     input_dir: str | os.PathLike[str],
     output: str | os.PathLike[str],
-    *,
-    skeleton: str = "auto",
-    height: float | None = None,
-    model: str | os.PathLike[str] | None = None,
-    bodies: Sequence[int] | None = None,
-    precision: int = 6,
-    force: bool = False,
-    resume: bool = False,
-    jobs: int = 1,
-    executor: str = "process",
-    ray_address: str | None = None,
+    options: RetargetOptions = RetargetOptions(),
+    batch: BatchOptions = BatchOptions(),
     progress: Callable[[str], None] | None = None,
 ) -> list[Outcome[ClipRow]]:
     """Retarget every BVH file below ``input_dir`` into the dataset ``output``.
@@ -256,11 +261,9 @@ def retarget_dataset(
     ``__``. ``resume`` keeps motion folders an earlier run finished (and removes the temporary
     folders an interrupted run left); without it or ``force`` existing motion folders are
     refused. ``manifest.csv`` and ``motion_summary.txt`` are written at the end. One outcome per
-    file, in path order; ``progress(name)`` after each.
+    file, in path order; ``progress(name)`` after each. ``options``: the settings of every clip
+    (default: `RetargetOptions`); ``batch``: jobs, executor, ``--resume`` / ``--force``.
     """
-    from motionref.convert import motion_name_for
-    from motionref.datasets import Row, finish_dataset, remove_stale_temporaries
-
     input_dir, output = Path(input_dir), Path(output)
     if not input_dir.is_dir():
         raise MotionIOError(f"{input_dir}: no such directory")
@@ -269,22 +272,15 @@ def retarget_dataset(
         raise MotionIOError(f"{input_dir}: no .bvh files found")
     sources = [f.relative_to(input_dir).as_posix() for f in files]
     names = [motion_name_for(f.relative_to(input_dir)) for f in files]
-    clash = [n for n in names if (output / n).exists()]
-    if clash and not (force or resume):
-        raise MotionIOError(f"{output}: {len(clash)} motion folder(s) already exist ({', '.join(clash[:3])}); "
-                            "use --force to overwrite or --resume to keep them")
+    refuse_existing([output / n for n in names], batch, what=str(output))
     if output.exists() and not output.is_dir():
         raise MotionIOError(f"{output}: exists and is not a folder")
     output.mkdir(parents=True, exist_ok=True)
-    if resume:
+    if batch.resume:
         remove_stale_temporaries(output)
-    work = partial(retarget_one, output=output, skeleton=skeleton, height=height,
-                   model=None if model is None else str(model),
-                   bodies=None if bodies is None else tuple(bodies), precision=precision, force=force,
-                   resume=resume)
+    work = partial(retarget_one, output=output, options=options, force=batch.force, resume=batch.resume)
     items = list(zip(files, sources, names, strict=True))
-    outcomes = run_batch(work, items, names=names, jobs=jobs, executor=executor, ray_address=ray_address,
-                         progress=progress)
+    outcomes = run_motions(work, items, names, batch, progress)
     rows = []
     for outcome, source in zip(outcomes, sources, strict=True):
         if outcome.value is not None:
@@ -298,19 +294,3 @@ def retarget_dataset(
     finish_dataset(output, rows)
     return outcomes
 
-
-__all__ = [
-    "ClipRow",
-    "RetargetQuality",
-    "RetargetedClip",
-    "find_bvh_files",
-    "read_human",
-    "retarget_bvh",
-    "retarget_clip",
-    "retarget_dataset",
-    "retarget_one",
-    "retarget_performer",
-    "save_clip",
-    "retarget_to_folder",
-    "save_validated",
-]

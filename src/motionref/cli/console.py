@@ -35,15 +35,10 @@ from rich.progress import (
 )
 from rich.text import Text
 
+from motionref.errors import EXIT_FINDINGS, EXIT_OK, EXIT_USAGE
+from motionref.errors import EXIT_INTERRUPTED as EXIT_INTERRUPTED  # re-exported for the commands
 from motionref.io.folder import MotionFormatError, MotionIOError
 from motionref.io.safe_pickle import PickleLoadError, UnsafePickleError
-
-EXIT_OK = 0
-EXIT_FINDINGS = 1
-"""Findings, or motions skipped / failed (the others were processed)."""
-EXIT_USAGE = 2
-"""Usage or I/O error: nothing (more) could be done."""
-EXIT_INTERRUPTED = 130
 
 err = Console(stderr=True, soft_wrap=True, highlight=False)
 out = Console(highlight=False)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 import warnings
@@ -673,23 +674,27 @@ def test_recorder_unique_names_and_root_only(tmp_path, motions):
 # ---- play (headless) ----------------------------------------------------------------------------------
 @needs_shared
 def test_play_headless_logs_and_records_input(tmp_path, fixture_motions):
-    from motionref.runtime.play import play
+    from motionref.runtime.play import PlayOptions, play
 
     expected = np.load(RUNTIME_FIXTURE / "expected.npz")
     names = [k for k in expected.files if k not in STATE_KEYS]
     log = tmp_path / "obs.npz"
     recorded = tmp_path / "input.csv"
-    code = play(
-        FIXTURE_DATASET,
+    options = PlayOptions(
         playback_input=RUNTIME_FIXTURE / "session.csv",
         observations=",".join(names),
         log_observations=log,
         record_input=recorded,
         record=True,
         record_dir=tmp_path / "ref",
-        motions=fixture_motions,
     )
-    assert code == 0
+    messages = MessageLog()
+    result = play(FIXTURE_DATASET, options, motions=fixture_motions, reporter=messages)
+    assert not result.interrupted and result.jitter is None
+    assert result.ticks == len(read_session(RUNTIME_FIXTURE / "session.csv"))
+    assert messages.lines[0].startswith(f"replayed {result.ticks} ticks in ")
+    assert messages.lines[1:] == [f"observations logged to {log}", *(f"recorded {f}" for f in result.recorded),
+                                  f"input recorded to {recorded}"]
     got = np.load(log)
     assert set(got.files) == set(expected.files)
     for key in expected.files:
@@ -703,54 +708,63 @@ def test_play_headless_logs_and_records_input(tmp_path, fixture_motions):
 
 
 def test_play_usage_errors(tmp_path, motions):
-    from rich.console import Console
+    from motionref.errors import InputError, UsageError
+    from motionref.runtime.play import PlayOptions, play
 
-    from motionref.runtime.play import play
-
-    console = Console(file=open(tmp_path / "out.txt", "w"), width=200)  # noqa: SIM115
     bad = tmp_path / "bad.csv"
     bad.write_text("t,k\n")
-    assert play(tmp_path, playback_input=bad, motions=motions, console=console) == 2
+    with pytest.raises(InputError, match="tick,keys,base_qw,base_qx,base_qy,base_qz"):
+        play(tmp_path, PlayOptions(playback_input=bad), motions=motions)
     good = tmp_path / "good.csv"
     write_session(good, [SessionRow(0, "T", IDENT)])
-    assert play(tmp_path, playback_input=good, observations="nope", motions=motions, console=console) == 2
-    assert play(tmp_path, playback_input=good, base_quat="1,0,0", motions=motions, console=console) == 2
+    with pytest.raises(UsageError, match="unknown observation 'nope'"):
+        play(tmp_path, PlayOptions(playback_input=good, observations="nope"), motions=motions)
+    with pytest.raises(UsageError, match="--base-quat must be 4 numbers"):
+        play(tmp_path, PlayOptions(playback_input=good, base_quat="1,0,0"), motions=motions)
     no_quat = [make_motion("a", 5), make_motion("flat_motion", 5, quats=False)]
-    assert play(tmp_path, playback_input=good, observations="motion_anchor_orientation", motions=no_quat,
-                console=console, record_input=tmp_path / "in.csv") == 2
+    options = PlayOptions(playback_input=good, observations="motion_anchor_orientation", record_input=tmp_path / "in.csv")
+    with pytest.raises(InputError, match="flat_motion"):
+        play(tmp_path, options, motions=no_quat)
     assert not (tmp_path / "in.csv").exists()
-    console.file.close()
-    text = (tmp_path / "out.txt").read_text()
-    assert "tick,keys,base_qw,base_qx,base_qy,base_qz" in text
-    assert "unknown observation 'nope'" in text
-    assert "flat_motion" in text
 
 
 def test_play_stream_headless(tmp_path, motions):
     zmq = pytest.importorskip("zmq")
-    from rich.console import Console
-
-    from motionref.runtime.play import play
+    from motionref.errors import UsageError
+    from motionref.runtime.play import PlayOptions, play
 
     session = tmp_path / "s.csv"
     write_session(session, [SessionRow(i, "T" if i == 0 else "", IDENT) for i in range(5)])
-    with open(tmp_path / "out.txt", "w") as fh:
-        code = play(tmp_path, playback_input=session, zmq_out="tcp://127.0.0.1:*", motions=motions,
-                    console=Console(file=fh))
-    assert code == 0
-    text = (tmp_path / "out.txt").read_text()
-    assert "publishing g1_debug on tcp://127.0.0.1:" in text and "replayed 5 ticks" in text
+    messages = MessageLog()
+    result = play(tmp_path, PlayOptions(playback_input=session, zmq_out="tcp://127.0.0.1:*"), motions=motions,
+                  reporter=messages)
+    assert result.ticks == 5 and not result.interrupted
+    assert messages.lines[0].startswith("publishing g1_debug on tcp://127.0.0.1:")
+    assert messages.lines[1].startswith("replayed 5 ticks")
     # a port already bound is a usage error, not a crash
     ctx = zmq.Context.instance()
     taken = ctx.socket(zmq.PUB)
     taken.bind("tcp://127.0.0.1:*")
     try:
-        with open(tmp_path / "out2.txt", "w") as fh:
-            code = play(tmp_path, playback_input=session, motions=motions, console=Console(file=fh),
-                        zmq_out=taken.getsockopt(zmq.LAST_ENDPOINT).decode())
-        assert code == 2
+        address = taken.getsockopt(zmq.LAST_ENDPOINT).decode()
+        with pytest.raises(UsageError, match=f"--zmq-out {address}: "):
+            play(tmp_path, PlayOptions(playback_input=session, zmq_out=address), motions=motions)
     finally:
         taken.close()
+
+
+class MessageLog:
+    """A `motionref.runtime.play.Reporter` that keeps the messages (as plain text)."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+
+    def message(self, line) -> None:
+        self.lines.append(str(line))
+
+    @contextlib.contextmanager
+    def status_line(self, first):
+        yield lambda status: None
 
 
 _PTY_CHILD = """
@@ -758,14 +772,17 @@ import sys, termios
 import numpy as np
 from motionref import Motion
 from motionref.io import load_dataset
-from motionref.runtime.play import play
+from motionref.cli.playback import ConsoleReporter
+from motionref.runtime.play import PlayOptions, play
 rng = np.random.default_rng(0)
 q = np.tile([1.0, 0.0, 0.0, 0.0], (30, 1, 1))
 motions = [Motion(name=n, joint_pos=rng.normal(size=(30, 29)), joint_vel=rng.normal(size=(30, 29)),
                   body_pos=rng.normal(size=(30, 1, 3)), body_quat=q) for n in ("m0", "m1")]
 before = termios.tcgetattr(0)
 print("READY", flush=True)
-code = play("unused", motions=motions, log_observations=sys.argv[1], observations="motion_joint_positions")
+options = PlayOptions(log_observations=sys.argv[1], observations="motion_joint_positions")
+result = play("unused", options, motions=motions, reporter=ConsoleReporter())
+code = 130 if result.interrupted else 0
 print("RESTORED" if termios.tcgetattr(0) == before else "NOT-RESTORED", "CODE", code, flush=True)
 """
 

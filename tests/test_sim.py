@@ -14,6 +14,7 @@ from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
 from motionref.robot.model import load_model
+from motionref.runtime.play import PlayOptions
 from motionref.runtime.session import SessionRow, write_session
 from motionref.sim.play import play_sim
 from motionref.sim.report import runs
@@ -268,9 +269,10 @@ def test_play_sim_session_replays_reproducibly(tmp_path):
     write_session(tmp_path / "keys.csv", rows)
     runs_ = []
     for k in range(2):
-        code = play_sim("unused", motions=motions, playback_input=tmp_path / "keys.csv", record=True,
-                        record_dir=tmp_path / f"rec{k}", record_input=tmp_path / f"in{k}.csv")
-        assert code == 0
+        options = PlayOptions(playback_input=tmp_path / "keys.csv", record=True, record_dir=tmp_path / f"rec{k}",
+                              record_input=tmp_path / f"in{k}.csv")
+        result = play_sim("unused", options, motions=motions)
+        assert result.ticks == 130 and not result.interrupted and len(result.recorded) == 2
         runs_.append(sorted((tmp_path / f"rec{k}").rglob("metadata.txt")))
     assert [p.parent.name.split("_")[0] for p in runs_[0]] == ["stand", "wave"]
     for a, b in zip(*runs_, strict=True):

@@ -1,14 +1,21 @@
-"""The bundled demo dataset and the ``motionref demo`` job (validate, then recompute kinematics)."""
+"""The bundled demo dataset and the ``motionref demo`` job (validate, then recompute kinematics).
+
+`run_demo` returns a `DemoResult` and prints nothing: the command line shows its `DemoCheck` (a
+table, as soon as the validation is done) and its summary.
+"""
 
 from __future__ import annotations
 
 import shutil
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from rich.console import Console
-
 from motionref.io.folder import MotionIOError, atomic_folder
+from motionref.jobs import fk_dataset
+from motionref.validate import MotionReport, validate
+from motionref.validate.physical import check_dataset
 
 
 def demo_dataset() -> Path:
@@ -30,40 +37,62 @@ def copy_demo(target: Path, *, force: bool = False) -> Path:
     return target
 
 
-def run_demo(dataset: Path, out: Console, err: Console, *, force: bool = False) -> int:
+@dataclass(frozen=True)
+class DemoCheck:
+    """The demo dataset validated, before its kinematics are recomputed.
+
+    Attributes:
+        dataset: the dataset folder.
+        reports: one validation report per motion (C++ reader verdict + strict findings).
+        check_codes: per motion name, the codes the physical checks found (sorted; empty when
+            clean).
+    """
+
+    dataset: Path
+    reports: tuple[MotionReport, ...]
+    check_codes: Mapping[str, tuple[str, ...]]
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    """What `run_demo` did.
+
+    Attributes:
+        check: the validation of the dataset.
+        fk_dir: where the recomputed dataset went (``<dataset>_fk``).
+        recomputed: motions whose FK and filtered velocities were recomputed.
+        ok: every motion loads in the C++ reader, has no errors and passes the physical checks,
+            before and after the recomputation, and every motion was recomputed.
+    """
+
+    check: DemoCheck
+    fk_dir: Path
+    recomputed: int
+    ok: bool
+
+
+def run_demo(
+    dataset: Path, *, force: bool = False, on_checked: Callable[[DemoCheck], None] | None = None
+) -> DemoResult:
     """The main job on ``dataset``: validate (C++ reader verdict + strict findings), physical
-    checks, then FK + filtered velocities recomputed into ``<dataset>_fk`` (replaced only with
-    ``force``) and validated again. Returns the exit code (0 when everything is clean)."""
-    from rich.markup import escape
-    from rich.table import Table
-
-    from motionref.io.folder import MotionIOError
-    from motionref.jobs import fk_dataset
-    from motionref.validate import validate
-    from motionref.validate.physical import check_dataset
-
+    checks (passed to ``on_checked`` as soon as they are done), then FK + filtered velocities
+    recomputed into ``<dataset>_fk`` (replaced only with ``force``: else `MotionIOError` before
+    anything runs) and validated again."""
     fk_dir = dataset.parent / f"{dataset.name}_fk"
     if fk_dir.exists() and not force:
         raise MotionIOError(f"{fk_dir}: already exists (use --force to overwrite)")
-    err.print(f"demo dataset copied to {dataset}")
     reports = validate(dataset)
     checks = {c.name: c for c, _ in check_dataset(dataset)}
-    table = Table(title=escape(str(dataset)), title_justify="left")
-    for col in ("motion", "C++ reader", "frames", "duration", "errors", "warnings", "check findings"):
-        table.add_column(col, justify="left" if col in ("motion", "C++ reader", "check findings") else "right")
-    for r in reports:
-        check = checks.get(r.name)
-        codes = sorted({f.code for f in check.findings}) if check else []
-        frames = r.verdict.frames or 0
-        table.add_row(escape(r.name), "loads" if r.compatible else "SKIPPED", str(frames), f"{frames / 50:.2f} s",
-                      str(len(r.errors)), str(len(r.warnings)), ", ".join(codes) or "none")
-    out.print(table)
+    checked = DemoCheck(
+        dataset=dataset,
+        reports=tuple(reports),
+        check_codes={name: tuple(sorted({f.code for f in c.findings})) for name, c in checks.items()},
+    )
+    if on_checked is not None:
+        on_checked(checked)
     recomputed = fk_dataset(dataset, fk_dir, force=True)  # fk_dir was checked above
     fk_reports = validate(fk_dir)
     done = sum(o.ok for o in recomputed)
-    out.print(f"recomputed FK + filtered velocities for {done} motion(s) into {escape(str(fk_dir))}")
     ok = (all(r.ok for r in reports) and all(r.ok for r in fk_reports) and done == len(recomputed)
           and not any(c.findings for c in checks.values()))
-    out.print("[green]demo OK: every motion loads in the C++ reader, has no errors and passes the physical checks[/]"
-              if ok else "[red]demo found problems[/]")
-    return 0 if ok else 1
+    return DemoResult(check=checked, fk_dir=fk_dir, recomputed=done, ok=ok)

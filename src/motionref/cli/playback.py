@@ -1,13 +1,37 @@
-"""Play and deploy commands: ``play``, ``deploy``, ``demo``."""
+"""Play and deploy commands: ``play``, ``deploy``, ``demo``.
+
+Each command checks its flags, builds the options once and makes one library call
+(`motionref.runtime.play.play`, `motionref.sim.play.play_sim`, `motionref.sim.deploy.deploy`);
+the library words its messages, `ConsoleReporter` prints them, and `_run_and_exit` turns the
+result or the error into the exit code. The library modules are imported when a command runs,
+not when the command line starts: ``sim`` and ``demo`` load MuJoCo (~0.4 s).
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, NoReturn
 
 import typer
+from rich.live import Live
+from rich.table import Table
+from rich.text import Text
 
-from motionref.cli.console import fail, out, plain, require_dir, run_user
+from motionref.cli.console import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    check_new_output,
+    fail,
+    finish,
+    out,
+    plain,
+    require_dir,
+    run_user,
+    text,
+)
 from motionref.cli.options import (
     Feedforward,
     Force,
@@ -21,14 +45,42 @@ from motionref.cli.options import (
     check_choice,
     harness_or_default,
 )
+from motionref.errors import MotionrefError
+
+if TYPE_CHECKING:
+    from motionref.demo import DemoCheck
+    from motionref.runtime.play import PlayResult
+    from motionref.sim.deploy import DeployResult
+    from motionref.sim.play import SimPlayResult
 
 PANEL = "Play and deploy"
 
+RUN_ERRORS = (MotionrefError, ValueError, OSError)
+"""What a play or deploy run raises for bad flags or inputs: ``error: ...`` and exit 2."""
 
 
+class ConsoleReporter:
+    """The `motionref.runtime.play.Reporter` of the commands: each message on stderr as it is
+    (`plain`: never read as markup), the status line redrawn in place (rich ``Live``)."""
+
+    def message(self, line: str | Text) -> None:
+        plain.print(line)
+
+    @contextmanager
+    def status_line(self, first: Text) -> Iterator[Callable[[Text], None]]:
+        with Live(first, console=plain, auto_refresh=False, transient=False) as live:
+            yield lambda status: live.update(status, refresh=True)
 
 
-
+def _run_and_exit(run: Callable[[], PlayResult | SimPlayResult | DeployResult]) -> NoReturn:
+    """Make the run: exit 0 when it ended, 130 when Ctrl-C ended it; its errors (`RUN_ERRORS`)
+    are ``error: message`` and exit 2."""
+    try:
+        result = run()
+    except RUN_ERRORS as exc:
+        plain.print(f"[red]error:[/red] {text(exc)}", markup=True)
+        raise typer.Exit(exc.exit_code if isinstance(exc, MotionrefError) else EXIT_USAGE) from None
+    raise typer.Exit(EXIT_INTERRUPTED if result.interrupted else EXIT_OK)
 
 
 def play(
@@ -49,21 +101,29 @@ def play(
     model: Model = None,
 ) -> None:
     """Play a dataset at 50 Hz with the stack's keys: T play, N/P next/previous, R restart, Q/E heading, I re-init, O quit."""
+    from motionref.runtime.play import PlayOptions
     from motionref.runtime.play import play as run_play
 
     require_dir(dataset)
-    if sim:
-        raise typer.Exit(play_sim_command(
-            dataset, harness=harness_or_default(harness, with_policy=False), feedforward=feedforward, model=model, viewer=viewer,
-            playback_input=playback_input, record_input=record_input, zmq_out=zmq_out, record=record,
-            record_dir=record_dir, realtime=realtime, observations=observations, log_observations=log_observations,
-        ))
-    code = run_user(lambda: run_play(
-        dataset, base_quat=base_quat, record_input=record_input, playback_input=playback_input,
-        observations=observations, log_observations=log_observations, zmq_out=zmq_out, record=record,
-        record_dir=record_dir, realtime=realtime, console=plain,
-    ))
-    raise typer.Exit(code)
+    options = PlayOptions(
+        playback_input=playback_input, record_input=record_input, zmq_out=zmq_out, record=record,
+        record_dir=record_dir, realtime=realtime, base_quat=base_quat, observations=observations,
+        log_observations=log_observations, harness=harness_or_default(harness, with_policy=False),
+        feedforward=feedforward, model_path=model, viewer=viewer,
+    )
+    if not sim:
+        _run_and_exit(lambda: run_play(dataset, options, reporter=ConsoleReporter()))
+
+    from motionref.sim.play import NO_SIM_OBSERVATIONS, play_sim
+    from motionref.sim.simulator import FEEDFORWARDS, HARNESSES
+
+    if observations or log_observations:
+        fail(NO_SIM_OBSERVATIONS)
+    check_choice(options.harness, HARNESSES, "--harness")
+    check_choice(feedforward, FEEDFORWARDS, "--feedforward")
+    if model is not None and not model.exists():
+        fail(f"{model}: no such model file")
+    _run_and_exit(lambda: play_sim(dataset, options, reporter=ConsoleReporter()))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -76,48 +136,28 @@ def demo(
     force: Force = False,
 ) -> None:
     """Copy the bundled demo dataset, validate it, recompute its kinematics (into OUT_fk) and show it."""
-    from motionref.cli.console import check_new_output
     from motionref.demo import copy_demo, run_demo
 
     check_new_output(out_dir.parent / f"{out_dir.name}_fk", force)  # both outputs, before writing either
     dataset = run_user(lambda: copy_demo(out_dir, force=force))
-    raise typer.Exit(run_user(lambda: run_demo(dataset, out, plain, force=force)))
+    plain.print(f"demo dataset copied to {dataset}")
+    result = run_user(lambda: run_demo(dataset, force=force, on_checked=_print_demo_table))
+    out.print(f"recomputed FK + filtered velocities for {result.recomputed} motion(s) into {text(result.fk_dir)}")
+    out.print("[green]demo OK: every motion loads in the C++ reader, has no errors and passes the physical checks[/]"
+              if result.ok else "[red]demo found problems[/]")
+    finish(result.ok)
 
 
-
-# ---- play --sim ----------------------------------------------------------------------------------
-def play_sim_command(
-    dataset: Path,
-    *,
-    harness: str,
-    feedforward: str,
-    model: Path | None,
-    viewer: bool,
-    playback_input: Path | None,
-    record_input: Path | None,
-    zmq_out: str | None,
-    record: bool,
-    record_dir: Path,
-    realtime: bool,
-    observations: str | None = None,
-    log_observations: Path | None = None,
-) -> int:
-    """``motionref play DATASET --sim``: returns the exit code."""
-    from motionref.cli.console import run_user
-    from motionref.sim.play import play_sim
-    from motionref.sim.simulator import FEEDFORWARDS, HARNESSES
-
-    if observations or log_observations:
-        fail("--observations / --log-observations are not available with --sim (use motionref deploy --log)")
-    check_choice(harness, HARNESSES, "--harness")
-    check_choice(feedforward, FEEDFORWARDS, "--feedforward")
-    if model is not None and not model.exists():
-        fail(f"{model}: no such model file")
-    return run_user(lambda: play_sim(
-        dataset, harness=harness, feedforward=feedforward, model_path=model, viewer=viewer,
-        playback_input=playback_input, record_input=record_input, zmq_out=zmq_out, record=record,
-        record_dir=record_dir, realtime=realtime, console=plain,
-    ))
+def _print_demo_table(check: DemoCheck) -> None:
+    """One row per motion: C++ reader verdict, frames, duration, errors, warnings, check codes."""
+    table = Table(title=text(check.dataset), title_justify="left")
+    for col in ("motion", "C++ reader", "frames", "duration", "errors", "warnings", "check findings"):
+        table.add_column(col, justify="left" if col in ("motion", "C++ reader", "check findings") else "right")
+    for r in check.reports:
+        frames = r.verdict.frames or 0
+        table.add_row(text(r.name), "loads" if r.compatible else "SKIPPED", str(frames), f"{frames / 50:.2f} s",
+                      str(len(r.errors)), str(len(r.warnings)), ", ".join(check.check_codes.get(r.name, ())) or "none")
+    out.print(table)
 
 
 # ---- deploy ----------------------------------------------------------------------------------------
@@ -142,20 +182,20 @@ def deploy_command(
     """Run your tracking policy (ONNX) on a dataset as the deployment stack feeds it: sim2sim with
     --sim, or on recorded robot states with --replay-states. Keys: T play, N/P next/previous,
     R restart, Q/E heading, I re-init heading, O quit (and 9 band with --sim)."""
-    from motionref.cli.console import require_dir, run_user
-    from motionref.sim.deploy import deploy
+    from motionref.sim.deploy import DeployOptions, deploy
 
     require_dir(dataset)
     for path, option in ((policy, "--policy"), (encoder, "--encoder"), (obs_config, "--obs-config"),
                          (replay_states, "--replay-states"), (model, "--model")):
         if path is not None and not path.is_file():
             fail(f"{option} {path}: no such file")
-    code = run_user(lambda: deploy(
-        dataset, decoder=policy, obs_config=obs_config, encoder=encoder, replay_states=replay_states, sim=sim,
-        harness=harness_or_default(harness, with_policy=True), model_path=model, viewer=viewer, zmq_out=zmq_out, record=record, record_dir=record_dir,
-        log=log, seconds=seconds, autoplay=autoplay, realtime=realtime, console=plain,
-    ))
-    raise typer.Exit(code)
+    options = DeployOptions(
+        decoder=policy, obs_config=obs_config, encoder=encoder, replay_states=replay_states, sim=sim,
+        harness=harness_or_default(harness, with_policy=True), model_path=model, viewer=viewer,
+        zmq_out=zmq_out, record=record, record_dir=record_dir, log=log, seconds=seconds,
+        autoplay=autoplay, realtime=realtime,
+    )
+    _run_and_exit(lambda: deploy(dataset, options, reporter=ConsoleReporter()))
 
 
 EXAMPLES = {

@@ -7,7 +7,12 @@ live status line. Scripted mode (``--playback-input``) replays a session CSV hea
 as possible. Both can log observations (``--log-observations``), publish the ``g1_debug`` stream
 (``--zmq-out``), record played takes (``--record``) and record the input (``--record-input``).
 
-Exit codes: 0 done (O pressed, session finished), 2 bad arguments or inputs, 130 Ctrl-C.
+`play` takes a `PlayOptions` and returns a `PlayResult` (``interrupted`` when Ctrl-C ended it);
+bad arguments or inputs raise (`motionref.errors.UsageError`, `~motionref.errors.InputError`,
+``OSError``). It prints nothing: its messages (the status line, what was written) go to a
+`Reporter`, which the command line prints. The pieces the simulated loops share
+(`motionref.sim.play`, `motionref.sim.deploy`) are here too: `PlayerLoop`, `Pacer`,
+`RawKeyboard`, `run_interactive`, `run_outputs`.
 """
 
 from __future__ import annotations
@@ -19,27 +24,23 @@ import select
 import sys
 import time
 import warnings
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, TextIO
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Protocol, TextIO
 
 import numpy as np
-from rich.console import Console
-from rich.markup import escape
 from rich.text import Text
 
+from motionref.errors import InputError, UsageError
+from motionref.io import load_dataset
 from motionref.motion import Motion
 from motionref.runtime import _fastquat as fq
-from motionref.runtime.observations import (
-    ObservationComputer,
-    ObservationDataError,
-    UnknownObservationError,
-)
+from motionref.runtime.observations import ObservationComputer
 from motionref.runtime.player import KEYS, Player, TickState
 from motionref.runtime.recorder import Recorder
 from motionref.runtime.session import (
     ObservationLog,
-    SessionFormatError,
     SessionRow,
     SessionWriter,
     open_session_writer,
@@ -47,34 +48,129 @@ from motionref.runtime.session import (
 )
 
 if TYPE_CHECKING:
+    from contextlib import AbstractContextManager
+
     from motionref.runtime.stream import DebugPublisher
 
 RATE_HZ = 50.0
 """The stack's control rate (Hz)."""
 
-EXIT_OK = 0
-EXIT_USAGE = 2
-EXIT_INTERRUPTED = 130
-
 HELP_KEYS = "T play  R rewind  N/P next/prev  Q/E heading ±15°  I re-init heading  O quit"
+
+PathArg = str | os.PathLike[str]
+
+
+# ---- options, result, messages ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlayOptions:
+    """How a dataset is played: the ``motionref play`` flags, for `play` and (``--sim``)
+    `motionref.sim.play.play_sim`.
+
+    Attributes:
+        playback_input: replay this session CSV headlessly, as fast as possible (None: an
+            interactive run, keys from the terminal at ``rate_hz``).
+        record_input: write the input (keys and base orientation per tick) to this session CSV.
+        zmq_out: publish ``g1_debug`` on this ZMQ address (``tcp://*:5557``, ``5557``...).
+        record: record the played takes under ``<record_dir>/recorded_motion/YYYYMMDD/``.
+        record_dir: base folder of ``record`` (the stack's is ``reference``).
+        rate_hz: tick rate of an interactive run (Hz; default the stack's 50).
+        realtime: ask for ``SCHED_FIFO`` scheduling during an interactive run (Linux, needs the
+            privilege; skipped without it) for lower tick jitter on a loaded machine.
+        max_ticks: stop an interactive run after this many ticks (None: until O or Ctrl-C).
+        base_quat: without ``--sim``: the fixed robot base orientation, ``"w,x,y,z"`` or 4
+            numbers (normalized; default identity). The simulation provides it with ``--sim``.
+        observations: without ``--sim``: observation names (``"A,B"`` or a list) computed each
+            tick.
+        log_observations: without ``--sim``: ``np.savez`` file with ``motion_index``, ``frame``,
+            ``playing`` and one (ticks, dim) array per observation name.
+        harness: ``--sim``: ``reference`` (pelvis pulled to the reference root; default),
+            ``band`` (hangs 1 m above the ground) or ``none``.
+        feedforward: ``--sim``: ``bias`` (gravity/Coriolis added to the PD torque; default) or
+            ``none``.
+        model_path: ``--sim``: a G1 MJCF instead of the bundled model (None: bundled).
+        viewer: ``--sim``: show the MuJoCo viewer in an interactive run when a display exists.
+    """
+
+    playback_input: PathArg | None = None
+    record_input: PathArg | None = None
+    zmq_out: str | None = None
+    record: bool = False
+    record_dir: PathArg = "reference"
+    rate_hz: float = RATE_HZ
+    realtime: bool = False
+    max_ticks: int | None = None
+    base_quat: str | Sequence[float] = (1.0, 0.0, 0.0, 0.0)
+    observations: str | Sequence[str] | None = None
+    log_observations: PathArg | None = None
+    harness: str = "reference"
+    feedforward: str = "bias"
+    model_path: PathArg | None = None
+    viewer: bool = False
+
+
+@dataclass(frozen=True)
+class PlayResult:
+    """What a `play` run did.
+
+    Attributes:
+        ticks: 50 Hz ticks run (playing or not).
+        elapsed_s: wall time of the run (s).
+        interrupted: Ctrl-C ended it (what was written up to then is complete).
+        jitter: tick wake-up lateness of an interactive run (None when a session was replayed).
+        realtime_granted: ``SCHED_FIFO`` scheduling was granted (``realtime``).
+        recorded: the take folders written (``record``).
+    """
+
+    ticks: int
+    elapsed_s: float
+    interrupted: bool = False
+    jitter: JitterStats | None = None
+    realtime_granted: bool = False
+    recorded: tuple[Path, ...] = ()
+
+
+class Reporter(Protocol):
+    """Where a run's messages go: the library words them, the caller shows them (the command
+    line prints them on stderr as they are, never as markup). Without one, a run says nothing."""
+
+    def message(self, line: str | Text) -> None:
+        """One line: a note, progress, a summary line (a `Text` where part of it is styled)."""
+
+    def status_line(self, first: Text) -> AbstractContextManager[Callable[[Text], None]]:
+        """A line redrawn in place while a real-time loop runs (``first`` until the first
+        update); yields the function that redraws it."""
+
+
+class SilentReporter:
+    """The `Reporter` that shows nothing (the default of `play`, `play_sim`, `deploy`)."""
+
+    def message(self, line: str | Text) -> None:
+        pass
+
+    @contextlib.contextmanager
+    def status_line(self, first: Text) -> Iterator[Callable[[Text], None]]:
+        yield lambda text: None
+
+
+SILENT = SilentReporter()
 
 
 # ---- argument helpers ---------------------------------------------------------------------------
 def parse_base_quat(value: str | Sequence[float] | np.ndarray) -> fq.Quat:
-    """``"w,x,y,z"`` (or 4 numbers) -> a unit quaternion; ValueError when not 4 finite numbers."""
+    """``"w,x,y,z"`` (or 4 numbers) -> a unit quaternion; `UsageError` when not 4 finite numbers."""
     if isinstance(value, str):
         parts = [p for p in value.replace(" ", ",").split(",") if p]
         try:
             numbers = [float(p) for p in parts]
         except ValueError:
-            raise ValueError(f"--base-quat must be 4 numbers w,x,y,z, got {value!r}") from None
+            raise UsageError(f"--base-quat must be 4 numbers w,x,y,z, got {value!r}") from None
     else:
         numbers = [float(v) for v in value]
     if len(numbers) != 4:
-        raise ValueError(f"--base-quat must be 4 numbers w,x,y,z, got {len(numbers)}")
+        raise UsageError(f"--base-quat must be 4 numbers w,x,y,z, got {len(numbers)}")
     q = fq.as_quat(numbers)
     if math.sqrt(sum(v * v for v in q)) < 1e-9:
-        raise ValueError("--base-quat must not be the zero quaternion")
+        raise UsageError("--base-quat must not be the zero quaternion")
     return fq.normalize(q)
 
 
@@ -124,7 +220,7 @@ class Pacer:
 
     def __init__(self, rate_hz: float = RATE_HZ, *, spin_s: float = 0.001, realtime: bool = False) -> None:
         if rate_hz <= 0:
-            raise ValueError(f"rate must be positive, got {rate_hz}")
+            raise UsageError(f"rate must be positive, got {rate_hz}")
         self.period = 1.0 / rate_hz
         self.spin_s = spin_s
         self.realtime = realtime
@@ -206,7 +302,7 @@ class RawKeyboard:
         self._saved: list | None = None
 
     def __enter__(self) -> RawKeyboard:
-        import termios
+        import termios  # POSIX only: imported here so that the module imports everywhere
         import tty
 
         self._saved = termios.tcgetattr(self.fd)
@@ -232,17 +328,54 @@ class RawKeyboard:
 
 
 # ---- the loop core ---------------------------------------------------------------------------
-class PlaybackRuntime:
+class PlayerLoop:
+    """The player of a run and the outputs its ticks feed: what every playback loop shares
+    (`PlaybackRuntime`, `motionref.sim.play.SimPlayback`, `motionref.sim.deploy.DeployRuntime`).
+
+    Args:
+        motions: the dataset.
+        publisher: a `motionref.runtime.stream.DebugPublisher` (``g1_debug`` each tick).
+        recorder: records the played takes.
+        input_writer: a `SessionWriter` recording the input (keys, base orientation) per tick.
+    """
+
+    def __init__(
+        self,
+        motions: Sequence[Motion],
+        *,
+        publisher: object | None = None,
+        recorder: object | None = None,
+        input_writer: SessionWriter | None = None,
+    ) -> None:
+        self.motions = list(motions)
+        self.player = Player(self.motions)
+        self.publisher = publisher
+        self.recorder = recorder
+        self.input_writer = input_writer
+
+    def press(self, keys: str, base_quat: Sequence[float] | np.ndarray) -> bool:
+        """Press ``keys`` and record them with ``base_quat`` (the orientation the tick reads);
+        False once O was pressed: the loop ends without ticking again."""
+        player = self.player
+        if keys:
+            player.press(keys)
+        if self.input_writer is not None:
+            known = "".join(c.upper() for c in keys if c.upper() in KEYS)
+            self.input_writer.write(SessionRow(player.ticks, known, fq.as_quat(base_quat)))
+        return not player.exit_requested
+
+
+class PlaybackRuntime(PlayerLoop):
     """One playback run: player, observations, and the optional outputs, ticked by `step`.
 
     Args:
         motions: the dataset.
         observation_names: terms to compute each tick (needed for ``log``).
-        publisher: a `motionref.runtime.stream.DebugPublisher` (``g1_debug`` each tick).
-        recorder: a `Recorder` of the played takes.
-        input_writer: a `SessionWriter` recording the input (keys, base orientation) per tick.
+        publisher, recorder (a `Recorder`), input_writer: as `PlayerLoop`.
         log: an `ObservationLog` (state and observations per tick).
     """
+
+    recorder: Recorder | None
 
     def __init__(
         self,
@@ -253,29 +386,17 @@ class PlaybackRuntime:
         recorder: Recorder | None = None,
         input_writer: SessionWriter | None = None,
         log: ObservationLog | None = None,
-        warn_unknown_keys: bool = True,
     ) -> None:
-        self.motions = list(motions)
-        self.player = Player(self.motions, warn_unknown_keys=warn_unknown_keys)
+        super().__init__(motions, publisher=publisher, recorder=recorder, input_writer=input_writer)
         self.computer = ObservationComputer(self.motions, observation_names)
         self.computer.check()
-        self.publisher = publisher
-        self.recorder = recorder
-        self.input_writer = input_writer
         self.log = log
-        self.last_state: TickState | None = None
 
     def step(self, keys: str, base_quat: Sequence[float] | np.ndarray) -> TickState | None:
         """Press ``keys``, then tick; returns the tick's state, or None once O was pressed."""
-        player = self.player
-        if keys:
-            player.press(keys)
-        if self.input_writer is not None:
-            known = "".join(c.upper() for c in keys if c.upper() in KEYS)
-            self.input_writer.write(SessionRow(player.ticks, known, fq.as_quat(base_quat)))
-        if player.exit_requested:
+        if not self.press(keys, base_quat):
             return None
-        state = player.tick(base_quat)
+        state = self.player.tick(base_quat)
         motion = self.motions[state.motion_index]
         if self.log is not None:
             values = self.computer.compute(state) if self.computer.names else {}
@@ -284,7 +405,6 @@ class PlaybackRuntime:
             self.publisher.publish(motion, state)  # type: ignore[attr-defined]
         if self.recorder is not None:
             self.recorder.record(motion, state)
-        self.last_state = state
         return state
 
 
@@ -375,34 +495,50 @@ def run_paced_ticks(
                 on_status(state, note)
 
 
-def usage_error(out: Console, error: object) -> int:
-    """Print ``error: <error>`` (bad arguments or inputs) on ``out``; returns `EXIT_USAGE`."""
-    out.print(f"[red]error:[/red] {escape(str(error))}", markup=True, highlight=False)
-    return EXIT_USAGE
+def run_interactive(
+    reporter: Reporter,
+    help_keys: str,
+    first_status: Text,
+    loop: Callable[[Callable[[], str], Callable[[Text], None]], None],
+) -> bool:
+    """The frame of an interactive run: the keys help, the terminal's keyboard in raw mode (when
+    stdin is a terminal), the live status line, around ``loop(read_keys, show_status)``.
+
+    Returns True when Ctrl-C interrupted the loop (reported as ``interrupted``), else False.
+    """
+    reporter.message(Text(f"keys: {help_keys}", style="dim"))
+    try:
+        with contextlib.ExitStack() as stack:
+            read_keys: Callable[[], str] = lambda: ""  # noqa: E731
+            if sys.stdin.isatty():
+                read_keys = stack.enter_context(RawKeyboard()).read
+            show_status = stack.enter_context(reporter.status_line(first_status))
+            loop(read_keys, show_status)
+    except KeyboardInterrupt:
+        reporter.message("interrupted")
+        return True
+    return False
 
 
-def load_motions(
-    dataset_path: str | os.PathLike[str] | None, motions: Sequence[Motion] | None = None
-) -> list[Motion]:
+def load_motions(dataset_path: PathArg | None, motions: Sequence[Motion] | None = None) -> list[Motion]:
     """The motions to play: ``motions`` when given, else the dataset at ``dataset_path``.
 
-    Raises ValueError when there is no motion (and what `motionref.io.load_dataset` raises).
+    Raises `InputError` when there is no motion (and what `motionref.io.load_dataset` raises).
     """
     if motions is None:
-        from motionref.io import load_dataset
-
         motions = load_dataset(dataset_path)  # type: ignore[arg-type]
     if not motions:
-        raise ValueError(f"{dataset_path}: no motions to play")
+        raise InputError(f"{dataset_path}: no motions to play")
     return list(motions)
 
 
 def open_debug_publisher(address: str) -> DebugPublisher:
     """A ``g1_debug`` publisher bound on ``address`` (the ``--zmq-out`` option).
 
-    Raises ValueError ``"--zmq-out ADDRESS: reason"`` when the address is malformed or cannot
+    Raises `UsageError` ``"--zmq-out ADDRESS: reason"`` when the address is malformed or cannot
     be bound.
     """
+    # pyzmq and msgpack load only when a run publishes
     import zmq
 
     from motionref.runtime.stream import DebugPublisher
@@ -410,125 +546,125 @@ def open_debug_publisher(address: str) -> DebugPublisher:
     try:
         return DebugPublisher(address)
     except (zmq.ZMQError, ValueError) as exc:
-        raise ValueError(f"--zmq-out {address}: {exc}") from exc
+        raise UsageError(f"--zmq-out {address}: {exc}") from exc
+
+
+class TakeRecorder(Protocol):
+    """What `run_outputs` needs of a take recorder (`Recorder`, `motionref.sim.session_recorder.SimRecorder`)."""
+
+    def close(self) -> list[Path]: ...
+
+
+@dataclass
+class RunOutputs:
+    """The outputs around one run (`run_outputs`): the ``--zmq-out`` publisher (None without
+    it) and, once the run ended, the take folders the recorder wrote."""
+
+    publisher: DebugPublisher | None = None
+    saved: list[Path] = field(default_factory=list)
+
+
+@contextlib.contextmanager
+def run_outputs(
+    zmq_out: str | None, recorder: TakeRecorder | None, announce: Callable[[str], None] | None = None
+) -> Iterator[RunOutputs]:
+    """Open the ``--zmq-out`` publisher (said to ``announce``) for the run, close it after,
+    whatever happened, and close the take ``recorder`` (its folders are then ``saved``)."""
+    outputs = RunOutputs()
+    try:
+        if zmq_out is not None:
+            outputs.publisher = open_debug_publisher(zmq_out)
+            if announce is not None:
+                announce(f"publishing g1_debug on {outputs.publisher.endpoint}")
+        yield outputs
+    finally:
+        if outputs.publisher is not None:
+            outputs.publisher.close()
+        if recorder is not None:
+            outputs.saved = recorder.close()
+
+
+def report_recorded(reporter: Reporter, saved: Sequence[Path], record_input: PathArg | None = None) -> None:
+    """The closing lines of a run that recorded: each take folder, then the input file."""
+    for folder in saved:
+        reporter.message(f"recorded {folder}")
+    if record_input is not None:
+        reporter.message(f"input recorded to {record_input}")
 
 
 def play(
-    dataset_path: str | os.PathLike[str],
+    dataset_path: PathArg,
+    options: PlayOptions | None = None,
     *,
-    base_quat: str | Sequence[float] = (1.0, 0.0, 0.0, 0.0),
-    record_input: str | os.PathLike[str] | None = None,
-    playback_input: str | os.PathLike[str] | None = None,
-    observations: str | Sequence[str] | None = None,
-    log_observations: str | os.PathLike[str] | None = None,
-    zmq_out: str | None = None,
-    record: bool = False,
-    record_dir: str | os.PathLike[str] = "reference",
-    rate_hz: float = RATE_HZ,
-    realtime: bool = False,
-    max_ticks: int | None = None,
     motions: Sequence[Motion] | None = None,
-    console: Console | None = None,
-) -> int:
+    reporter: Reporter | None = None,
+) -> PlayResult:
     """Play a dataset interactively (keyboard, 50 Hz) or replay a session headlessly.
 
     Args:
         dataset_path: dataset folder (motion folders), played sorted by name.
-        base_quat: fixed robot base orientation, ``"w,x,y,z"`` or 4 numbers (interactive mode;
-            normalized).
-        record_input: write the input (keys, base orientation per tick) to this session CSV.
-        playback_input: replay this session CSV headlessly, as fast as possible.
-        observations: observation names (``"A,B"`` or a list) computed each tick.
-        log_observations: ``np.savez`` file with ``motion_index``, ``frame``, ``playing`` and one
-            (ticks, dim) array per observation name.
-        zmq_out: publish ``g1_debug`` on this ZMQ address (``tcp://*:5557``, ``5557``...).
-        record: record the played takes under ``<record_dir>/recorded_motion/YYYYMMDD/``.
-        record_dir: base folder of ``--record`` (the stack's is ``reference``).
-        rate_hz: real-time rate (interactive mode).
-        realtime: ask for ``SCHED_FIFO`` scheduling during the loop (Linux, needs privilege;
-            skipped without it) for lower tick jitter on a loaded machine.
-        max_ticks: stop after this many ticks (interactive mode; None = until O / Ctrl-C).
+        options: how (`PlayOptions`; None: the defaults; its ``--sim`` fields are not used here).
         motions: already loaded motions (skips loading ``dataset_path``).
-        console: rich console for the status line and messages (default: stderr).
+        reporter: where the messages go (the status line, the summary); default none.
 
-    Returns the exit code: 0 done, 2 bad arguments / inputs, 130 interrupted (Ctrl-C).
+    Returns what the run did; ``interrupted`` when Ctrl-C ended it. Raises `UsageError` for
+    options that cannot be used, `InputError` / ``OSError`` for inputs that cannot be read
+    (before anything is written).
     """
-    out = console or Console(stderr=True)
-    try:
-        names = parse_observation_names(observations)
-        quat = parse_base_quat(base_quat)
-        rows = read_session(playback_input) if playback_input is not None else None
-        motions = load_motions(dataset_path, motions)
-        if rows is None and not sys.stdin.isatty():
-            raise ValueError("interactive play needs a terminal on stdin (or use --playback-input FILE)")
-        computer = ObservationComputer(motions, names)
-        computer.check()  # every motion has the data the terms need
-        log = ObservationLog(computer.dimensions) if log_observations else None
-    except (UnknownObservationError, ObservationDataError, SessionFormatError, ValueError, OSError) as exc:
-        return usage_error(out, exc)
+    say = reporter or SILENT
+    options = options or PlayOptions()
+    names = parse_observation_names(options.observations)
+    quat = parse_base_quat(options.base_quat)
+    rows = read_session(options.playback_input) if options.playback_input is not None else None
+    motions = load_motions(dataset_path, motions)
+    if rows is None and not sys.stdin.isatty():
+        raise UsageError("interactive play needs a terminal on stdin (or use --playback-input FILE)")
+    computer = ObservationComputer(motions, names)
+    computer.check()  # every motion has the data the terms need
+    log = ObservationLog(computer.dimensions) if options.log_observations else None
 
-    publisher = None
-    code = EXIT_OK
-    t0 = time.perf_counter()
     pacer: Pacer | None = None
-    recorder = Recorder(record_dir) if record else None
-    try:
-        if zmq_out is not None:
-            try:
-                publisher = open_debug_publisher(zmq_out)
-            except ValueError as exc:
-                return usage_error(out, exc)
-            out.print(f"publishing g1_debug on {publisher.endpoint}", highlight=False)
-        with open_session_writer(record_input) as writer:
-            runtime = PlaybackRuntime(
-                motions, names, publisher=publisher, recorder=recorder, input_writer=writer, log=log
+    interrupted = False
+    t0 = time.perf_counter()
+    recorder = Recorder(options.record_dir) if options.record else None
+    with run_outputs(options.zmq_out, recorder, say.message) as outputs, \
+            open_session_writer(options.record_input) as writer:
+        runtime = PlaybackRuntime(
+            motions, names, publisher=outputs.publisher, recorder=recorder, input_writer=writer, log=log
+        )
+        if rows is not None:
+            for row in rows:
+                if runtime.step(row.keys, row.base_quat) is None:
+                    break
+        else:
+            pacer = Pacer(options.rate_hz, realtime=options.realtime)
+            interrupted = run_interactive(
+                say,
+                HELP_KEYS,
+                status_text(runtime.player, None),
+                lambda read_keys, show_status: run_realtime(
+                    runtime, read_keys, quat, pacer=pacer, max_ticks=options.max_ticks, on_status=show_status
+                ),
             )
-            if rows is not None:
-                for row in rows:
-                    if runtime.step(row.keys, row.base_quat) is None:
-                        break
-            else:
-                pacer = Pacer(rate_hz, realtime=realtime)
-                code = _interactive(runtime, quat, pacer, max_ticks, out)
-    finally:
-        if publisher is not None:
-            publisher.close()
-        saved = recorder.close() if recorder is not None else []
     elapsed = time.perf_counter() - t0
     ticks = runtime.player.ticks
-    if rows is not None:
+    jitter = None
+    if pacer is None:
         per_tick = 1e6 * elapsed / ticks if ticks else 0.0
-        out.print(f"replayed {ticks} ticks in {elapsed:.3f} s ({per_tick:.1f} µs/tick)", highlight=False)
-    elif pacer is not None:
+        say.message(f"replayed {ticks} ticks in {elapsed:.3f} s ({per_tick:.1f} µs/tick)")
+    else:
+        jitter = pacer.stats()
         sched = " (SCHED_FIFO)" if pacer.realtime_granted else ""
-        out.print(f"{pacer.stats()}{sched}", highlight=False)
-    if log is not None and log_observations is not None:
-        log.save(log_observations)
-        out.print(f"observations logged to {log_observations}", highlight=False)
-    for folder in saved:
-        out.print(f"recorded {folder}", highlight=False)
-    if record_input is not None:
-        out.print(f"input recorded to {record_input}", highlight=False)
-    return code
-
-
-def _interactive(runtime: PlaybackRuntime, quat: fq.Quat, pacer: Pacer, max_ticks: int | None, out: Console) -> int:
-    from rich.live import Live
-
-    out.print(f"keys: {HELP_KEYS}", style="dim", highlight=False)
-    try:
-        with RawKeyboard() as keyboard, Live(
-            status_text(runtime.player, None), console=out, auto_refresh=False, transient=False
-        ) as live:
-            run_realtime(
-                runtime,
-                keyboard.read,
-                quat,
-                pacer=pacer,
-                max_ticks=max_ticks,
-                on_status=lambda text: live.update(text, refresh=True),
-            )
-    except KeyboardInterrupt:
-        out.print("interrupted", highlight=False)
-        return EXIT_INTERRUPTED
-    return EXIT_OK
+        say.message(f"{jitter}{sched}")
+    if log is not None and options.log_observations is not None:
+        log.save(options.log_observations)
+        say.message(f"observations logged to {options.log_observations}")
+    report_recorded(say, outputs.saved, options.record_input)
+    return PlayResult(
+        ticks=ticks,
+        elapsed_s=elapsed,
+        interrupted=interrupted,
+        jitter=jitter,
+        realtime_granted=pacer is not None and pacer.realtime_granted,
+        recorded=tuple(outputs.saved),
+    )

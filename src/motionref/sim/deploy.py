@@ -32,22 +32,36 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from rich.console import Console
-from rich.markup import escape
+from rich.text import Text
 
+from motionref.errors import UsageError
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.runtime import _fastquat as fq
-from motionref.runtime.player import Player, TickState
+from motionref.runtime.play import (
+    SILENT,
+    Pacer,
+    PathArg,
+    PlayerLoop,
+    RawKeyboard,
+    Reporter,
+    load_motions,
+    report_recorded,
+    run_outputs,
+)
+from motionref.runtime.player import TickState
 from motionref.runtime.policy import PolicyStep, TrackingPolicy
 from motionref.runtime.robot_state import RobotState
-from motionref.runtime.states_csv import StateRow
+from motionref.runtime.states_csv import StateRow, read_states
+from motionref.sim.play import BAND_KEY
+from motionref.sim.session_recorder import SimRecorder
 from motionref.sim.simulator import FALL_HEIGHT, HARNESSES, Simulator
-from motionref.sim.trace import MotionTargets, ReferenceRoot
+from motionref.sim.trace import MotionTargets, ReferenceRoot, publish_measured
+from motionref.sim.viewer import Viewer
 
 SAFETY_JOINT_SPEED = 35.0
 """Joint speed (rad/s) above which the policy is stopped (damping command)."""
@@ -55,14 +69,50 @@ SAFETY_JOINT_SPEED = 35.0
 RAMP_SECONDS = 3.0
 """Duration (s) of the ramp from the measured pose to the default pose before control starts."""
 
-BAND_KEY = "9"
-"""Toggles the elastic band in ``--sim``."""
-
-EXIT_OK = 0
-EXIT_USAGE = 2
-EXIT_INTERRUPTED = 130
-
 LOG_KEYS = ("encoder_input", "policy_input", "action", "q_target", "motion_index", "frame", "playing")
+
+
+@dataclass(frozen=True)
+class DeployOptions:
+    """How `deploy` runs: the ``motionref deploy`` flags.
+
+    Attributes:
+        decoder: the decoder ONNX model (input ``obs_dict``, output ``action``).
+        obs_config: the observation config YAML of the policy.
+        encoder: the encoder ONNX model (needed when ``token_state`` is enabled).
+        replay_states: feed these recorded robot states (`motionref.runtime.states_csv`) instead
+            of a simulator; exactly one of ``replay_states`` and ``sim``.
+        sim: run the policy on the simulated G1 (MuJoCo, the stack's PD).
+        harness: ``sim`` only: ``none`` (default), ``band`` (hangs 1 m above the ground; key 9
+            drops it) or ``reference``.
+        model_path: ``sim`` only: a G1 MJCF instead of the bundled model (None: bundled).
+        viewer: ``sim`` only: show the MuJoCo viewer when a display exists.
+        zmq_out: publish ``g1_debug`` on this ZMQ address.
+        record: ``sim`` only: record the simulated takes under ``<record_dir>/recorded_motion/``.
+        record_dir: base folder of ``record`` (the stack's is ``reference``).
+        log: write the per-tick log (``LOG_KEYS``, ``np.savez``) to this file.
+        seconds: ``sim``: stop after this many seconds of control (s, after the 3 s ramp;
+            None: until O, or the end of ``autoplay``).
+        autoplay: press T when control starts and N, T whenever a motion completes.
+        realtime: ask for ``SCHED_FIFO`` scheduling during a real-time run (Linux, needs the
+            privilege; skipped without it).
+    """
+
+    decoder: PathArg
+    obs_config: PathArg
+    encoder: PathArg | None = None
+    replay_states: PathArg | None = None
+    sim: bool = False
+    harness: str = "none"
+    model_path: PathArg | None = None
+    viewer: bool = False
+    zmq_out: str | None = None
+    record: bool = False
+    record_dir: PathArg = "reference"
+    log: PathArg | None = None
+    seconds: float | None = None
+    autoplay: bool = False
+    realtime: bool = False
 
 
 # ---- log ---------------------------------------------------------------------------------------
@@ -130,16 +180,6 @@ class MotionTracking:
     def mean_joint_error_rad(self) -> float:
         return self.error_sum / self.ticks if self.ticks else math.nan
 
-    def to_json(self) -> dict:
-        return {
-            "name": self.name,
-            "ticks": self.ticks,
-            "playing_ticks": self.playing_ticks,
-            "mean_joint_error_rad": self.mean_joint_error_rad,
-            "max_root_drift_m": self.max_root_drift_m,
-            "falls": self.falls,
-        }
-
 
 class TrackingSummary:
     """Accumulates `MotionTracking` per motion, tick by tick."""
@@ -196,7 +236,7 @@ class TrackingSummary:
 
 
 # ---- the control loop ----------------------------------------------------------------------------
-class DeployRuntime:
+class DeployRuntime(PlayerLoop):
     """Player + policy (+ outputs), one control tick per `control_tick` call.
 
     Args:
@@ -206,6 +246,8 @@ class DeployRuntime:
         autoplay: press T at the first tick and, when a motion completes, N then T.
     """
 
+    recorder: SimRecorder | None
+
     def __init__(
         self,
         motions: Sequence[Motion],
@@ -213,15 +255,12 @@ class DeployRuntime:
         *,
         log: DeployLog | None = None,
         publisher: object | None = None,
-        recorder: object | None = None,
+        recorder: SimRecorder | None = None,
         autoplay: bool = False,
     ) -> None:
-        self.motions = list(motions)
-        self.player = Player(self.motions)
+        super().__init__(motions, publisher=publisher, recorder=recorder)
         self.policy = policy
         self.log = log
-        self.publisher = publisher
-        self.recorder = recorder
         self.summary = TrackingSummary(self.motions)
         self.autoplay = autoplay
         self.completed_motions = 0
@@ -235,9 +274,7 @@ class DeployRuntime:
         player = self.player
         keys = self._pending + keys
         self._pending = ""
-        if keys:
-            player.press(keys)
-        if player.exit_requested:
+        if not self.press(keys, robot.imu_quat):
             return None
         reinit = self.last_reinit = player.reinit_heading
         state = player.tick(robot.imu_quat)
@@ -252,14 +289,31 @@ class DeployRuntime:
         return state, step
 
 
-@dataclass
+@dataclass(frozen=True)
 class DeployResult:
-    """What a deploy run did: ticks run, the summary, recorded folders, notes."""
+    """What a `deploy` run did.
 
-    ticks: int
-    summary: TrackingSummary
-    saved: list[Path] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
+    Attributes:
+        control_ticks: ticks the policy ran (the ramp and the damping after a safety stop
+            excluded).
+        elapsed_s: wall time of the run (s).
+        tracking: the tracking numbers of each motion (`MotionTracking`; ``ticks`` 0 for a
+            motion never played).
+        safety_stop: why the policy was stopped (sim), None when it was not.
+        simulated_s: simulated time (s), the ramp included (None for replayed states).
+        pelvis_height_m: the simulated pelvis height at the end (m; None for replayed states).
+        interrupted: Ctrl-C ended it (what was written up to then is complete).
+        recorded: the simulated take folders written (``record``).
+    """
+
+    control_ticks: int
+    elapsed_s: float
+    tracking: tuple[MotionTracking, ...]
+    safety_stop: str | None = None
+    simulated_s: float | None = None
+    pelvis_height_m: float | None = None
+    interrupted: bool = False
+    recorded: tuple[Path, ...] = ()
 
 
 def run_replay(runtime: DeployRuntime, rows: Sequence[StateRow]) -> int:
@@ -272,20 +326,17 @@ def run_replay(runtime: DeployRuntime, rows: Sequence[StateRow]) -> int:
         ticks += 1
         if runtime.publisher is not None:
             state, step = result
-            _publish(runtime.publisher, runtime.motions[state.motion_index], state, row.state.q, None, step)
+            _publish_replayed(runtime.publisher, runtime.motions[state.motion_index], state, row.state.q, step)
     return ticks
 
 
-def _publish(publisher: object, motion: Motion, state: TickState, q_mj: np.ndarray,
-             sim: Simulator | None, step: PolicyStep | None) -> None:
+def _publish_replayed(publisher: object, motion: Motion, state: TickState, q_mj: np.ndarray, step: PolicyStep) -> None:
+    """``g1_debug`` of a replayed tick: the recorded joints as measured, the policy's targets."""
+    # pyzmq and msgpack load only when a run publishes (the publisher has loaded them by now)
     from motionref.runtime.stream import build_debug_message
 
     message = build_debug_message(motion, state, measured_joint_pos=g1.mujoco_to_isaaclab(np.asarray(q_mj)))
-    if sim is not None:
-        message["base_trans_measured"] = sim.base_pos.tolist()
-        message["base_quat_measured"] = sim.base_quat.tolist()
-    if step is not None:
-        message["policy_q_target"] = step.q_target.tolist()
+    message["policy_q_target"] = step.q_target.tolist()
     publisher.send(message)  # type: ignore[attr-defined]
 
 
@@ -370,133 +421,87 @@ class SimDeploy:
         self.control_ticks += 1
         motion = self.runtime.motions[state.motion_index]
         if self.runtime.recorder is not None:
-            self.runtime.recorder.record(motion, state, sim, tick)  # type: ignore[attr-defined]
+            self.runtime.recorder.record(motion, state, sim, tick)
         if self.runtime.publisher is not None:
-            _publish(self.runtime.publisher, motion, state, sim.q, sim, step)
+            publish_measured(self.runtime.publisher, motion, state, sim, policy_q_target=step.q_target)
         return True
 
 
-def _load_all(
-    dataset_path: str | os.PathLike[str] | None,
-    motions: Sequence[Motion] | None,
-    decoder: str | os.PathLike[str],
-    encoder: str | os.PathLike[str] | None,
-    obs_config: str | os.PathLike[str],
-) -> tuple[list[Motion], TrackingPolicy]:
-    from motionref.runtime.play import load_motions
-
-    all_motions = load_motions(dataset_path, motions)
-    return all_motions, TrackingPolicy(all_motions, obs_config, decoder, encoder)
-
-
 def deploy(
-    dataset_path: str | os.PathLike[str] | None,
+    dataset_path: PathArg | None,
+    options: DeployOptions,
     *,
-    decoder: str | os.PathLike[str],
-    obs_config: str | os.PathLike[str],
-    encoder: str | os.PathLike[str] | None = None,
-    replay_states: str | os.PathLike[str] | None = None,
-    sim: bool = False,
-    harness: str = "none",
-    model_path: str | os.PathLike[str] | None = None,
-    viewer: bool = False,
-    zmq_out: str | None = None,
-    record: bool = False,
-    record_dir: str | os.PathLike[str] = "reference",
-    log: str | os.PathLike[str] | None = None,
-    seconds: float | None = None,
-    autoplay: bool = False,
-    realtime: bool = False,
     motions: Sequence[Motion] | None = None,
-    console: Console | None = None,
-) -> int:
-    """Run the policy on ``--replay-states`` or ``--sim``; prints the tracking summary.
+    reporter: Reporter | None = None,
+) -> DeployResult:
+    """Run the policy on ``options.replay_states`` or ``options.sim``; reports the tracking
+    summary (and what was written) to ``reporter``.
 
-    Returns 0 done, 2 bad arguments or inputs, 130 interrupted.
+    Raises `UsageError` for options that cannot be used, `InputError` / ``OSError`` for inputs
+    that cannot be read (a policy, config or states file).
     """
-    from motionref.runtime.observations import ObservationDataError, UnknownObservationError
-    from motionref.runtime.play import open_debug_publisher, usage_error
-    from motionref.runtime.policy import PolicyInputError, PolicyModelError
-    from motionref.runtime.policy_config import PolicyConfigError
-    from motionref.runtime.states_csv import StatesFormatError, read_states
+    say = reporter or SILENT
+    o = options
+    if (o.replay_states is None) == (not o.sim):
+        raise UsageError("choose the robot states: --replay-states STATES.csv or --sim")
+    if o.harness not in HARNESSES:
+        raise UsageError(f"--harness must be one of {', '.join(HARNESSES)}, got {o.harness!r}")
+    if not o.sim and (o.record or o.viewer or o.harness != "none" or o.model_path is not None):
+        raise UsageError("--record, --viewer, --harness and --model need --sim")
+    if o.seconds is not None and o.seconds <= 0:
+        raise UsageError(f"--seconds must be positive, got {o.seconds}")
+    rows = read_states(o.replay_states) if o.replay_states is not None else None
+    all_motions = load_motions(dataset_path, motions)
+    policy = TrackingPolicy(all_motions, o.obs_config, o.decoder, o.encoder)
 
-    out = console or Console(stderr=True)
-    input_errors = (PolicyConfigError, PolicyModelError, PolicyInputError, ObservationDataError,
-                    UnknownObservationError, StatesFormatError, ValueError, OSError)
-    try:
-        if (replay_states is None) == (not sim):
-            raise ValueError("choose the robot states: --replay-states STATES.csv or --sim")
-        if harness not in HARNESSES:
-            raise ValueError(f"--harness must be one of {', '.join(HARNESSES)}, got {harness!r}")
-        if not sim and (record or viewer or harness != "none" or model_path is not None):
-            raise ValueError("--record, --viewer, --harness and --model need --sim")
-        if seconds is not None and seconds <= 0:
-            raise ValueError(f"--seconds must be positive, got {seconds}")
-        rows = read_states(replay_states) if replay_states is not None else None
-        all_motions, policy = _load_all(dataset_path, motions, decoder, encoder, obs_config)
-    except input_errors as exc:
-        return usage_error(out, exc)
-
-    deploy_log = DeployLog() if log is not None else None
-    publisher = None
-    code = EXIT_OK
+    deploy_log = DeployLog() if o.log is not None else None
+    recorder = SimRecorder(o.record_dir, info={"policy": str(o.decoder), "harness": o.harness}) if o.record else None
+    driver: SimDeploy | None = None
+    interrupted = False
     t0 = time.perf_counter()
-    recorder = None
-    ticks = 0
-    try:
-        if zmq_out is not None:
-            try:
-                publisher = open_debug_publisher(zmq_out)
-            except ValueError as exc:
-                return usage_error(out, exc)
-        if record:
-            from motionref.sim.session_recorder import SimRecorder
-
-            recorder = SimRecorder(record_dir, info={"policy": str(decoder), "harness": harness})
-        runtime = DeployRuntime(all_motions, policy, log=deploy_log, publisher=publisher, recorder=recorder,
-                                autoplay=autoplay)
+    with run_outputs(o.zmq_out, recorder) as outputs:
+        runtime = DeployRuntime(all_motions, policy, log=deploy_log, publisher=outputs.publisher, recorder=recorder,
+                                autoplay=o.autoplay)
         if rows is not None:
-            try:
-                ticks = run_replay(runtime, rows)
-            except input_errors as exc:
-                return usage_error(out, exc)
+            ticks = run_replay(runtime, rows)
         else:
-            try:
-                code, ticks = _run_sim(runtime, harness, model_path, viewer, seconds, realtime, out)
-            except input_errors as exc:
-                return usage_error(out, exc)
-    finally:
-        if publisher is not None:
-            publisher.close()
-        saved = recorder.close() if recorder is not None else []
+            interrupted, driver = _run_sim(runtime, o, say)
+            ticks = driver.control_ticks
     elapsed = time.perf_counter() - t0
-    out.print(f"{ticks} control ticks in {elapsed:.2f} s", highlight=False)
+    say.message(f"{ticks} control ticks in {elapsed:.2f} s")
     for line in runtime.summary.lines():
-        out.print(line, highlight=False)
-    if deploy_log is not None and log is not None:
-        deploy_log.save(log)
-        out.print(f"log written to {log}", highlight=False)
-    for folder in saved:
-        out.print(f"recorded {folder}", highlight=False)
-    return code
+        say.message(line)
+    if deploy_log is not None and o.log is not None:
+        deploy_log.save(o.log)
+        say.message(f"log written to {o.log}")
+    report_recorded(say, outputs.saved)
+    return DeployResult(
+        control_ticks=ticks,
+        elapsed_s=elapsed,
+        tracking=tuple(runtime.summary.per_motion),
+        safety_stop=runtime.summary.safety_stop,
+        simulated_s=None if driver is None else driver.ticks / g1.CONTROL_FREQUENCY,
+        pelvis_height_m=None if driver is None else float(driver.sim.base_pos[2]),
+        interrupted=interrupted,
+        recorded=tuple(outputs.saved),
+    )
 
 
-def _run_sim(runtime: DeployRuntime, harness: str, model_path: str | os.PathLike[str] | None, viewer: bool,
-             seconds: float | None, realtime: bool, out: Console) -> tuple[int, int]:
-    from motionref.runtime.play import Pacer, RawKeyboard
-    from motionref.sim.viewer import Viewer
-
-    sim = Simulator(model_path=model_path, harness=harness, feedforward="none")  # type: ignore[arg-type]
+def _run_sim(runtime: DeployRuntime, options: DeployOptions, say: Reporter) -> tuple[bool, SimDeploy]:
+    """The ``--sim`` run: ramp, then control until O, ``seconds``, the end of ``autoplay`` or
+    Ctrl-C; returns (interrupted, the driver)."""
+    seconds = options.seconds
+    sim = Simulator(model_path=options.model_path, harness=options.harness, feedforward="none")  # type: ignore[arg-type]
     for note in sim.notes:
-        out.print(note, highlight=False)
+        say.message(note)
     driver = SimDeploy(runtime, sim)
-    window = Viewer(sim.model, sim.data, enabled=viewer)
+    window = Viewer(sim.model, sim.data, enabled=options.viewer)
     if window.error:
-        out.print(window.error, highlight=False)
+        say.message(window.error)
     interactive = sys.stdin.isatty() or window.active
     if not interactive and seconds is None and not runtime.autoplay:
         window.close()
-        raise ValueError("headless --sim needs --seconds S or --autoplay (no keyboard to stop it)")
+        raise UsageError("headless --sim needs --seconds S or --autoplay (no keyboard to stop it)")
     limit = None if seconds is None else driver.ramp_ticks + int(round(seconds * g1.CONTROL_FREQUENCY))
 
     def done() -> bool:
@@ -504,16 +509,16 @@ def _run_sim(runtime: DeployRuntime, harness: str, model_path: str | os.PathLike
             return True
         return seconds is None and runtime.autoplay and runtime.completed_motions >= len(runtime.motions)
 
-    out.print(f"ramping to the default pose for {RAMP_SECONDS:g} s, then control "
-              "(keys: T play, N/P next/prev, R restart, Q/E heading, I re-init, 9 band, O quit)", highlight=False)
-    code = EXIT_OK
+    say.message(f"ramping to the default pose for {RAMP_SECONDS:g} s, then control "
+                "(keys: T play, N/P next/prev, R restart, Q/E heading, I re-init, 9 band, O quit)")
+    interrupted = False
     try:
         with contextlib.ExitStack() as stack:
             stack.callback(window.close)
             read_keys: Callable[[], str] = lambda: ""  # noqa: E731
             if interactive and sys.stdin.isatty():
                 read_keys = stack.enter_context(RawKeyboard()).read
-            pacer = Pacer(g1.CONTROL_FREQUENCY, realtime=realtime) if interactive else None
+            pacer = Pacer(g1.CONTROL_FREQUENCY, realtime=options.realtime) if interactive else None
             if pacer is not None:
                 pacer.start()
                 stack.callback(pacer.stop)
@@ -527,13 +532,13 @@ def _run_sim(runtime: DeployRuntime, harness: str, model_path: str | os.PathLike
                     break
                 if window.active:
                     window.sync()
-                elif viewer and window.error is None:
+                elif options.viewer and window.error is None:
                     break  # the window was closed
     except KeyboardInterrupt:
-        out.print("interrupted", highlight=False)
-        code = EXIT_INTERRUPTED
+        say.message("interrupted")
+        interrupted = True
     if driver.stopped:
-        out.print(f"[yellow]safety stop:[/yellow] {escape(str(runtime.summary.safety_stop))}", markup=True, highlight=False)
-    out.print(f"simulated {driver.ticks / g1.CONTROL_FREQUENCY:.2f} s ({driver.control_ticks} control ticks); "
-              f"pelvis at {sim.base_pos[2]:.3f} m", highlight=False)
-    return code, driver.control_ticks
+        say.message(Text.assemble(("safety stop:", "yellow"), f" {runtime.summary.safety_stop}"))
+    say.message(f"simulated {driver.ticks / g1.CONTROL_FREQUENCY:.2f} s ({driver.control_ticks} control ticks); "
+                f"pelvis at {sim.base_pos[2]:.3f} m")
+    return interrupted, driver

@@ -22,30 +22,29 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 
-from rich.console import Console
 from rich.text import Text
 
+from motionref.errors import UsageError
 from motionref.motion import Motion
-from motionref.runtime import _fastquat as fq
 from motionref.runtime.play import (
     HELP_KEYS,
+    SILENT,
     Pacer,
-    RawKeyboard,
+    PlayerLoop,
+    PlayOptions,
+    Reporter,
     load_motions,
-    open_debug_publisher,
+    report_recorded,
+    run_interactive,
+    run_outputs,
     run_paced_ticks,
     status_text,
-    usage_error,
 )
-from motionref.runtime.player import KEYS, Player, TickState
-from motionref.runtime.session import (
-    SessionFormatError,
-    SessionRow,
-    SessionWriter,
-    open_session_writer,
-    read_session,
-)
+from motionref.runtime.player import TickState
+from motionref.runtime.session import SessionWriter, open_session_writer, read_session
 from motionref.sim.session_recorder import SimRecorder
 from motionref.sim.simulator import FEEDFORWARDS, HARNESSES, Harness, Simulator
 from motionref.sim.trace import (
@@ -56,10 +55,6 @@ from motionref.sim.trace import (
 )
 from motionref.sim.viewer import Viewer
 
-EXIT_OK = 0
-EXIT_USAGE = 2
-EXIT_INTERRUPTED = 130
-
 BAND_KEY = "9"
 """Toggles the elastic band (the stack simulator's key)."""
 
@@ -68,8 +63,30 @@ RESET_KEY = "0"
 
 SIM_HELP_KEYS = f"{HELP_KEYS}  9 band on/off  0 reset robot"
 
+NO_SIM_OBSERVATIONS = "--observations / --log-observations are not available with --sim (use motionref deploy --log)"
+"""Why ``observations`` / ``log_observations`` are refused with ``--sim``."""
 
-class SimPlayback:
+
+@dataclass(frozen=True)
+class SimPlayResult:
+    """What a `play_sim` run did.
+
+    Attributes:
+        ticks: 50 Hz ticks run (playing or not).
+        elapsed_s: wall time of the run (s).
+        pelvis_height_m: the simulated pelvis height at the end (m).
+        interrupted: Ctrl-C ended it (what was written up to then is complete).
+        recorded: the simulated take folders written (``record``).
+    """
+
+    ticks: int
+    elapsed_s: float
+    pelvis_height_m: float
+    interrupted: bool = False
+    recorded: tuple[Path, ...] = ()
+
+
+class SimPlayback(PlayerLoop):
     """Player + simulator (+ outputs), advanced one 50 Hz tick by `step`.
 
     Args:
@@ -80,6 +97,8 @@ class SimPlayback:
         input_writer: records keys and simulated base orientation per tick.
     """
 
+    recorder: SimRecorder | None
+
     def __init__(
         self,
         motions: Sequence[Motion],
@@ -88,18 +107,12 @@ class SimPlayback:
         publisher: object | None = None,
         recorder: SimRecorder | None = None,
         input_writer: SessionWriter | None = None,
-        warn_unknown_keys: bool = True,
     ) -> None:
-        self.motions = list(motions)
+        super().__init__(motions, publisher=publisher, recorder=recorder, input_writer=input_writer)
         self.targets = [MotionTargets(m) for m in self.motions]
-        self.player = Player(self.motions, warn_unknown_keys=warn_unknown_keys)
         self.sim = sim
         self.harness: Harness = sim.harness
-        self.publisher = publisher
-        self.recorder = recorder
-        self.input_writer = input_writer
         self.reference = ReferenceRoot()
-        self.last_state: TickState | None = None
         start_at_first_frame(sim, self.targets[0])
 
     def _sim_keys(self, keys: str) -> str:
@@ -124,13 +137,7 @@ class SimPlayback:
     def step(self, keys: str = "") -> TickState | None:
         """Apply ``keys``, then run one tick; None once O was pressed."""
         player = self.player
-        keys = self._sim_keys(keys) if keys else ""
-        if keys:
-            player.press(keys)
-        if self.input_writer is not None:
-            known = "".join(c.upper() for c in keys if c.upper() in KEYS)
-            self.input_writer.write(SessionRow(player.ticks, known, fq.as_quat(self.sim.base_quat)))
-        if player.exit_requested:
+        if not self.press(self._sim_keys(keys) if keys else "", self.sim.base_quat):
             return None
         reinit = player.reinit_heading
         state = player.tick(self.sim.base_quat)
@@ -138,7 +145,6 @@ class SimPlayback:
         result = step_tick(self.sim, targets, state, reinit, self.reference, None, None, self.publisher)
         if self.recorder is not None:
             self.recorder.record(targets.motion, state, self.sim, result)
-        self.last_state = state
         return state
 
 
@@ -188,104 +194,75 @@ def run_realtime_sim(
 
 def play_sim(
     dataset_path: str | os.PathLike[str],
+    options: PlayOptions | None = None,
     *,
-    harness: str = "reference",
-    feedforward: str = "bias",
-    model_path: str | os.PathLike[str] | None = None,
-    viewer: bool = False,
-    playback_input: str | os.PathLike[str] | None = None,
-    record_input: str | os.PathLike[str] | None = None,
-    zmq_out: str | None = None,
-    record: bool = False,
-    record_dir: str | os.PathLike[str] = "reference",
-    rate_hz: float = 50.0,
-    realtime: bool = False,
-    max_ticks: int | None = None,
     motions: Sequence[Motion] | None = None,
-    console: Console | None = None,
-) -> int:
+    reporter: Reporter | None = None,
+) -> SimPlayResult:
     """Play a dataset on the simulated robot: in real time (keyboard / viewer) or replaying a
-    session's keys headlessly. Returns 0 done, 2 bad inputs, 130 interrupted."""
-    out = console or Console(stderr=True)
-    try:
-        if harness not in HARNESSES:
-            raise ValueError(f"--harness must be one of {', '.join(HARNESSES)}, got {harness!r}")
-        if feedforward not in FEEDFORWARDS:
-            raise ValueError(f"--feedforward must be one of {', '.join(FEEDFORWARDS)}, got {feedforward!r}")
-        rows = read_session(playback_input) if playback_input is not None else None
-        motions = load_motions(dataset_path, motions)
-        sim = Simulator(model_path=model_path, harness=harness, feedforward=feedforward)  # type: ignore[arg-type]
-        if harness == "reference" and any(m.root_pos is None or m.root_quat is None for m in motions):
-            raise ValueError("--harness reference needs every motion's root pose (body_pos, body_quat)")
-        window = Viewer(sim.model, sim.data, enabled=viewer and rows is None)
-        if rows is None and not sys.stdin.isatty() and not window.active:
-            window.close()
-            raise ValueError("interactive play needs a terminal on stdin or a viewer (or use --playback-input FILE)")
-    except (SessionFormatError, ValueError, OSError) as exc:
-        return usage_error(out, exc)
-    if window.error:
-        out.print(window.error, highlight=False)
-    for note in sim.notes:
-        out.print(note, highlight=False)
+    session's keys headlessly (``options.playback_input``; None: the `PlayOptions` defaults).
 
-    publisher = None
-    recorder = SimRecorder(record_dir, info={"harness": harness, "feedforward": feedforward}) if record else None
-    code = EXIT_OK
-    t0 = time.perf_counter()
-    try:
-        if zmq_out is not None:
-            try:
-                publisher = open_debug_publisher(zmq_out)
-            except ValueError as exc:
-                return usage_error(out, exc)
-            out.print(f"publishing g1_debug on {publisher.endpoint}", highlight=False)
-        with open_session_writer(record_input) as writer:
-            runtime = SimPlayback(motions, sim, publisher=publisher, recorder=recorder, input_writer=writer)
-            if rows is not None:
-                for row in rows:
-                    if runtime.step(row.keys) is None:
-                        break
-            else:
-                code = _interactive(runtime, window, Pacer(rate_hz, realtime=realtime), max_ticks, out)
-    finally:
+    ``options.base_quat`` is not used (the simulated pelvis orientation feeds the player);
+    ``observations`` / ``log_observations`` are refused. Messages go to ``reporter``. Raises
+    `UsageError` for options that cannot be used, `InputError` / ``OSError`` for inputs that
+    cannot be read.
+    """
+    say = reporter or SILENT
+    options = options or PlayOptions()
+    if options.observations or options.log_observations:
+        raise UsageError(NO_SIM_OBSERVATIONS)
+    harness, feedforward = options.harness, options.feedforward
+    if harness not in HARNESSES:
+        raise UsageError(f"--harness must be one of {', '.join(HARNESSES)}, got {harness!r}")
+    if feedforward not in FEEDFORWARDS:
+        raise UsageError(f"--feedforward must be one of {', '.join(FEEDFORWARDS)}, got {feedforward!r}")
+    rows = read_session(options.playback_input) if options.playback_input is not None else None
+    motions = load_motions(dataset_path, motions)
+    sim = Simulator(model_path=options.model_path, harness=harness, feedforward=feedforward)  # type: ignore[arg-type]
+    if harness == "reference" and any(m.root_pos is None or m.root_quat is None for m in motions):
+        raise UsageError("--harness reference needs every motion's root pose (body_pos, body_quat)")
+    window = Viewer(sim.model, sim.data, enabled=options.viewer and rows is None)
+    if rows is None and not sys.stdin.isatty() and not window.active:
         window.close()
-        if publisher is not None:
-            publisher.close()
-        saved = recorder.close() if recorder is not None else []
+        raise UsageError("interactive play needs a terminal on stdin or a viewer (or use --playback-input FILE)")
+    if window.error:
+        say.message(window.error)
+    for note in sim.notes:
+        say.message(note)
+
+    recorder = SimRecorder(options.record_dir, info={"harness": harness, "feedforward": feedforward}) if options.record else None
+    interrupted = False
+    t0 = time.perf_counter()
+    with run_outputs(options.zmq_out, recorder, say.message) as outputs, contextlib.closing(window), \
+            open_session_writer(options.record_input) as writer:
+        runtime = SimPlayback(motions, sim, publisher=outputs.publisher, recorder=recorder, input_writer=writer)
+        if rows is not None:
+            for row in rows:
+                if runtime.step(row.keys) is None:
+                    break
+        else:
+            pacer = Pacer(options.rate_hz, realtime=options.realtime)
+            interrupted = run_interactive(
+                say,
+                SIM_HELP_KEYS,
+                _status(runtime, None, ""),
+                lambda read_keys, show_status: run_realtime_sim(
+                    runtime,
+                    read_keys,
+                    pacer=pacer,
+                    viewer=window if window.active else None,
+                    max_ticks=options.max_ticks,
+                    on_status=show_status,
+                ),
+            )
     elapsed = time.perf_counter() - t0
     ticks = runtime.player.ticks
-    out.print(
-        f"{ticks} ticks ({ticks / 50.0:.2f} s simulated) in {elapsed:.2f} s; pelvis at {sim.base_pos[2]:.3f} m",
-        highlight=False,
+    say.message(f"{ticks} ticks ({ticks / 50.0:.2f} s simulated) in {elapsed:.2f} s; pelvis at {sim.base_pos[2]:.3f} m")
+    report_recorded(say, outputs.saved, options.record_input)
+    return SimPlayResult(
+        ticks=ticks,
+        elapsed_s=elapsed,
+        pelvis_height_m=float(sim.base_pos[2]),
+        interrupted=interrupted,
+        recorded=tuple(outputs.saved),
     )
-    for folder in saved:
-        out.print(f"recorded {folder}", highlight=False)
-    if record_input is not None:
-        out.print(f"input recorded to {record_input}", highlight=False)
-    return code
-
-
-def _interactive(runtime: SimPlayback, window: Viewer, pacer: Pacer, max_ticks: int | None, out: Console) -> int:
-    from rich.live import Live
-
-    out.print(f"keys: {SIM_HELP_KEYS}", style="dim", highlight=False)
-    try:
-        with contextlib.ExitStack() as stack:
-            read_keys: Callable[[], str] = lambda: ""  # noqa: E731
-            if sys.stdin.isatty():
-                read_keys = stack.enter_context(RawKeyboard()).read
-            live = stack.enter_context(
-                Live(_status(runtime, None, ""), console=out, auto_refresh=False, transient=False)
-            )
-            run_realtime_sim(
-                runtime,
-                read_keys,
-                pacer=pacer,
-                viewer=window if window.active else None,
-                max_ticks=max_ticks,
-                on_status=lambda text: live.update(text, refresh=True),
-            )
-    except KeyboardInterrupt:
-        out.print("interrupted", highlight=False)
-        return EXIT_INTERRUPTED
-    return EXIT_OK

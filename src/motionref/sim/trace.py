@@ -214,6 +214,7 @@ def step_tick(
 
 def publish_measured(publisher: object, motion: Motion, state: TickState, sim: Simulator, **extra: object) -> None:
     """Send ``g1_debug`` with the reference as target and the simulated robot as measured."""
+    # pyzmq and msgpack load only when a run publishes (the publisher has loaded them by now)
     from motionref.runtime.stream import build_debug_message
 
     message = build_debug_message(motion, state, measured_joint_pos=g1.mujoco_to_isaaclab(sim.q))

@@ -32,6 +32,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from motionref import quat
 from motionref.errors import InputError, UsageError
 from motionref.motion import Motion
 from motionref.runtime import _fastquat as fq
@@ -243,8 +244,6 @@ class _MotionArrays:
     def root_matrices(self, term: str) -> np.ndarray:
         if self._root_mats is None:
             self._check_quat(term)
-            from motionref import quat
-
             unit = quat.normalize(self.motion.root_quat)
             self._root_mats = np.ascontiguousarray(quat.to_matrix(unit))
         return self._root_mats

@@ -86,7 +86,7 @@ class OnnxModel:
     """
 
     def __init__(self, path: str | os.PathLike[str], role: str, output: str | None = None) -> None:
-        import onnxruntime as ort
+        import onnxruntime as ort  # slow to import (~0.6 s): loaded when a policy is
 
         self.path = Path(path)
         self.role = role

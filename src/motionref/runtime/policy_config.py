@@ -257,7 +257,7 @@ def _parse_encoder(section: dict, source: str) -> EncoderConfig:
 
 def load_observation_config(path: str | os.PathLike[str]) -> ObservationConfig:
     """Read and validate an observation config YAML file (`PolicyConfigError`, OSError)."""
-    import yaml
+    import yaml  # loaded when a config is read, not with the runtime package
 
     path = Path(path)
     try:

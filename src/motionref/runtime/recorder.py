@@ -24,6 +24,7 @@ from typing import Literal
 
 import numpy as np
 
+from motionref.io import save_motion
 from motionref.motion import ARRAY_FIELDS, Motion
 from motionref.runtime.player import TickState
 
@@ -165,6 +166,4 @@ def unique_folder(folder: Path) -> Path:
 
 def save_recorded_motion(motion: Motion, folder: Path, *, precision: int = PRECISION) -> Path:
     """Write a recorded take atomically with `motionref.io.save_motion` (fixed notation)."""
-    from motionref.io import save_motion
-
     return save_motion(motion, folder, precision=precision)

@@ -15,17 +15,22 @@ from dataclasses import dataclass
 from datetime import datetime
 from functools import lru_cache, partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from motionref.executor import Outcome
+from motionref.errors import UsageError
+from motionref.executor import Outcome, run_batch
+from motionref.io.folder import load_motion
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
+from motionref.robot.kinematics import motion_from_root_and_joints
 from motionref.runtime.recorder import save_recorded_motion, take_folder, unique_folder
 from motionref.sim.contacts import ContactMonitor
 from motionref.sim.report import MotionSimReport, analyze, mark_infeasible
 from motionref.sim.simulator import Feedforward, Harness, Simulator
 from motionref.sim.trace import SimTrace, simulate_motion
+from motionref.validate.physical import start_pose_finding
 
 
 @dataclass(frozen=True)
@@ -61,8 +66,6 @@ def run_one(
     A reference whose first frame is no pose to start from (`start_pose_finding`: pelvis tilted
     past 60 deg, or upside down) is reported infeasible, whatever the simulated robot did.
     """
-    from motionref.validate.physical import start_pose_finding
-
     sim, monitor = _simulator(options)
     sim.set_harness(options.harness)
     trace = simulate_motion(motion, sim, monitor=monitor, publisher=publisher)
@@ -83,8 +86,6 @@ def _run_for_pool(motion: Motion, options: SimOptions, keep_trace: bool) -> tupl
 
 def simulate_folder(folder: Path, options: SimOptions, keep_trace: bool = False) -> tuple[MotionSimReport, SimTrace | None]:
     """Load one motion folder and simulate it (raises `MotionFormatError` when it does not load)."""
-    from motionref.io.folder import load_motion
-
     return _run_for_pool(load_motion(folder), options, keep_trace)
 
 
@@ -100,11 +101,9 @@ def simulate_dataset(
     on_done: Callable[[str], None] | None = None,
 ) -> list[tuple[MotionSimReport, SimTrace | None]]:
     """Simulate every motion (in order) on `motionref.executor.run_batch` (``publisher``, which
-    streams from this process, forces one job here)."""
-    from motionref.executor import run_batch
-
+    streams from this process, forces one job here); raises `RuntimeError` when one fails."""
     if jobs < 1:
-        raise ValueError(f"--jobs must be at least 1, got {jobs}")
+        raise UsageError(f"--jobs must be at least 1, got {jobs}")
     if publisher is not None:
         results: list[tuple[MotionSimReport, SimTrace | None]] = []
         for motion in motions:
@@ -113,9 +112,8 @@ def simulate_dataset(
             if on_done is not None:
                 on_done(motion.name)
         return results
-    outcomes = run_batch(partial(_run_for_pool, options=options, keep_trace=keep_traces), list(motions),
-                         names=[m.name for m in motions], jobs=jobs, executor=executor,
-                         ray_address=ray_address, progress=on_done)
+    outcomes = _batch(_run_for_pool, motions, [m.name for m in motions], options, keep_traces,
+                      jobs=jobs, executor=executor, ray_address=ray_address, progress=on_done)
     failed = [o for o in outcomes if not o.ok]
     if failed:
         raise RuntimeError(f"simulation of {failed[0].name} failed: {failed[0].error}")
@@ -134,11 +132,21 @@ def simulate_folders(
 ) -> list[Outcome[tuple[MotionSimReport, SimTrace | None]]]:
     """Load and simulate every motion folder on `motionref.executor.run_batch`; one outcome per
     folder in order (a motion that does not load is an outcome with an ``error``, the others run)."""
-    from motionref.executor import run_batch
+    return _batch(simulate_folder, folders, [f.name for f in folders], options, keep_traces,
+                  jobs=jobs, executor=executor, ray_address=ray_address, progress=progress)
 
-    return run_batch(partial(simulate_folder, options=options, keep_trace=keep_traces), list(folders),
-                     names=[f.name for f in folders], jobs=jobs, executor=executor,
-                     ray_address=ray_address, progress=progress)
+
+def _batch(
+    worker: Callable[..., tuple[MotionSimReport, SimTrace | None]],
+    items: Sequence[Motion] | Sequence[Path],
+    names: list[str],
+    options: SimOptions,
+    keep_traces: bool,
+    **batch: Any,
+) -> list[Outcome[tuple[MotionSimReport, SimTrace | None]]]:
+    """``worker(item, options, keep_trace)`` for every item on `motionref.executor.run_batch`
+    (``batch``: its ``jobs``, ``executor``, ``ray_address``, ``progress``)."""
+    return run_batch(partial(worker, options=options, keep_trace=keep_traces), list(items), names=names, **batch)
 
 
 # ---- recording ---------------------------------------------------------------------------------
@@ -156,8 +164,6 @@ def trace_motion(trace: SimTrace, source: Motion, info: dict | None = None) -> M
 
     Frame k is the state after tick k (the pose reached for frame k of the source motion).
     """
-    from motionref.robot.kinematics import motion_from_root_and_joints
-
     a = trace.arrays()
     quats = a["base_quat"] / np.linalg.norm(a["base_quat"], axis=1, keepdims=True)
     motion = motion_from_root_and_joints(

@@ -18,7 +18,7 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from motionref.sources.generate import generate  # noqa: E402
-from motionref.viz.render import MotionRenderer, render_motions  # noqa: E402
+from motionref.viz.render import MotionRenderer, RenderOptions, render_motions  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.mp4"
         start = time.perf_counter()
-        result = render_motions([motion], out, width=args.width, height=args.height, shadows=args.shadows)
+        result = render_motions([motion], out, RenderOptions(width=args.width, height=args.height, shadows=args.shadows))
         seconds = time.perf_counter() - start
     print(f"mp4 (render + H.264): {result.frames / seconds:.1f} frames/s")
     return 0

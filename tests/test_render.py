@@ -76,10 +76,10 @@ def test_pose_writer_on_the_mesh_model_uses_its_joint_addresses():
 
 @needs_gl
 def test_mp4_has_every_frame_at_50_fps(short_motion, tmp_path):
-    from motionref.viz.render import render_motions
+    from motionref.viz.render import RenderOptions, render_motions
 
     out = tmp_path / "m.mp4"
-    result = render_motions([short_motion], out, width=320, height=240)
+    result = render_motions([short_motion], out, RenderOptions(width=320, height=240))
     assert result.frames == short_motion.frames
     count, meta = mp4_frames(out)
     assert count == short_motion.frames
@@ -93,10 +93,10 @@ def test_mp4_has_every_frame_at_50_fps(short_motion, tmp_path):
 def test_png_contact_sheet_is_not_blank(short_motion, tmp_path):
     from PIL import Image
 
-    from motionref.viz.render import render_motions, sheet_frames
+    from motionref.viz.render import RenderOptions, render_motions, sheet_frames
 
     out = tmp_path / "sheet.png"
-    result = render_motions([short_motion], out, width=320, height=240)
+    result = render_motions([short_motion], out, RenderOptions(width=320, height=240))
     assert result.frames == len(sheet_frames(short_motion.frames)) == 12
     image = np.asarray(Image.open(out).convert("RGB"))
     assert image.shape == (3 * 240 + 2 * 4, 4 * 320 + 3 * 4, 3)
@@ -113,11 +113,11 @@ def test_png_contact_sheet_is_not_blank(short_motion, tmp_path):
 def test_gif_and_camera_modes(short_motion, tmp_path):
     from PIL import Image
 
-    from motionref.viz.render import render_motions
+    from motionref.viz.render import RenderOptions, render_motions
 
     part = short_motion.copy(**{n: getattr(short_motion, n)[:20] for n in short_motion.arrays()})
     out = tmp_path / "m.gif"
-    render_motions([part], out, width=160, height=120, camera="fixed")
+    render_motions([part], out, RenderOptions(width=160, height=120, camera="fixed"))
     with Image.open(out) as gif:
         assert gif.n_frames == 20
         assert gif.info["duration"] == 20  # ms per frame: 50 fps
@@ -163,10 +163,10 @@ def test_render_command(tmp_path, short_motion):
 def test_render_with_the_mesh_model(tmp_path, short_motion):
     from PIL import Image
 
-    from motionref.viz.render import render_motions
+    from motionref.viz.render import RenderOptions, render_motions
 
     model = shared_path("reference", "g1_rev_1_0_meshes", "g1_29dof_rev_1_0.xml")
     out = tmp_path / "mesh.png"
-    render_motions([short_motion], out, width=320, height=240, model=model)
+    render_motions([short_motion], out, RenderOptions(width=320, height=240, model=model))
     image = np.asarray(Image.open(out).convert("RGB")).astype(float)
     assert image[:240, :320].std() > 10

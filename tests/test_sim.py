@@ -172,7 +172,7 @@ def test_generated_wave_tracks_with_the_reference_harness():
 def test_fast_hip_swing_saturates_the_hip_pitch():
     report, _ = run_one(hip_swing_motion(), SimOptions(harness="reference"))
     saturation = [f for f in report.findings if f.code == "torque_saturation"]
-    assert saturation and {f.joint for f in saturation} == {"left_hip_pitch"}
+    assert saturation and {f.subject for f in saturation} == {"left_hip_pitch"}
     for f in saturation:
         assert f.frames[1] - f.frames[0] + 1 > 5
     joint = {j.name: j for j in report.joints}["left_hip_pitch"]
@@ -223,7 +223,7 @@ def test_arm_through_the_torso_is_a_self_collision():
     collisions = [f for f in report.findings if f.code == "self_collision"]
     assert collisions
     assert any("torso_link" in f.message for f in collisions)
-    assert all(f.joint is None for f in collisions)
+    assert all(f.subject is None for f in collisions)
 
 
 def test_json_has_exactly_the_documented_keys():

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from motionref import quat
+from motionref.findings import Finding
 from motionref.io.folder import motion_files
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
 from motionref.robot.model import KinematicTree, default_tree, load_model
-from motionref.validate.check_findings import CheckFinding
 from motionref.viz import geometry
 from motionref.viz.catalog import MotionCatalog, MotionUnplayable, count_frames
 from motionref.viz.checks import timeline_spans
@@ -185,7 +185,7 @@ def test_catalog_opens_validates_and_searches(tmp_path):
 def test_catalog_refresh_runs_the_checker_once(tmp_path):
     write_motion(tmp_path / "walk", standing("walk", 25))
     calls = []
-    finding = CheckFinding("joint_limit", "error", (3, 9), "elbow beyond its range")
+    finding = Finding(code="joint_limit", severity="error", frames=(3, 9), message="elbow beyond its range")
 
     def checker(motion):
         calls.append(motion.name)
@@ -303,10 +303,10 @@ def test_prepare_motion_poses_all_bodies_and_finds_contacts():
 # ---- findings timeline and panel HTML ----------------------------------------------------------
 def test_timeline_spans():
     findings = [
-        CheckFinding("joint_limit", "error", (0, 49), "a"),
-        CheckFinding("load_error", "error", None, "no frames"),
-        CheckFinding("tilt", "warning", (99, 99), "b"),
-        CheckFinding("joint_limit", "error", (60, 70), "c"),
+        Finding(code="joint_limit", severity="error", frames=(0, 49), message="a"),
+        Finding(code="load_error", severity="error", message="no frames"),
+        Finding(code="tilt", severity="warning", frames=(99, 99), message="b"),
+        Finding(code="joint_limit", severity="error", frames=(60, 70), message="c"),
     ]
     spans = timeline_spans(findings, 100)
     assert [s.index for s in spans] == [0, 2, 3]
@@ -329,7 +329,7 @@ def test_table_and_timeline_html(tmp_path):
     highlight = current_row_html('a<b>"')
     assert '[data-name="a\\3c b\\3e \\22 "]' in highlight and "<b>" not in highlight
     assert current_row_html(None) == ""
-    finding = CheckFinding("tilt", "warning", (2, 3), 'pelvis "tilted"')
+    finding = Finding(code="tilt", severity="warning", frames=(2, 3), message='pelvis "tilted"')
     spans = timeline_spans([finding], 10)
     timeline = timeline_html(spans, {0: "#1 frames 2-3 · tilt"}, 10, 4)
     assert 'data-button="#1 frames 2-3 · tilt"' in timeline and 'data-frame="2"' in timeline

@@ -21,10 +21,10 @@ from typer.testing import CliRunner
 
 from motionref import quat
 from motionref.cli import app
+from motionref.findings import Finding
 from motionref.io.folder import motion_files
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
-from motionref.validate.check_findings import CheckFinding
 from tests.conftest import shared_path
 
 viser = pytest.importorskip("viser")
@@ -310,9 +310,9 @@ def test_check_findings_timeline_jumps_to_the_first_frame(browser, serve_viewer,
     def checker(motion):
         if motion.name != "walk_a":
             return []
-        return [CheckFinding("joint_limit", "error", (40, 60), "left_elbow beyond its range"),
-                CheckFinding("tilt", "warning", (180, 200), "pelvis tilted"),
-                CheckFinding("fps_mismatch", "warning", None, "no frames")]
+        return [Finding(code="joint_limit", severity="error", frames=(40, 60), message="left_elbow beyond its range"),
+                Finding(code="tilt", severity="warning", frames=(180, 200), message="pelvis tilted"),
+                Finding(code="fps_mismatch", severity="warning", message="no frames")]
 
     viewer = serve_viewer(small_dataset, check=checker)
     page = open_page(browser, viewer)

@@ -232,7 +232,7 @@ def render_folder(
 ) -> str:
     """Render one motion folder into ``target`` (.mp4 / .gif / .png), atomically; ``written`` or
     ``existing`` (with ``resume``)."""
-    from motionref.viz.render import render_motions
+    from motionref.viz.render import RenderOptions, render_motions
 
     if resume and target.is_file():
         return "existing"
@@ -244,8 +244,8 @@ def render_folder(
         flagged = {motion.name: check_motion(motion)}
     tmp = target.with_name(f".{target.stem}.tmp-{os.getpid()}{target.suffix}")
     try:
-        render_motions([motion], tmp, width=width, height=height, camera=camera, model=model_path,
-                       findings=flagged, shadows=shadows)
+        render_motions([motion], tmp, RenderOptions(width=width, height=height, camera=camera, model=model_path,
+                                                    shadows=shadows), findings=flagged)
         os.replace(tmp, target)
     finally:
         tmp.unlink(missing_ok=True)

@@ -37,6 +37,7 @@ from motionref.cli.options import (
     check_choice,
     harness_or_default,
 )
+from motionref.findings import format_frames
 
 PANEL = "Verify"
 
@@ -83,15 +84,16 @@ def check_command(
     """
     from motionref.cli.console import err, fail, load_tree, print_json, progress_bar, run_user, text
     from motionref.cli.format import motion_folders_or_fail
-    from motionref.validate.physical import check_dataset
+    from motionref.validate.physical import CheckOptions, check_dataset
 
     folders = motion_folders_or_fail(path)
     tree = load_tree(model)
     if report is not None:
         check_new_output(report, force, "--report")
+    options = CheckOptions(model_path=model, self_collision=self_collision)
     with progress_bar(len(folders), "check") as advance:
         results = run_user(lambda: check_dataset(
-            path, model_path=model, self_collision=self_collision, keep_motions=report is not None,
+            path, options, keep_motions=report is not None,
             jobs=jobs, executor=executor, ray_address=ray_address, progress=advance))
     checks = [c for c, _ in results]
     if report is not None:
@@ -140,7 +142,7 @@ def _print_checks(path: Path, checks: list[Any]) -> None:
         out.print(f"[bold]{escape(c.name)}[/]", highlight=False)
         for f in c.findings:
             color = "red" if f.severity == "error" else "yellow"
-            where = f" ({f.frames_text()})" if f.frames is not None else ""
+            where = f" ({format_frames(f.frames)})" if f.frames is not None else ""
             out.print(f"  [{color}]{f.severity}[/] {f.code}{escape(where)}: {escape(f.message)}", highlight=False)
     bad = sum(not c.clean for c in checks)
     out.print(f"[red]{bad} motion(s) with findings[/]" if bad else "[green]no findings[/]")
@@ -182,6 +184,7 @@ def render_command(
             CAMERA_MODES,
             OUTPUT_SUFFIXES,
             RenderError,
+            RenderOptions,
             frames_to_render,
             open_gl_context,
             render_motions,
@@ -223,11 +226,11 @@ def render_command(
 
         flagged = {m.name: check_motion(m) for m in motions}
     total = frames_to_render(motions, suffix)
+    options = RenderOptions(width=width, height=height, camera=camera, model=model, shadows=shadows)
     try:
         with progress_bar(total, "render") as advance:
             result = run_user(lambda: render_motions(
-                motions, out_file, width=width, height=height, camera=camera, model=model,
-                findings=flagged, shadows=shadows, progress=lambda n: advance(out_file.name)))
+                motions, out_file, options, findings=flagged, progress=lambda n: advance(out_file.name)))
     except RenderError as error:
         fail(str(error))
     err.print(f"wrote {text(result.path)} ({result.frames} frame(s), {result.width}x{result.height})"

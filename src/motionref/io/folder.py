@@ -99,16 +99,16 @@ def scan_folder(folder: str | os.PathLike[str]) -> FolderScan:
         except IsADirectoryError:
             # the C++ ifstream opens a directory but reads no line: ReadCSV returns -1
             scan.tables[spec.filename] = Table(path, [], None, ReaderView(-1, 0), [])
-            scan.findings.append(Finding("unreadable_file", spec.filename, None, None, "is a directory, not a file"))
+            scan.findings.append(Finding(code="unreadable_file", file=spec.filename, message="is a directory, not a file"))
         except OSError as exc:
             scan.tables[spec.filename] = None  # the C++ ifstream fails to open: ReadCSV returns 0
-            scan.findings.append(Finding("unreadable_file", spec.filename, None, None, f"cannot read: {exc.strerror or exc}"))
+            scan.findings.append(Finding(code="unreadable_file", file=spec.filename, message=f"cannot read: {exc.strerror or exc}"))
     meta_path = folder / METADATA_FILE
     if meta_path.exists():
         try:
             scan.metadata = read_metadata(meta_path)
         except OSError as exc:
-            scan.findings.append(Finding("unreadable_file", METADATA_FILE, None, None, f"cannot read: {exc.strerror or exc}"))
+            scan.findings.append(Finding(code="unreadable_file", file=METADATA_FILE, message=f"cannot read: {exc.strerror or exc}"))
     return scan
 
 
@@ -124,20 +124,20 @@ def motion_from_scan(scan: FolderScan, fps: float = 50.0) -> Motion:
             continue
         blocking = [f for f in table.findings if f.severity == "error" and f.code not in ("non_finite",)]
         if blocking or table.values is None:
-            problems.extend(blocking or [Finding("ragged_row", spec.filename, None, None, "rows differ in length")])
+            problems.extend(blocking or [Finding(code="ragged_row", file=spec.filename, message="rows differ in length")])
             continue
         values = table.values
         if spec.width is not None:
             if values.shape[1] % spec.width:
-                problems.append(Finding("bad_column_count", spec.filename, 1, None,
-                                        f"{values.shape[1]} columns is not a multiple of {spec.width}"))
+                problems.append(Finding(code="bad_column_count", file=spec.filename, line=1,
+                                        message=f"{values.shape[1]} columns is not a multiple of {spec.width}"))
                 continue
             values = values.reshape(values.shape[0], values.shape[1] // spec.width, spec.width)
         arrays[spec.field] = values
     frames = {name: a.shape[0] for name, a in arrays.items()}
     if len(set(frames.values())) > 1:
         detail = ", ".join(f"{n}: {t}" for n, t in frames.items())
-        problems.append(Finding("frame_count_mismatch", None, None, None, f"files disagree on the frame count ({detail})"))
+        problems.append(Finding(code="frame_count_mismatch", message=f"files disagree on the frame count ({detail})"))
     if problems:
         raise MotionFormatError(scan.folder, problems)
     indexes = None

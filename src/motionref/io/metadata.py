@@ -63,21 +63,21 @@ def parse_metadata(text: str, file: str = "metadata.txt") -> Metadata:
                 continue
             meta.reader_indexes = []
             meta.indexes = None
-            meta.findings.append(Finding("missing_body_indexes", file, i + 1, None,
-                                         "'Body part indexes:' is the last line: no index list follows"))
+            meta.findings.append(Finding(code="missing_body_indexes", file=file, line=i + 1,
+                                         message="'Body part indexes:' is the last line: no index list follows"))
         elif TIMESTEPS_LINE in line:
             parts = line.split()
             try:
                 meta.timesteps = int(parts[2]) if len(parts) >= 3 else None
             except ValueError:
-                meta.findings.append(Finding("bad_timesteps", file, i + 1, None,
-                                             f"cannot read the timestep count in {line.strip()!r}", "warning"))
+                meta.findings.append(Finding(code="bad_timesteps", file=file, line=i + 1,
+                                             message=f"cannot read the timestep count in {line.strip()!r}", severity="warning"))
         i += 1
     if meta.index_line is None and not any(f.code == "missing_body_indexes" for f in meta.findings):
         meta.findings.append(
-            Finding("missing_body_indexes", file, None, None,
-                    "no 'Body part indexes:' line: the stack loads the motion without body-part alignment",
-                    "warning")
+            Finding(code="missing_body_indexes", file=file,
+                    message="no 'Body part indexes:' line: the stack loads the motion without body-part alignment",
+                    severity="warning")
         )
     return meta
 
@@ -90,7 +90,7 @@ def _strict_indexes(text: str, lineno: int, file: str, findings: list[Finding]) 
                    "reads only this line")
         else:
             msg = f"expected a bracketed list of non-negative integers, got {stripped[:60]!r}"
-        findings.append(Finding("bad_body_indexes", file, lineno, None, msg))
+        findings.append(Finding(code="bad_body_indexes", file=file, line=lineno, message=msg))
         return None
     return [int(r) for r in re.findall(r"[0-9]+", text)]
 

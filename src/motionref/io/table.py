@@ -93,11 +93,11 @@ def read_table(path: str | os.PathLike[str], data: bytes | None = None, limits: 
         # Rows wider than the limit are refused after splitting (fast path) or per line (exact
         # path); memory stays proportional to the file either way.
     except ResourceLimitError as exc:
-        return Table(path, [], None, ReaderView(0, 0), [Finding("resource_limit", path.name, None, None, str(exc))])
+        return Table(path, [], None, ReaderView(0, 0), [Finding(code="resource_limit", file=path.name, message=str(exc))])
     fast = _read_fast(path, data, newlines)
     if fast is not None and fast.values is not None and fast.values.shape[1] > limits.max_row_values:
         return Table(path, [], None, ReaderView(0, 0),
-                     [Finding("resource_limit", path.name, None, None, f"rows wider than {limits.max_row_values} values")])
+                     [Finding(code="resource_limit", file=path.name, message=f"rows wider than {limits.max_row_values} values")])
     return fast if fast is not None else _read_exact(path, data, limits)
 
 
@@ -164,8 +164,8 @@ def _read_fast(path: Path, data: bytes, newlines: int | None = None) -> Table | 
     if header and len(header) != values.shape[1]:
         findings.append(
             Finding(
-                "header_mismatch", path.name, 1, None,
-                f"the header names {len(header)} columns but the rows hold {values.shape[1]}",
+                code="header_mismatch", file=path.name, line=1,
+                message=f"the header names {len(header)} columns but the rows hold {values.shape[1]}",
                 severity="warning",
             )
         )
@@ -181,7 +181,7 @@ def _read_exact(path: Path, data: bytes, limits: Limits = DEFAULT_LIMITS) -> Tab
         lines.pop()  # getline does not yield an empty piece after the final newline
     findings: list[Finding] = []
     if not lines:
-        findings.append(Finding("empty_file", fname, None, None, "the file is empty (no header, no frames)"))
+        findings.append(Finding(code="empty_file", file=fname, message="the file is empty (no header, no frames)"))
         return Table(path, [], None, ReaderView(-1, 0), findings)
 
     header_cells = split_cells(lines[0])
@@ -190,11 +190,10 @@ def _read_exact(path: Path, data: bytes, limits: Limits = DEFAULT_LIMITS) -> Tab
     if _looks_like_data(header_cells):
         findings.append(
             Finding(
-                "missing_header",
-                fname,
-                1,
-                None,
-                "the first line holds numbers, not a header: the C++ reader always skips line 1, "
+                code="missing_header",
+                file=fname,
+                line=1,
+                message="the first line holds numbers, not a header: the C++ reader always skips line 1, "
                 "so this frame is lost",
             )
         )
@@ -209,8 +208,8 @@ def _read_exact(path: Path, data: bytes, limits: Limits = DEFAULT_LIMITS) -> Tab
     for i, line in enumerate(data_lines):
         lineno = i + 2
         if line.count(",") >= limits.max_row_values:
-            findings.append(Finding("resource_limit", fname, lineno, None,
-                                    f"row wider than {limits.max_row_values} values: not parsed"))
+            findings.append(Finding(code="resource_limit", file=fname, line=lineno,
+                                    message=f"row wider than {limits.max_row_values} values: not parsed"))
             return Table(path, header, None, ReaderView(len(lines) - 1, reader_values), findings)
         cells = split_cells(line)
         for cell in cells:
@@ -228,27 +227,26 @@ def _read_exact(path: Path, data: bytes, limits: Limits = DEFAULT_LIMITS) -> Tab
             row.append(math.nan)
             cell_findings += 1
             if cell_findings <= max_cell_findings:
-                findings.append(Finding(problem, fname, lineno, col, _cell_message(problem, cell)))
+                findings.append(Finding(code=problem, file=fname, line=lineno, column=col, message=_cell_message(problem, cell)))
         if line.rstrip("\r").endswith(","):
-            findings.append(Finding("trailing_comma", fname, lineno, len(cells) + 1,
-                                    "the line ends with a comma (the reader ignores it)", "warning"))
+            findings.append(Finding(code="trailing_comma", file=fname, line=lineno, column=len(cells) + 1,
+                                    message="the line ends with a comma (the reader ignores it)", severity="warning"))
         rows.append(row)
         row_lines.append(lineno)
         widths[len(row)] = widths.get(len(row), 0) + 1
     if cell_findings > max_cell_findings:
         findings.append(
-            Finding("unparsable_cell", fname, None, None, f"{cell_findings - max_cell_findings} more bad cells not listed")
+            Finding(code="unparsable_cell", file=fname, message=f"{cell_findings - max_cell_findings} more bad cells not listed")
         )
 
     for lineno in blank_lines:
         where = "at the end of the file" if lineno == len(lines) else "inside the data"
         findings.append(
             Finding(
-                "blank_line",
-                fname,
-                lineno,
-                None,
-                f"blank line {where}: the C++ reader counts it as a frame with no values",
+                code="blank_line",
+                file=fname,
+                line=lineno,
+                message=f"blank line {where}: the C++ reader counts it as a frame with no values",
             )
         )
 
@@ -262,11 +260,10 @@ def _read_exact(path: Path, data: bytes, limits: Limits = DEFAULT_LIMITS) -> Tab
                 if len(row) != reference:
                     findings.append(
                         Finding(
-                            "ragged_row",
-                            fname,
-                            lineno,
-                            None,
-                            f"{len(row)} cells where the file has {reference}",
+                            code="ragged_row",
+                            file=fname,
+                            line=lineno,
+                            message=f"{len(row)} cells where the file has {reference}",
                         )
                     )
             values = None
@@ -275,11 +272,10 @@ def _read_exact(path: Path, data: bytes, limits: Limits = DEFAULT_LIMITS) -> Tab
             if expected_width is not None and common != expected_width:
                 findings.append(
                     Finding(
-                        "header_mismatch",
-                        fname,
-                        1,
-                        None,
-                        f"the header names {expected_width} columns but the rows hold {common}",
+                        code="header_mismatch",
+                        file=fname,
+                        line=1,
+                        message=f"the header names {expected_width} columns but the rows hold {common}",
                         severity="warning",
                     )
                 )

@@ -10,7 +10,8 @@ a tick is the measured angle after the tick minus the tick's target):
 - ``fell``: the pelvis went below 0.4 m where the reference's pelvis is not that low itself (a
   reference that sits, lies or falls on purpose is followed, not a fall).
 
-Findings (``frames`` = [first, last] frame of the run, inclusive):
+Findings (`motionref.findings.Finding`; ``frames`` = [first, last] frame of the run, inclusive;
+``subject`` the joint, a `motionref.robot.g1.JOINT_NAMES_MUJOCO` name, or None):
 
 =====================  ======================================================================
 ``torque_saturation``  a joint at its effort limit for more than 5 consecutive ticks
@@ -33,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from motionref.findings import Finding
 from motionref.robot import g1
 from motionref.sim.simulator import FALL_HEIGHT
 from motionref.sim.trace import SimTrace
@@ -47,19 +49,6 @@ TRACKING_ERROR_TICKS = 10
 """A run of more than this many ticks (0.2 s at 50 Hz) off by more than 0.2 rad is a finding."""
 
 FINDING_CODES = ("infeasible_reference", "torque_saturation", "tracking_error", "self_collision", "fell")
-
-
-@dataclass(frozen=True)
-class SimFinding:
-    """One finding: ``code``, the joint (None when not about a joint), inclusive frame range."""
-
-    code: str
-    joint: str | None
-    frames: tuple[int, int]
-    message: str
-
-    def to_json(self) -> dict[str, Any]:
-        return {"code": self.code, "joint": self.joint, "frames": list(self.frames), "message": self.message}
 
 
 @dataclass(frozen=True)
@@ -117,7 +106,7 @@ class MotionSimReport:
     frames: int
     tracking_rmse_rad: float
     joints: list[JointStats]
-    findings: list[SimFinding]
+    findings: list[Finding]
     fell: bool
     contact_events: list[ContactEvent] = field(default_factory=list)
     foot_contact_fraction: tuple[float, float] = (0.0, 0.0)
@@ -138,7 +127,7 @@ class MotionSimReport:
             "frames": self.frames,
             "tracking_rmse_rad": self.tracking_rmse_rad,
             "joints": [j.to_json() for j in self.joints],
-            "findings": [f.to_json() for f in self.findings],
+            "findings": [f.sim_json() for f in self.findings],
             "fell": self.fell,
         }
 
@@ -208,28 +197,28 @@ def analyze(trace: SimTrace, notes: list[str] | None = None,
         )
         for k, nm in enumerate(names)
     ]
-    findings: list[SimFinding] = []
+    findings: list[Finding] = []
     for k, nm in enumerate(names):
         for s, e in runs(a["saturated"][:, k]):
             if e - s + 1 > SATURATION_TICKS:
-                findings.append(SimFinding(
-                    "torque_saturation", nm, (int(frames[s]), int(frames[e])),
-                    f"{nm} at its effort limit ({limit[k]:g} N·m) for {e - s + 1} consecutive ticks",
+                findings.append(Finding(
+                    code="torque_saturation", subject=nm, frames=(int(frames[s]), int(frames[e])),
+                    message=f"{nm} at its effort limit ({limit[k]:g} N·m) for {e - s + 1} consecutive ticks",
                 ))
         for s, e in runs(abs_err[:, k] > TRACKING_ERROR_RAD):
             if e - s + 1 > TRACKING_ERROR_TICKS:
                 peak = float(abs_err[s : e + 1, k].max())
-                findings.append(SimFinding(
-                    "tracking_error", nm, (int(frames[s]), int(frames[e])),
-                    f"{nm} more than {TRACKING_ERROR_RAD} rad off its target for {(e - s + 1) / g1.CONTROL_FREQUENCY:.2f} s "
+                findings.append(Finding(
+                    code="tracking_error", subject=nm, frames=(int(frames[s]), int(frames[e])),
+                    message=f"{nm} more than {TRACKING_ERROR_RAD} rad off its target for {(e - s + 1) / g1.CONTROL_FREQUENCY:.2f} s "
                     f"(peak {peak:.3f} rad)",
                 ))
     events = _contact_events(trace, frames)
     for ev in events:
         if ev.kind == "self":
-            findings.append(SimFinding(
-                "self_collision", None, ev.frames,
-                f"{ev.bodies[0]} collides with {ev.bodies[1]}",
+            findings.append(Finding(
+                code="self_collision", frames=ev.frames,
+                message=f"{ev.bodies[0]} collides with {ev.bodies[1]}",
             ))
     height = a["base_pos"][:, 2]
     below = height < FALL_HEIGHT
@@ -239,12 +228,12 @@ def analyze(trace: SimTrace, notes: list[str] | None = None,
     fell = bool(below.any())
     if fell:
         first = int(np.argmax(below))
-        findings.append(SimFinding(
-            "fell", None, (int(frames[first]), int(frames[-1])),
-            f"the pelvis went below {FALL_HEIGHT} m at frame {int(frames[first])} (lowest {height.min():.3f} m)"
+        findings.append(Finding(
+            code="fell", frames=(int(frames[first]), int(frames[-1])),
+            message=f"the pelvis went below {FALL_HEIGHT} m at frame {int(frames[first])} (lowest {height.min():.3f} m)"
             + ("" if reference_pelvis_height is None else f", more than {FALL_MARGIN} m below the reference's"),
         ))
-    findings.sort(key=lambda f: (f.frames[0], FINDING_CODES.index(f.code), f.joint or ""))
+    findings.sort(key=lambda f: (f.frames[0], FINDING_CODES.index(f.code), f.subject or ""))
     feet = (0.0, 0.0)
     if trace.contacts:
         feet = (
@@ -269,8 +258,8 @@ def analyze(trace: SimTrace, notes: list[str] | None = None,
 def mark_infeasible(report: MotionSimReport, why: str) -> MotionSimReport:
     """``report`` with an ``infeasible_reference`` finding first (``why``: the reason)."""
     report.infeasible = why
-    report.findings.insert(0, SimFinding("infeasible_reference", None, (0, 0),
-                                         f"the reference is infeasible, whatever the simulation did: {why}"))
+    report.findings.insert(0, Finding(code="infeasible_reference", frames=(0, 0),
+                                      message=f"the reference is infeasible, whatever the simulation did: {why}"))
     return report
 
 
@@ -347,7 +336,7 @@ def format_html(reports: list[MotionSimReport], title: str = "motionref simulate
                          "<th class='l'>message</th></tr>")
             for f in r.findings:
                 parts.append(
-                    f"<tr><td class='l bad'>{e(f.code)}</td><td class='l'>{e(f.joint or '')}</td>"
+                    f"<tr><td class='l bad'>{e(f.code)}</td><td class='l'>{e(f.subject or '')}</td>"
                     f"<td>{f.frames[0]}–{f.frames[1]}</td><td class='l'>{e(f.message)}</td></tr>"
                 )
             parts.append("</table>")

@@ -1,63 +1,17 @@
-"""`CheckFinding`: one physical-plausibility problem of a motion, located by a frame range.
+"""Frame segments and capped lists of the physical-check findings (``motionref check``).
 
-Used by `motionref.validate.physical` (``motionref check``). Frames are 0-based indexes into the
-motion's arrays, ``frames = (start, end)`` inclusive; None when the problem has no frame (a motion
-that cannot be loaded). ``value`` and ``limit`` carry the measured quantity and the threshold it
-crossed, in the unit the message states (m, rad, rad/s, Hz, ...).
+The findings themselves are `motionref.findings.Finding` s located by ``frames = (start, end)``
+(0-based, inclusive; None when the problem has no frame, e.g. a motion that cannot be loaded),
+with ``value`` and ``limit`` the measured quantity and the threshold it crossed, in the unit the
+message states (m, rad, rad/s, Hz, ...). `frame_segments` / `grow_segments` / `long_segments`
+turn per-frame masks into those ranges; `cap_findings` keeps the largest few of a check.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Literal
-
 import numpy as np
 
-Severity = Literal["error", "warning"]
-
-
-@dataclass(frozen=True)
-class CheckFinding:
-    """A physical problem found in a motion (see the module docstring for the fields)."""
-
-    code: str
-    severity: Severity
-    frames: tuple[int, int] | None
-    message: str
-    value: float | None = None
-    limit: float | None = None
-    subject: str | None = None
-    """What the finding is about when it is one joint or link (IsaacLab joint name like
-    ``left_knee``, or a link name); not part of the JSON (the message names it)."""
-
-    def to_json(self) -> dict[str, Any]:
-        """``{code, severity, frames: [start, end] | null, message, value, limit}``."""
-        return {
-            "code": self.code,
-            "severity": self.severity,
-            "frames": None if self.frames is None else [int(self.frames[0]), int(self.frames[1])],
-            "message": self.message,
-            "value": _json_float(self.value),
-            "limit": _json_float(self.limit),
-        }
-
-    def frames_text(self) -> str:
-        """``"frames 3-17"``, ``"frame 3"`` or ``""``."""
-        if self.frames is None:
-            return ""
-        start, end = self.frames
-        return f"frame {start}" if start == end else f"frames {start}-{end}"
-
-    def __str__(self) -> str:
-        where = self.frames_text()
-        return f"{self.code} ({where}): {self.message}" if where else f"{self.code}: {self.message}"
-
-
-def _json_float(value: float | None) -> float | None:
-    if value is None:
-        return None
-    value = float(value)
-    return value if np.isfinite(value) else None
+from motionref.findings import Finding
 
 
 def frame_segments(mask: np.ndarray, merge_gap: int = 0) -> list[tuple[int, int]]:
@@ -104,6 +58,23 @@ def long_segments(mask: np.ndarray, min_frames: int, merge_gap: int = 0) -> list
     return [(s, e) for s, e in frame_segments(mask, merge_gap) if e - s + 1 >= min_frames]
 
 
-def frames_phrase(start: int, end: int) -> str:
-    """``"frame 3"`` or ``"frames 3-17"``."""
-    return f"frame {start}" if start == end else f"frames {start}-{end}"
+def by_frames(finding: Finding) -> tuple[int, int]:
+    """Sort key: the finding's frame range, ``(0, 0)`` when it has none."""
+    return finding.frames or (0, 0)
+
+
+def summary_finding(rest: list[Finding], code: str, message: str) -> Finding:
+    """One finding standing for the findings ``rest`` that are left out: the frame span of those
+    with frames, the severity of the first, no value or limit."""
+    frames = (min(f.frames[0] for f in rest if f.frames), max(f.frames[1] for f in rest if f.frames))
+    return Finding(code=code, severity=rest[0].severity, frames=frames, message=message)
+
+
+def cap_findings(findings: list[Finding], limit: int, code: str, what: str) -> list[Finding]:
+    """``findings`` when at most ``limit``, else the ``limit`` largest by ``value`` in frame order
+    and a summary finding ``"N more {what}"`` for the rest."""
+    if len(findings) <= limit:
+        return findings
+    findings = sorted(findings, key=lambda f: -(f.value or 0.0))
+    rest = findings[limit:]
+    return sorted(findings[:limit], key=by_frames) + [summary_finding(rest, code, f"{len(rest)} more {what}")]

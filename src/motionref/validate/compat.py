@@ -54,14 +54,14 @@ class ReaderVerdict:
 
 class _Skip(Exception):
     def __init__(self, code: str, file: str | None, message: str):
-        self.finding = Finding(code, file, None, None, f"the C++ reader skips this motion: {message}")
+        self.finding = Finding(code=code, file=file, message=f"the C++ reader skips this motion: {message}")
 
 
 class _Abort(Exception):
     def __init__(self, file: str | None, line: int | None, exception: str, message: str):
         self.exception = exception
-        self.finding = Finding(ABORT_CODE, file, line, None,
-                               f"{message}; nothing catches it: the C++ program aborts, so no motion of "
+        self.finding = Finding(code=ABORT_CODE, file=file, line=line,
+                               message=f"{message}; nothing catches it: the C++ program aborts, so no motion of "
                                "this dataset loads")
 
 
@@ -122,8 +122,8 @@ def dataset_verdicts(verdicts: Mapping[str, ReaderVerdict]) -> dict[str, ReaderV
         if v.aborts:
             out[name] = v
             continue
-        reason = Finding(DATASET_ABORTED_CODE, None, None, None,
-                         f"not loaded: the C++ reader aborts the whole program on motion{plural} {causes}, "
+        reason = Finding(code=DATASET_ABORTED_CODE,
+                         message=f"not loaded: the C++ reader aborts the whole program on motion{plural} {causes}, "
                          "so no motion of this dataset loads")
         out[name] = ReaderVerdict(False, reason=reason, standalone=v)
     return out
@@ -233,7 +233,7 @@ def _verdict(scan: FolderScan, indexes: list[int]) -> ReaderVerdict:
     for filename in missing:
         is_smpl = filename.startswith("smpl_")
         if (not is_smpl and has_robot) or (is_smpl and has_smpl):
-            warnings.append(Finding("missing_file", filename, None, None, f"{filename} is missing", "warning"))
+            warnings.append(Finding(code="missing_file", file=filename, message=f"{filename} is missing", severity="warning"))
     return ReaderVerdict(
         True,
         frames=frames,

@@ -19,10 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from motionref.findings import Finding, format_frames
 from motionref.robot import g1
 from motionref.robot.kinematics import forward_kinematics
 from motionref.robot.model import KinematicTree
-from motionref.validate.check_findings import CheckFinding, frame_segments, frames_phrase
+from motionref.validate.check_findings import frame_segments
 
 _DIAGNOSIS_FRAMES = 400
 """At most this many frames (evenly spaced among the disagreeing ones) feed the diagnosis."""
@@ -87,7 +88,7 @@ def check_fk(
     position_limit: float = 0.02,
     orientation_limit: float = 0.1,
     max_findings: int = 10,
-) -> list[CheckFinding]:
+) -> list[Finding]:
     """``fk_mismatch`` findings: body columns farther than the limits from FK of joints + root.
 
     Args:
@@ -131,9 +132,9 @@ def check_fk(
                                  position_limit, orientation_limit, None))
     if len(segments) > max_findings:
         rest = segments[max_findings:]
-        findings.append(CheckFinding(
-            "fk_mismatch", "error", (rest[0][0], rest[-1][1]),
-            f"{len(rest)} more stretches where body data disagree with FK", None, None))
+        findings.append(Finding(
+            code="fk_mismatch", severity="error", frames=(rest[0][0], rest[-1][1]),
+            message=f"{len(rest)} more stretches where body data disagree with FK"))
     return findings
 
 
@@ -146,33 +147,37 @@ def _finding(
     position_limit: float,
     orientation_limit: float,
     diagnosis: str | None,
-) -> CheckFinding:
+) -> Finding:
     start, end = span
     pos = errors.position[start : end + 1]
     ang = errors.orientation[start : end + 1]
     pos_max = float(pos.max(initial=0.0))
     if pos_max > position_limit:
-        frame, column = np.unravel_index(int(np.argmax(pos)), pos.shape)
-        body = indexes[column]
         what = (f"body positions disagree with FK of joint_pos and the root pose by up to "
                 f"{pos_max * 100:.1f} cm (limit {position_limit * 100:.0f} cm; worst: column group "
-                f"{column} = body {body} {g1.BODY_NAMES[body]}, frame {start + frame})")
+                f"{_worst_column(pos, indexes, start)})")
         value, limit = pos_max, position_limit
     else:
         ang_max = float(ang.max(initial=0.0))
-        frame, column = np.unravel_index(int(np.argmax(ang)), ang.shape)
-        body = indexes[column]
         what = (f"body orientations disagree with FK of joint_pos and the root pose by up to "
                 f"{np.degrees(ang_max):.1f} deg (limit {np.degrees(orientation_limit):.1f} deg; worst: "
-                f"quaternion column group {column} = body {body} {g1.BODY_NAMES[body]}, frame {start + frame})")
+                f"quaternion column group {_worst_column(ang, indexes, start)})")
         value, limit = ang_max, orientation_limit
-    message = f"{what} at {count} of {frames} frames ({frames_phrase(start, end)})"
+    message = f"{what} at {count} of {frames} frames ({format_frames((start, end))})"
     if diagnosis:
         message += f". {diagnosis}"
     elif count < frames:
         message += ("; elsewhere they agree: joint_pos or the body data were edited (or corrupted) "
                     "at these frames only")
-    return CheckFinding("fk_mismatch", "error", span, message, value, limit)
+    return Finding(code="fk_mismatch", severity="error", frames=span, message=message, value=value, limit=limit)
+
+
+def _worst_column(errors: np.ndarray, indexes: list[int], start: int) -> str:
+    """Where the (t, columns) ``errors`` of the frames from ``start`` on peak:
+    ``"C = body B name, frame F"`` (column group, its labelled body, frame)."""
+    frame, column = np.unravel_index(int(np.argmax(errors)), errors.shape)
+    body = indexes[column]
+    return f"{column} = body {body} {g1.BODY_NAMES[body]}, frame {start + frame}"
 
 
 def _max_error(

@@ -1,8 +1,8 @@
 """Physical plausibility of motions (``motionref check``): what a format validator cannot see.
 
-`check_motion` returns `CheckFinding` s for one `Motion`; `iter_check` / `check_path` run it on a
-dataset folder (or one motion folder), one `MotionCheck` per motion, a motion that cannot be
-loaded getting a single ``load_error`` finding.
+`check_motion` returns `motionref.findings.Finding` s for one `Motion`; `iter_check` /
+`check_path` / `check_dataset` run it on a dataset folder (or one motion folder), one `MotionCheck`
+per motion, a motion that cannot be loaded getting a single ``load_error`` finding.
 
 Codes (``severity``; thresholds are `CheckLimits` fields):
 
@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache, partial
 from pathlib import Path
 from typing import Any
@@ -44,6 +44,8 @@ from typing import Any
 import numpy as np
 
 from motionref import quat
+from motionref.executor import run_batch
+from motionref.findings import Finding, format_frames
 from motionref.io.folder import (
     MotionFormatError,
     MotionIOError,
@@ -56,17 +58,16 @@ from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.robot.contact import foot_heights
 from motionref.robot.kinematics import forward_kinematics
-from motionref.robot.model import KinematicTree, default_tree
+from motionref.robot.model import KinematicTree, default_tree, load_model
 from motionref.validate.check_findings import (
-    CheckFinding,
+    cap_findings,
     frame_segments,
-    frames_phrase,
     grow_segments,
     long_segments,
 )
 from motionref.validate.fk_consistency import check_fk
 from motionref.validate.self_collision import SelfCollisionChecker
-from motionref.validate.velocity_consistency import check_velocities
+from motionref.validate.velocity_consistency import VelocityOptions, check_velocities
 
 
 @dataclass(frozen=True)
@@ -108,16 +109,16 @@ class MotionCheck:
     """The findings of one motion. ``frames`` is the motion's length (0 if it did not load)."""
 
     name: str
-    findings: list[CheckFinding] = field(default_factory=list)
+    findings: list[Finding] = field(default_factory=list)
     frames: int = 0
     path: Path | None = None
 
     @property
-    def errors(self) -> list[CheckFinding]:
+    def errors(self) -> list[Finding]:
         return [f for f in self.findings if f.severity == "error"]
 
     @property
-    def warnings(self) -> list[CheckFinding]:
+    def warnings(self) -> list[Finding]:
         return [f for f in self.findings if f.severity == "warning"]
 
     @property
@@ -130,7 +131,7 @@ class MotionCheck:
 
     def to_json(self) -> dict[str, Any]:
         """``{"name", "findings": [...]}`` (the ``motionref check --json`` entry)."""
-        return {"name": self.name, "findings": [f.to_json() for f in self.findings]}
+        return {"name": self.name, "findings": [f.check_json() for f in self.findings]}
 
 
 # ---- series shared with plots -------------------------------------------------------------------
@@ -156,7 +157,7 @@ class _Usable:
     """The arrays of a motion the checks can use (finite, right shapes), with findings about the rest."""
 
     def __init__(self, motion: Motion) -> None:
-        self.findings: list[CheckFinding] = []
+        self.findings: list[Finding] = []
         self.frames = motion.frames
         arrays = {}
         for name, array in motion.arrays().items():
@@ -165,10 +166,10 @@ class _Usable:
             finite = np.isfinite(array).reshape(array.shape[0], -1).all(axis=1)
             if not finite.all():
                 rows = np.flatnonzero(~finite)
-                self.findings.append(CheckFinding(
-                    "non_finite", "error", (int(rows[0]), int(rows[-1])),
-                    f"{name} has NaN or infinite values in {len(rows)} frame(s); checks that need "
-                    f"{name} are skipped", float(len(rows)), 0.0))
+                self.findings.append(Finding(
+                    code="non_finite", severity="error", frames=(int(rows[0]), int(rows[-1])),
+                    message=f"{name} has NaN or infinite values in {len(rows)} frame(s); checks that need "
+                    f"{name} are skipped", value=float(len(rows)), limit=0.0))
                 continue
             arrays[name] = array
         self.joint_pos = arrays.get("joint_pos")
@@ -176,10 +177,10 @@ class _Usable:
         for name in ("joint_pos", "joint_vel"):
             array = arrays.get(name)
             if array is not None and (array.ndim != 2 or array.shape[1] != g1.NUM_JOINTS):
-                self.findings.append(CheckFinding(
-                    "joint_count", "error", None,
-                    f"{name} has {array.shape[1] if array.ndim == 2 else '?'} columns, not the "
-                    f"{g1.NUM_JOINTS} G1 joints; joint checks are skipped", None, None))
+                self.findings.append(Finding(
+                    code="joint_count", severity="error",
+                    message=f"{name} has {array.shape[1] if array.ndim == 2 else '?'} columns, not the "
+                    f"{g1.NUM_JOINTS} G1 joints; joint checks are skipped"))
                 setattr(self, name, None)
         self.body_pos = arrays.get("body_pos")
         self.body_quat = arrays.get("body_quat")
@@ -200,8 +201,8 @@ class _Usable:
             elif self.indexes[0] != 0:
                 problem = f"body indexes start with {self.indexes[0]}, so column group 0 is not the root"
             if problem:
-                self.findings.append(CheckFinding("body_indexes", "error", None,
-                                                  problem + "; the FK check is skipped", None, None))
+                self.findings.append(Finding(code="body_indexes", severity="error",
+                                             message=problem + "; the FK check is skipped"))
                 self.indexes = None
 
     @property
@@ -212,20 +213,7 @@ class _Usable:
         return self.body_pos[:, 0], quat.normalize(self.body_quat[:, 0])
 
 
-def _cap(findings: list[CheckFinding], limit: int, code: str, what: str) -> list[CheckFinding]:
-    if len(findings) <= limit:
-        return findings
-    findings = sorted(findings, key=lambda f: -(f.value or 0.0))
-    rest = findings[limit:]
-    kept = findings[:limit]
-    severity = rest[0].severity
-    summary = CheckFinding(code, severity,
-                           (min(f.frames[0] for f in rest if f.frames), max(f.frames[1] for f in rest if f.frames)),
-                           f"{len(rest)} more {what}", None, None)
-    return sorted(kept, key=lambda f: f.frames or (0, 0)) + [summary]
-
-
-def _joint_limit_findings(joint_pos: np.ndarray, limits: CheckLimits) -> list[CheckFinding]:
+def _joint_limit_findings(joint_pos: np.ndarray, limits: CheckLimits) -> list[Finding]:
     lower, upper = g1.JOINT_LIMITS_ISAACLAB[:, 0], g1.JOINT_LIMITS_ISAACLAB[:, 1]
     below = lower - joint_pos
     above = joint_pos - upper
@@ -236,65 +224,68 @@ def _joint_limit_findings(joint_pos: np.ndarray, limits: CheckLimits) -> list[Ch
             for start, end in grow_segments(detected, excess > 0.0):
                 seg = excess[start : end + 1]
                 peak = int(np.argmax(seg))
-                findings.append(CheckFinding(
-                    "joint_limit", "error", (start, end),
-                    f"{g1.JOINT_NAMES_ISAACLAB[j]} (IsaacLab column {j}) is up to {seg[peak]:.3f} rad "
+                findings.append(Finding(
+                    code="joint_limit", severity="error", frames=(start, end),
+                    message=f"{g1.JOINT_NAMES_ISAACLAB[j]} (IsaacLab column {j}) is up to {seg[peak]:.3f} rad "
                     f"({math.degrees(seg[peak]):.1f} deg) {side} limit {bound:.4f} rad at "
-                    f"{frames_phrase(start, end)} (worst: {joint_pos[start + peak, j]:.3f} rad at frame "
+                    f"{format_frames((start, end))} (worst: {joint_pos[start + peak, j]:.3f} rad at frame "
                     f"{start + peak})",
-                    float(seg[peak]), float(bound), g1.JOINT_NAMES_ISAACLAB[j]))
+                    value=float(seg[peak]), limit=float(bound), subject=g1.JOINT_NAMES_ISAACLAB[j]))
     if findings:
         reordered = joint_pos[:, g1.MUJOCO_TO_ISAACLAB]
         outside = (reordered < lower - limits.joint_limit_tolerance) | (reordered > upper + limits.joint_limit_tolerance)
         if not outside.any():
             hint = ("; read in MuJoCo order (q[:, MUJOCO_TO_ISAACLAB]) every joint is within its limits, "
                     "so joint_pos.csv is probably MuJoCo-ordered")
-            findings = [CheckFinding(f.code, f.severity, f.frames, f.message + hint, f.value, f.limit, f.subject)
-                        for f in findings]
-    return _cap(findings, limits.max_findings_per_code, "joint_limit", "joint-limit violations")
+            findings = [replace(f, message=f.message + hint) for f in findings]
+    return cap_findings(findings, limits.max_findings_per_code, "joint_limit", "joint-limit violations")
 
 
-def _jump_findings(joint_pos: np.ndarray, limits: CheckLimits) -> list[CheckFinding]:
-    step = np.abs(np.diff(joint_pos, axis=0))  # step[t] = |q[t+1] - q[t]|
+def _step_findings(
+    step: np.ndarray, limit: float, code: str, describe: Callable[[float, int], str], subject: str | None = None,
+) -> list[Finding]:
+    """One ``code`` error per stretch where the one-frame change ``step[t]`` (frame t -> t + 1) is
+    above ``limit``; ``describe(change, t)`` words the largest change of a stretch."""
     findings = []
-    for j in np.flatnonzero((step > limits.joint_jump).any(axis=0)):
-        for start, end in frame_segments(step[:, j] > limits.joint_jump, merge_gap=2):
-            seg = step[start : end + 1, j]
-            peak = int(np.argmax(seg))
-            findings.append(CheckFinding(
-                "joint_jump", "error", (start, end + 1),
-                f"{g1.JOINT_NAMES_ISAACLAB[j]} jumps by {seg[peak]:.3f} rad in one frame (frame "
-                f"{start + peak} -> {start + peak + 1}; limit {limits.joint_jump:g} rad = "
-                f"{limits.joint_jump * FPS:.1f} rad/s at 50 Hz)",
-                float(seg[peak]), limits.joint_jump, g1.JOINT_NAMES_ISAACLAB[int(j)]))
-    return _cap(findings, limits.max_findings_per_code, "joint_jump", "joint jumps")
-
-
-def _root_findings(root_pos: np.ndarray, root_quat: np.ndarray, limits: CheckLimits) -> list[CheckFinding]:
-    findings = []
-    step = np.linalg.norm(np.diff(root_pos, axis=0), axis=1)
-    for start, end in frame_segments(step > limits.root_jump, merge_gap=2):
+    for start, end in frame_segments(step > limit, merge_gap=2):
         seg = step[start : end + 1]
         peak = int(np.argmax(seg))
-        findings.append(CheckFinding(
-            "root_jump", "error", (start, end + 1),
-            f"the root (pelvis) moves {seg[peak]:.3f} m in one frame (frame {start + peak} -> "
-            f"{start + peak + 1}; limit {limits.root_jump:g} m = {limits.root_jump * FPS:.0f} m/s)",
-            float(seg[peak]), limits.root_jump))
-    dot = np.abs(np.sum(root_quat[1:] * root_quat[:-1], axis=1))
-    angle = 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
-    for start, end in frame_segments(angle > limits.root_rotation_jump, merge_gap=2):
-        seg = angle[start : end + 1]
-        peak = int(np.argmax(seg))
-        findings.append(CheckFinding(
-            "root_rotation_jump", "error", (start, end + 1),
-            f"the root (pelvis) turns {math.degrees(seg[peak]):.0f} deg in one frame (frame "
-            f"{start + peak} -> {start + peak + 1}; limit {math.degrees(limits.root_rotation_jump):.0f} deg)",
-            float(seg[peak]), limits.root_rotation_jump))
+        findings.append(Finding(code=code, severity="error", frames=(start, end + 1),
+                                message=describe(float(seg[peak]), start + peak),
+                                value=float(seg[peak]), limit=limit, subject=subject))
     return findings
 
 
-def start_pose_finding(root_quat: np.ndarray, limits: CheckLimits | None = None) -> CheckFinding | None:
+def _jump_findings(joint_pos: np.ndarray, limits: CheckLimits) -> list[Finding]:
+    step = np.abs(np.diff(joint_pos, axis=0))  # step[t] = |q[t+1] - q[t]|
+    findings = []
+    for j in np.flatnonzero((step > limits.joint_jump).any(axis=0)):
+        name = g1.JOINT_NAMES_ISAACLAB[int(j)]
+        findings += _step_findings(
+            step[:, j], limits.joint_jump, "joint_jump",
+            lambda change, t, name=name: (
+                f"{name} jumps by {change:.3f} rad in one frame (frame {t} -> {t + 1}; limit "
+                f"{limits.joint_jump:g} rad = {limits.joint_jump * FPS:.1f} rad/s at 50 Hz)"),
+            name)
+    return cap_findings(findings, limits.max_findings_per_code, "joint_jump", "joint jumps")
+
+
+def _root_findings(root_pos: np.ndarray, root_quat: np.ndarray, limits: CheckLimits) -> list[Finding]:
+    step = np.linalg.norm(np.diff(root_pos, axis=0), axis=1)
+    dot = np.abs(np.sum(root_quat[1:] * root_quat[:-1], axis=1))
+    angle = 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+    return _step_findings(
+        step, limits.root_jump, "root_jump",
+        lambda change, t: (f"the root (pelvis) moves {change:.3f} m in one frame (frame {t} -> {t + 1}; "
+                           f"limit {limits.root_jump:g} m = {limits.root_jump * FPS:.0f} m/s)"),
+    ) + _step_findings(
+        angle, limits.root_rotation_jump, "root_rotation_jump",
+        lambda change, t: (f"the root (pelvis) turns {math.degrees(change):.0f} deg in one frame (frame {t} -> "
+                           f"{t + 1}; limit {math.degrees(limits.root_rotation_jump):.0f} deg)"),
+    )
+
+
+def start_pose_finding(root_quat: np.ndarray, limits: CheckLimits | None = None) -> Finding | None:
     """The ``start_pose`` error when the pelvis at frame 0 is tilted past ``limits.start_tilt``.
 
     ``root_quat`` (T, 4) w x y z, world frame. None when the first frame is a pose to start from.
@@ -306,33 +297,33 @@ def start_pose_finding(root_quat: np.ndarray, limits: CheckLimits | None = None)
     if tilt0 <= limits.start_tilt:
         return None
     how = "upside down" if tilt0 > math.radians(120.0) else "lying or toppling"
-    return CheckFinding(
-        "start_pose", "error", (0, 0),
-        f"the first frame is no pose a robot can start from: the pelvis is tilted {math.degrees(tilt0):.0f} deg "
+    return Finding(
+        code="start_pose", severity="error", frames=(0, 0),
+        message=f"the first frame is no pose a robot can start from: the pelvis is tilted {math.degrees(tilt0):.0f} deg "
         f"from upright ({how}; limit {math.degrees(limits.start_tilt):.0f} deg at frame 0). A root quaternion "
         "read in the wrong order (x y z w vs w x y z) looks like this: reconvert with the right --from",
-        tilt0, limits.start_tilt)
+        value=tilt0, limit=limits.start_tilt)
 
 
-def _tilt_findings(root_quat: np.ndarray, limits: CheckLimits) -> list[CheckFinding]:
+def _tilt_findings(root_quat: np.ndarray, limits: CheckLimits) -> list[Finding]:
     tilt = root_tilt(root_quat)
     findings = []
     for start, end in frame_segments(tilt > limits.tilt, merge_gap=10):
         peak = float(tilt[start : end + 1].max())
-        findings.append(CheckFinding(
-            "tilt", "warning", (start, end),
-            f"the pelvis is tilted up to {math.degrees(peak):.0f} deg from upright (limit "
-            f"{math.degrees(limits.tilt):.0f} deg) at {frames_phrase(start, end)}. Crawling, lying "
+        findings.append(Finding(
+            code="tilt", severity="warning", frames=(start, end),
+            message=f"the pelvis is tilted up to {math.degrees(peak):.0f} deg from upright (limit "
+            f"{math.degrees(limits.tilt):.0f} deg) at {format_frames((start, end))}. Crawling, lying "
             "down and falls are legitimate; otherwise check the root orientation (e.g. quaternions "
             "stored x, y, z, w instead of w, x, y, z)",
-            peak, limits.tilt))
-    return _cap(findings, limits.max_findings_per_code, "tilt", "tilted stretches")
+            value=peak, limit=limits.tilt))
+    return cap_findings(findings, limits.max_findings_per_code, "tilt", "tilted stretches")
 
 
 def _floor_findings(
     root_pos: np.ndarray, root_quat: np.ndarray, joint_pos: np.ndarray | None, tree: KinematicTree,
     limits: CheckLimits, fps: float,
-) -> list[CheckFinding]:
+) -> list[Finding]:
     """``floor_penetration`` and ``floating`` from foot contact points and link origins."""
     if joint_pos is not None:
         feet = foot_heights(root_pos, root_quat, joint_pos, tree)  # (T, 2) left, right
@@ -344,19 +335,19 @@ def _floor_findings(
         foot_low = None
         foot_which = None
         body_z = root_pos[:, None, 2]
-    findings: list[CheckFinding] = []
+    findings: list[Finding] = []
     if foot_low is not None:
         detected = frame_segments(foot_low < -limits.floor_penetration, merge_gap=5)
         for start, end in grow_segments(detected, foot_low < -0.1 * limits.floor_penetration):
             seg = foot_low[start : end + 1]
             peak = int(np.argmin(seg))
             side = ("left", "right")[int(foot_which[start + peak])]
-            findings.append(CheckFinding(
-                "floor_penetration", "error", (start, end),
-                f"the lowest foot contact point is {-seg[peak] * 100:.1f} cm below the floor (z = 0; "
-                f"limit {limits.floor_penetration * 100:.0f} cm) at {frames_phrase(start, end)} "
+            findings.append(Finding(
+                code="floor_penetration", severity="error", frames=(start, end),
+                message=f"the lowest foot contact point is {-seg[peak] * 100:.1f} cm below the floor (z = 0; "
+                f"limit {limits.floor_penetration * 100:.0f} cm) at {format_frames((start, end))} "
                 f"(worst: {side} foot, frame {start + peak}); the root height or the joints are off",
-                float(-seg[peak]), limits.floor_penetration))
+                value=float(-seg[peak]), limit=limits.floor_penetration))
     body_low = body_z.min(axis=1)
     body_which = np.argmin(body_z, axis=1)
     detected = frame_segments(body_low < -limits.floor_penetration, merge_gap=5)
@@ -367,27 +358,27 @@ def _floor_findings(
         if foot_low is not None and (foot_low[start : end + 1] < -limits.floor_penetration).all() \
                 and name in ("left_ankle_roll_link", "right_ankle_roll_link"):
             continue  # the foot finding says it
-        findings.append(CheckFinding(
-            "floor_penetration", "error", (start, end),
-            f"the origin of {name} is {-seg[peak] * 100:.1f} cm below the floor at "
-            f"{frames_phrase(start, end)} (worst: frame {start + peak})",
-            float(-seg[peak]), limits.floor_penetration))
+        findings.append(Finding(
+            code="floor_penetration", severity="error", frames=(start, end),
+            message=f"the origin of {name} is {-seg[peak] * 100:.1f} cm below the floor at "
+            f"{format_frames((start, end))} (worst: frame {start + peak})",
+            value=float(-seg[peak]), limit=limits.floor_penetration))
     if foot_low is None:  # without the joints the feet are unknown: no floating check
-        return _cap(findings, limits.max_findings_per_code, "floor_penetration", "floor findings")
+        return cap_findings(findings, limits.max_findings_per_code, "floor_penetration", "floor findings")
     lowest = np.minimum(foot_low, body_low)
     min_frames = int(math.floor(limits.floating_seconds * fps)) + 1
     for start, end in long_segments(lowest > limits.floating_height, min_frames):
         low = float(lowest[start : end + 1].min())
-        findings.append(CheckFinding(
-            "floating", "warning", (start, end),
-            f"no foot or link is within {limits.floating_height * 100:.0f} cm of the floor for "
-            f"{(end - start + 1) / fps:.2f} s ({frames_phrase(start, end)}; lowest point "
+        findings.append(Finding(
+            code="floating", severity="warning", frames=(start, end),
+            message=f"no foot or link is within {limits.floating_height * 100:.0f} cm of the floor for "
+            f"{(end - start + 1) / fps:.2f} s ({format_frames((start, end))}; lowest point "
             f"{low * 100:.1f} cm above it): the motion floats, or its root height is offset",
-            low, limits.floating_height))
-    return _cap(findings, limits.max_findings_per_code, "floor_penetration", "floor findings")
+            value=low, limit=limits.floating_height))
+    return cap_findings(findings, limits.max_findings_per_code, "floor_penetration", "floor findings")
 
 
-def _sign_flip_findings(body_quat: np.ndarray, indexes: list[int] | None, limits: CheckLimits) -> list[CheckFinding]:
+def _sign_flip_findings(body_quat: np.ndarray, indexes: list[int] | None, limits: CheckLimits) -> list[Finding]:
     dots = np.sum(body_quat[1:] * body_quat[:-1], axis=-1)  # (T-1, Bq)
     norms = np.linalg.norm(body_quat[1:], axis=-1) * np.linalg.norm(body_quat[:-1], axis=-1)
     flips = dots < -0.5 * norms  # the same rotation (nearly) with the opposite sign
@@ -396,13 +387,13 @@ def _sign_flip_findings(body_quat: np.ndarray, indexes: list[int] | None, limits
         where = np.flatnonzero(flips[:, column])
         label = (g1.BODY_NAMES[indexes[column]] if indexes is not None and column < len(indexes)
                  else f"column group {column}")
-        findings.append(CheckFinding(
-            "quat_sign_flip", "warning", (int(where[0]), int(where[-1]) + 1),
-            f"body_quat column group {column} ({label}) changes sign {len(where)} time(s), first "
+        findings.append(Finding(
+            code="quat_sign_flip", severity="warning", frames=(int(where[0]), int(where[-1]) + 1),
+            message=f"body_quat column group {column} ({label}) changes sign {len(where)} time(s), first "
             f"between frames {where[0]} and {where[0] + 1}: the same rotation, but the stack's "
             "angular velocity (no sign check) reverses there; make the quaternions sign-continuous",
-            float(len(where)), 0.0))
-    return _cap(findings, limits.max_findings_per_code, "quat_sign_flip", "columns with sign flips")
+            value=float(len(where)), limit=0.0))
+    return cap_findings(findings, limits.max_findings_per_code, "quat_sign_flip", "columns with sign flips")
 
 
 def check_motion(
@@ -411,7 +402,7 @@ def check_motion(
     tree: KinematicTree | None = None,
     limits: CheckLimits | None = None,
     collisions: SelfCollisionChecker | None | bool = True,
-) -> list[CheckFinding]:
+) -> list[Finding]:
     """Physical-plausibility findings of one motion, grouped by check (each by frame).
 
     Args:
@@ -426,8 +417,8 @@ def check_motion(
     data = _Usable(motion)
     findings = list(data.findings)
     if data.frames == 0:
-        return findings + [CheckFinding("empty_motion", "error", None,
-                                        "the motion has no frames (no data rows)", 0.0, 1.0)]
+        return findings + [Finding(code="empty_motion", severity="error",
+                                   message="the motion has no frames (no data rows)", value=0.0, limit=1.0)]
     max_n = limits.max_findings_per_code
     if data.joint_pos is not None:
         findings += _joint_limit_findings(data.joint_pos, limits)
@@ -447,7 +438,7 @@ def check_motion(
         findings += _sign_flip_findings(data.body_quat, data.indexes, limits)
     findings += check_velocities(
         data.joint_pos, data.joint_vel, data.body_pos, data.body_lin_vel, data.body_quat,
-        data.body_ang_vel, data.indexes, FPS, limits.fps_tolerance, max_n)
+        data.body_ang_vel, data.indexes, VelocityOptions(FPS, limits.fps_tolerance, max_n))
     if collisions and data.joint_pos is not None:
         checker = collisions if isinstance(collisions, SelfCollisionChecker) else SelfCollisionChecker(
             limits.self_collision_depth)
@@ -475,7 +466,7 @@ def load_error_check(folder: Path, error: Exception) -> MotionCheck:
         text = f"cannot load the motion: {reasons}{more}"
     else:
         text = f"cannot load the motion: {error}"
-    return MotionCheck(folder.name, [CheckFinding("load_error", "error", None, text, None, None)], 0, folder)
+    return MotionCheck(folder.name, [Finding(code="load_error", severity="error", message=text)], 0, folder)
 
 
 def iter_check(
@@ -505,8 +496,6 @@ def iter_check(
 @lru_cache(maxsize=4)
 def tree_for(model_path: str | None) -> KinematicTree:
     """The kinematic tree of ``model_path`` (None: the bundled model), built once per process."""
-    from motionref.robot.model import load_model
-
     return default_tree() if model_path is None else KinematicTree.from_model(load_model(model_path))
 
 
@@ -515,33 +504,41 @@ def _collision_checker(depth: float) -> SelfCollisionChecker:
     return SelfCollisionChecker(depth)
 
 
+@dataclass(frozen=True)
+class CheckOptions:
+    """What `check_folder` / `check_dataset` check a motion with (picklable: the executor's
+    workers get it)."""
+
+    model_path: str | os.PathLike[str] | None = None
+    """The MJCF whose kinematic tree FK uses (None: the bundled G1)."""
+    limits: CheckLimits = field(default_factory=CheckLimits)
+    """The thresholds (m, rad, s; see `CheckLimits`)."""
+    self_collision: bool = True
+    """Run the ``self_collision`` check (link interpenetration, bundled primitive model)."""
+
+
 def check_folder(
-    folder: Path,
-    *,
-    model_path: str | None = None,
-    limits: CheckLimits | None = None,
-    self_collision: bool = True,
-    keep_motion: bool = False,
+    folder: Path, options: CheckOptions | None = None, *, keep_motion: bool = False,
 ) -> tuple[MotionCheck, Motion | None]:
     """Check one motion folder: ``(check, motion)`` (``motion`` only when ``keep_motion`` and it
     loaded). A motion that cannot be loaded gives one ``load_error`` finding. Picklable with
     `functools.partial`, so `motionref.executor.run_batch` can run it anywhere."""
-    limits = CheckLimits() if limits is None else limits
+    options = CheckOptions() if options is None else options
+    limits = options.limits
     try:
         motion = motion_from_scan(scan_folder(folder))
     except (MotionFormatError, OSError, ValueError) as error:
         return load_error_check(folder, error), None
-    collisions = _collision_checker(limits.self_collision_depth) if self_collision else False
-    findings = check_motion(motion, tree=tree_for(model_path), limits=limits, collisions=collisions)
+    collisions = _collision_checker(limits.self_collision_depth) if options.self_collision else False
+    tree = tree_for(None if options.model_path is None else os.fspath(options.model_path))
+    findings = check_motion(motion, tree=tree, limits=limits, collisions=collisions)
     return MotionCheck(motion.name, findings, motion.frames, folder), (motion if keep_motion else None)
 
 
 def check_dataset(
     path: str | os.PathLike[str],
+    options: CheckOptions | None = None,
     *,
-    model_path: str | os.PathLike[str] | None = None,
-    limits: CheckLimits | None = None,
-    self_collision: bool = True,
     keep_motions: bool = False,
     jobs: int = 1,
     executor: str = "process",
@@ -550,12 +547,12 @@ def check_dataset(
 ) -> list[tuple[MotionCheck, Motion | None]]:
     """Check every motion of a dataset (or one motion folder) on `motionref.executor.run_batch`:
     ``(check, motion)`` in name order, the same whatever runs them (``motion`` only with
-    ``keep_motions``). Raises `MotionIOError` when ``path`` is missing or not a directory."""
-    from motionref.executor import run_batch
+    ``keep_motions``). Raises `MotionIOError` when ``path`` is missing or not a directory.
 
+    ``options``: the model, thresholds and self-collision switch (default `CheckOptions()`);
+    ``jobs`` / ``executor`` / ``ray_address`` / ``progress`` as in `run_batch`."""
     folders = motion_folders(path)
-    work = partial(check_folder, model_path=None if model_path is None else str(model_path), limits=limits,
-                   self_collision=self_collision, keep_motion=keep_motions)
+    work = partial(check_folder, options=options, keep_motion=keep_motions)
     outcomes = run_batch(work, folders, names=[f.name for f in folders], jobs=jobs, executor=executor,
                          ray_address=ray_address, progress=progress)
     return [o.value if o.value is not None else (load_error_check(f, RuntimeError(o.error)), None)
@@ -568,8 +565,8 @@ def check_path(path: str | os.PathLike[str], **options: Any) -> list[MotionCheck
 
 
 __all__ = [
-    "CheckFinding",
     "CheckLimits",
+    "CheckOptions",
     "MotionCheck",
     "check_motion",
     "check_dataset",

@@ -14,9 +14,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from motionref.findings import Finding, format_frames
 from motionref.robot import g1
 from motionref.robot.model import BUNDLED_MODEL_PATH, tree_distance
-from motionref.validate.check_findings import CheckFinding, frame_segments, frames_phrase
+from motionref.validate.check_findings import by_frames, cap_findings, frame_segments
 
 EXCLUDED_TREE_HOPS = 2
 """Link pairs this close in the kinematic tree are never reported."""
@@ -127,29 +128,24 @@ class SelfCollisionChecker:
     def findings(
         self, joint_pos: np.ndarray, root_pos: np.ndarray | None = None,
         root_quat: np.ndarray | None = None, max_findings: int = 10,
-    ) -> list[CheckFinding]:
+    ) -> list[Finding]:
         """``self_collision`` warnings: one per link pair and stretch of frames."""
         result = self.run(joint_pos, root_pos, root_quat)
         findings = []
         for (a, b), depth in sorted(result.depth.items()):
             for start, end in frame_segments(depth > 0, merge_gap=5):
                 peak = float(depth[start : end + 1].max())
-                findings.append(CheckFinding(
-                    "self_collision", "warning", (start, end),
-                    f"{a} and {b} interpenetrate by up to {peak * 100:.1f} cm at "
-                    f"{frames_phrase(start, end)} (bundled primitive model; limit "
+                findings.append(Finding(
+                    code="self_collision", severity="warning", frames=(start, end),
+                    message=f"{a} and {b} interpenetrate by up to {peak * 100:.1f} cm at "
+                    f"{format_frames((start, end))} (bundled primitive model; limit "
                     f"{self.min_depth * 100:.0f} cm)",
-                    peak, self.min_depth,
+                    value=peak, limit=self.min_depth,
                 ))
         if len(findings) <= max_findings:
-            return sorted(findings, key=lambda f: f.frames or (0, 0))
-        findings.sort(key=lambda f: -(f.value or 0.0))
-        rest = findings[max_findings:]
-        summary = CheckFinding(
-            "self_collision", "warning",
-            (min(f.frames[0] for f in rest if f.frames), max(f.frames[1] for f in rest if f.frames)),
-            f"{len(rest)} more colliding link pairs / stretches (smaller overlaps)", None, None)
-        return sorted(findings[:max_findings], key=lambda f: f.frames or (0, 0)) + [summary]
+            return sorted(findings, key=by_frames)
+        return cap_findings(findings, max_findings, "self_collision",
+                            "colliding link pairs / stretches (smaller overlaps)")
 
 
 __all__ = ["CollisionResult", "SelfCollisionChecker"]

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from motionref.executor import run_batch
 from motionref.findings import Finding
 from motionref.io.folder import FolderScan, discover_motions, is_motion_folder, scan_folder
 from motionref.io.layout import CSV_SPECS, METADATA_FILE, ROBOT_FILES, SPEC_BY_FILE
@@ -58,8 +59,8 @@ class MotionReport:
             "smpl_joints": v.smpl_joints,
             "smpl_poses": v.smpl_poses,
             "body_part_indexes": list(v.body_part_indexes) if v.compatible else [],
-            "errors": [f.to_json() for f in self.errors],
-            "warnings": [f.to_json() for f in self.warnings],
+            "errors": [f.format_json() for f in self.errors],
+            "warnings": [f.format_json() for f in self.warnings],
         }
 
 
@@ -111,31 +112,31 @@ def _shape_findings(scan: FolderScan) -> list[Finding]:
         first_name = next(iter(frames))
         for name, n in frames.items():
             if n != frames[first_name]:
-                out.append(Finding("frame_count_mismatch", name, None, None,
-                                   f"{n} frames where {first_name} has {frames[first_name]}"))
+                out.append(Finding(code="frame_count_mismatch", file=name,
+                                   message=f"{n} frames where {first_name} has {frames[first_name]}"))
     for name, shape in shapes.items():
         if shape is None:
             continue
         spec = SPEC_BY_FILE[name]
         rows, cols = shape
         if rows == 0:
-            out.append(Finding("no_frames", name, None, None, "the file has a header but no frames"))
+            out.append(Finding(code="no_frames", file=name, message="the file has a header but no frames"))
         if spec.width is None:
             if cols != NUM_JOINTS and rows > 0:
-                out.append(Finding("joint_count", name, 1, None, f"{cols} joints per row; the G1 has {NUM_JOINTS}"))
+                out.append(Finding(code="joint_count", file=name, line=1, message=f"{cols} joints per row; the G1 has {NUM_JOINTS}"))
         elif cols % spec.width:
-            out.append(Finding("bad_column_count", name, 1, None,
-                               f"{cols} values per row is not a multiple of {spec.width}"))
+            out.append(Finding(code="bad_column_count", file=name, line=1,
+                               message=f"{cols} values per row is not a multiple of {spec.width}"))
     jp, jv = shapes.get("joint_pos.csv"), shapes.get("joint_vel.csv")
     if jp and jv and jp[1] != jv[1]:
-        out.append(Finding("joint_count_mismatch", "joint_vel.csv", None, None,
-                           f"{jv[1]} joints where joint_pos.csv has {jp[1]}"))
+        out.append(Finding(code="joint_count_mismatch", file="joint_vel.csv",
+                           message=f"{jv[1]} joints where joint_pos.csv has {jp[1]}"))
     bp = shapes.get("body_pos.csv")
     for name in ("body_lin_vel.csv", "body_ang_vel.csv"):
         s = shapes.get(name)
         if bp and s and s[1] != bp[1]:
-            out.append(Finding("body_count_mismatch", name, None, None,
-                               f"{s[1] // 3} bodies where body_pos.csv has {bp[1] // 3}"))
+            out.append(Finding(code="body_count_mismatch", file=name,
+                               message=f"{s[1] // 3} bodies where body_pos.csv has {bp[1] // 3}"))
     return out
 
 
@@ -152,8 +153,8 @@ def _quaternion_findings(scan: FolderScan) -> list[Finding]:
     rows, groups = np.nonzero(bad)
     r, g = int(rows[0]), int(groups[0])
     norm = float(np.linalg.norm(q[r, g]))
-    return [Finding("quat_not_unit", "body_quat.csv", r + 2, 4 * g + 1,
-                    f"{int(bad.sum())} quaternions are not unit (first: body group {g}, norm {norm:.6f}; "
+    return [Finding(code="quat_not_unit", file="body_quat.csv", line=r + 2, column=4 * g + 1,
+                    message=f"{int(bad.sum())} quaternions are not unit (first: body group {g}, norm {norm:.6f}; "
                     f"tolerance {QUAT_NORM_TOLERANCE})")]
 
 
@@ -163,7 +164,7 @@ def _metadata_findings(scan: FolderScan) -> list[Finding]:
     if meta is None:
         if METADATA_FILE not in {f.file for f in scan.findings}:
             detail = " (body data present: no body-part alignment)" if has_body else ""
-            return [Finding("missing_metadata", METADATA_FILE, None, None, f"metadata.txt is missing{detail}", "warning")]
+            return [Finding(code="missing_metadata", file=METADATA_FILE, message=f"metadata.txt is missing{detail}", severity="warning")]
         return []
     out = list(meta.findings)
     if meta.indexes is None:
@@ -171,26 +172,26 @@ def _metadata_findings(scan: FolderScan) -> list[Finding]:
     line = meta.index_line
     out_of_range = [i for i in meta.indexes if i >= NUM_BODIES]
     if out_of_range:
-        out.append(Finding("body_index_out_of_range", METADATA_FILE, line, None,
-                           f"body indexes {out_of_range} do not exist (the G1 has bodies 0..{NUM_BODIES - 1})"))
+        out.append(Finding(code="body_index_out_of_range", file=METADATA_FILE, line=line,
+                           message=f"body indexes {out_of_range} do not exist (the G1 has bodies 0..{NUM_BODIES - 1})"))
     if meta.indexes and meta.indexes[0] != 0:
-        out.append(Finding("root_not_first", METADATA_FILE, line, None,
-                           f"column group 0 is body {meta.indexes[0]}, but the stack takes group 0 as the root (pelvis, 0)"))
+        out.append(Finding(code="root_not_first", file=METADATA_FILE, line=line,
+                           message=f"column group 0 is body {meta.indexes[0]}, but the stack takes group 0 as the root (pelvis, 0)"))
     if len(set(meta.indexes)) != len(meta.indexes):
-        out.append(Finding("duplicate_body_index", METADATA_FILE, line, None, "a body index is listed twice", "warning"))
+        out.append(Finding(code="duplicate_body_index", file=METADATA_FILE, line=line, message="a body index is listed twice", severity="warning"))
     bp = _strict_shape(scan, "body_pos.csv")
     if bp is not None and bp[1] % 3 == 0 and len(meta.indexes) != bp[1] // 3:
-        out.append(Finding("metadata_index_count", METADATA_FILE, line, None,
-                           f"{len(meta.indexes)} body indexes but body_pos.csv has {bp[1] // 3} column groups"))
+        out.append(Finding(code="metadata_index_count", file=METADATA_FILE, line=line,
+                           message=f"{len(meta.indexes)} body indexes but body_pos.csv has {bp[1] // 3} column groups"))
     bq = _strict_shape(scan, "body_quat.csv")
     if bq is not None and bq[1] % 4 == 0 and len(meta.indexes) != bq[1] // 4:
-        out.append(Finding("metadata_quat_index_count", METADATA_FILE, line, None,
-                           f"{len(meta.indexes)} body indexes but body_quat.csv has {bq[1] // 4} column groups "
-                           "(allowed by the format; the indexes describe body_pos.csv)", "warning"))
+        out.append(Finding(code="metadata_quat_index_count", file=METADATA_FILE, line=line,
+                           message=f"{len(meta.indexes)} body indexes but body_quat.csv has {bq[1] // 4} column groups "
+                           "(allowed by the format; the indexes describe body_pos.csv)", severity="warning"))
     frames = next((s[0] for s in (_strict_shape(scan, n) for n in scan.tables) if s is not None), None)
     if meta.timesteps is not None and frames is not None and meta.timesteps != frames:
-        out.append(Finding("metadata_timesteps", METADATA_FILE, None, None,
-                           f"'Total timesteps: {meta.timesteps}' but the files hold {frames} frames", "warning"))
+        out.append(Finding(code="metadata_timesteps", file=METADATA_FILE,
+                           message=f"'Total timesteps: {meta.timesteps}' but the files hold {frames} frames", severity="warning"))
     return out
 
 
@@ -201,9 +202,9 @@ def _missing_file_findings(scan: FolderScan) -> list[Finding]:
         return []
     out = []
     if "body_quat.csv" not in present:
-        out.append(Finding("missing_body_quat", "body_quat.csv", None, None,
-                           "body_quat.csv is missing: the motion loads, but the control loop stops when it "
-                           "gathers the anchor-orientation observation (most policies need it)", "warning"))
+        out.append(Finding(code="missing_body_quat", file="body_quat.csv",
+                           message="body_quat.csv is missing: the motion loads, but the control loop stops when it "
+                           "gathers the anchor-orientation observation (most policies need it)", severity="warning"))
     return out
 
 
@@ -244,8 +245,6 @@ def validate(
     ``jobs`` / ``executor`` / ``ray_address`` run the motions on `motionref.executor.run_batch`
     (same reports whatever runs them); ``progress(name)`` is called per motion.
     """
-    from motionref.executor import run_batch
-
     path = Path(path)
     folders = [path] if is_motion_folder(path) else discover_motions(path)
     outcomes = run_batch(validate_folder, folders, names=[f.name for f in folders], jobs=jobs,
@@ -257,7 +256,7 @@ def validate(
 
 def unreadable_report(folder: Path, why: str) -> MotionReport:
     """The report of a motion folder that could not be read at all (permissions, I/O)."""
-    finding = Finding("unreadable", None, None, None, f"cannot read the motion folder: {why}")
+    finding = Finding(code="unreadable", message=f"cannot read the motion folder: {why}")
     return MotionReport(folder.name, folder, ReaderVerdict(False, reason=finding), errors=[finding])
 
 

@@ -19,10 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from motionref import quat
+from motionref.findings import Finding, format_frames
 from motionref.motion import FPS
 from motionref.robot import g1
 from motionref.robot.kinematics import angular_velocity, finite_difference, gaussian_smooth
-from motionref.validate.check_findings import CheckFinding, frame_segments, frames_phrase
+from motionref.validate.check_findings import frame_segments, summary_finding
 
 COMMON_RATES = (24.0, 25.0, 30.0, 48.0, 50.0, 60.0, 100.0, 120.0, 200.0, 240.0)
 """Capture / simulation rates (Hz) an estimate is snapped to when within 4 %."""
@@ -39,6 +40,19 @@ carries no frame-rate information."""
 
 EDGE_FRAMES = 10
 """Frames at each end left out of the fit (one-sided differences and filter edges differ most)."""
+
+
+@dataclass(frozen=True)
+class VelocityOptions:
+    """How `check_velocities` judges the velocity files."""
+
+    nominal_fps: float = FPS
+    """Hz: the rate the data is labelled with (the format: 50 Hz)."""
+    rate_tolerance: float = 0.1
+    """Relative deviation of the estimated rate from ``nominal_fps`` that counts as a mismatch
+    (also how close two arrays' rates must be to agree)."""
+    max_findings: int = 10
+    """Local (per joint / body stretch) findings per velocity array before the rest are summarized."""
 
 
 @dataclass(frozen=True)
@@ -237,23 +251,23 @@ def check_velocities(
     body_quat: np.ndarray | None = None,
     body_ang_vel: np.ndarray | None = None,
     indexes: list[int] | None = None,
-    nominal_fps: float = FPS,
-    rate_tolerance: float = 0.1,
-    max_findings: int = 10,
-) -> list[CheckFinding]:
+    options: VelocityOptions | None = None,
+) -> list[Finding]:
     """``fps_mismatch``, ``joint_vel_mismatch`` and ``body_vel_mismatch`` findings.
 
     Arrays as in `Motion` ((T, 29) joints in rad / rad/s; (T, B, 3) positions in m, velocities
-    in m/s and rad/s; (T, Bq, 4) quaternions w, x, y, z); any may be None. ``nominal_fps`` is the
-    rate the data is labelled with (the format: 50 Hz); ``rate_tolerance`` the relative deviation
-    of the estimated rate that counts as a mismatch.
+    in m/s and rad/s; (T, Bq, 4) quaternions w, x, y, z); any may be None. ``indexes``: the
+    IsaacLab body of each body column group (for the messages). ``options``: the labelled rate,
+    the rate tolerance and the findings cap (default `VelocityOptions()`).
     """
+    options = VelocityOptions() if options is None else options
+    nominal_fps, rate_tolerance, max_findings = options.nominal_fps, options.rate_tolerance, options.max_findings
     sources = _sources(joint_pos, joint_vel, body_pos, body_lin_vel, body_quat, body_ang_vel, indexes)
     if not sources:
         return []
     frames = sources[0].velocity.shape[0]
     fits = {s.name: fit_rate(s.name, s.velocity, s.derivatives) for s in sources}
-    findings: list[CheckFinding] = []
+    findings: list[Finding] = []
     agreed = _consensus(list(fits.values()), rate_tolerance)
     rate = nominal_fps if agreed is None else agreed
     if agreed is not None and abs(agreed / nominal_fps - 1.0) > rate_tolerance:
@@ -270,7 +284,7 @@ def check_velocities(
 
 def _fps_finding(
     rate: float, nominal: float, fits: dict[str, RateFit], tolerance: float, frames: int,
-) -> CheckFinding:
+) -> Finding:
     about = snap_rate(rate)
     agreeing = [f for f in fits.values() if f.follows and abs(f.rate / rate - 1.0) <= tolerance]
     evidence = ", ".join(
@@ -283,10 +297,11 @@ def _fps_finding(
         f"at {about:g} Hz and labelled {nominal:g} Hz, so it plays {speed:.2f}x "
         f"{'too fast' if speed > 1 else 'too slow'}; resample it from {about:g} Hz to {nominal:g} Hz"
     )
-    return CheckFinding("fps_mismatch", "error", (0, frames - 1), message, rate, nominal)
+    return Finding(code="fps_mismatch", severity="error", frames=(0, frames - 1), message=message,
+                   value=rate, limit=nominal)
 
 
-def _source_finding(source: _Source, fit: RateFit, rate: float, frames: int) -> CheckFinding:
+def _source_finding(source: _Source, fit: RateFit, rate: float, frames: int) -> Finding:
     """The whole array does not follow the derivative at ``rate``: say how it differs.
 
     ``value`` is the factor between the array and the derivative at ``rate`` (``limit`` 1) when
@@ -298,7 +313,7 @@ def _source_finding(source: _Source, fit: RateFit, rate: float, frames: int) -> 
     span = (0, frames - 1)
     if fit.velocity_rms < 1e-9:
         why = f"{name} is all zeros while {derivative_of} moves (RMS {fit.motion:.3f} {source.unit} at 50 Hz)"
-        return CheckFinding(source.code, "error", span, why, 0.0, 1.0)
+        return Finding(code=source.code, severity="error", frames=span, message=why, value=0.0, limit=1.0)
     if fit.r2 >= MIN_FIT_R2 and fit.rate > 0:
         why = f"{name} = {factor:.3f} x d({derivative_of})/dt at {rate:g} Hz"
         if abs(factor / np.degrees(1.0) - 1.0) < 0.05:
@@ -308,7 +323,7 @@ def _source_finding(source: _Source, fit: RateFit, rate: float, frames: int) -> 
                     "frame rate or scale than the rest of the data")
         else:
             why += ": a unit or scale mistake"
-        return CheckFinding(source.code, "error", span, why, factor, 1.0)
+        return Finding(code=source.code, severity="error", frames=span, message=why, value=factor, limit=1.0)
     why = (f"{name} does not follow d({derivative_of})/dt (a fit explains {max(fit.r2, 0.0) * 100:.0f} % "
            f"of it; best factor {factor:.3f} at {rate:g} Hz)")
     if source.reorder is not None:
@@ -316,10 +331,11 @@ def _source_finding(source: _Source, fit: RateFit, rate: float, frames: int) -> 
         if alt.follows and abs(alt.rate / rate - 1.0) <= 0.1:
             why += (": read in MuJoCo order (q[:, MUJOCO_TO_ISAACLAB]) it matches, so joint_vel.csv "
                     "holds MuJoCo-ordered velocities")
-    return CheckFinding(source.code, "error", span, why, max(fit.r2, 0.0), MIN_FIT_R2)
+    return Finding(code=source.code, severity="error", frames=span, message=why, value=max(fit.r2, 0.0),
+                   limit=MIN_FIT_R2)
 
 
-def _local_findings(source: _Source, rate: float, max_findings: int) -> list[CheckFinding]:
+def _local_findings(source: _Source, rate: float, max_findings: int) -> list[Finding]:
     """Stretches where single joints / bodies disagree with ``rate · d`` beyond the tolerance."""
     v = source.velocity
     errors = np.stack([np.abs(v - rate * d) - source.tolerance.relative * np.abs(rate * d)
@@ -330,28 +346,25 @@ def _local_findings(source: _Source, rate: float, max_findings: int) -> list[Che
         excess = excess.max(axis=2)
         error = error.max(axis=2)
     bad = excess > source.tolerance.absolute
-    findings: list[CheckFinding] = []
+    findings: list[Finding] = []
     for column in np.flatnonzero(bad.any(axis=0)):
         for start, end in frame_segments(bad[:, column], merge_gap=5):
             peak = float(error[start : end + 1, column].max())
-            findings.append(CheckFinding(
-                source.code, "warning", (start, end),
-                f"{source.name} of {source.label(int(column))} differs from the derivative of the "
-                f"positions at {rate:g} Hz by up to {peak:.2f} {source.unit} at {frames_phrase(start, end)} "
+            findings.append(Finding(
+                code=source.code, severity="warning", frames=(start, end),
+                message=f"{source.name} of {source.label(int(column))} differs from the derivative of the "
+                f"positions at {rate:g} Hz by up to {peak:.2f} {source.unit} at {format_frames((start, end))} "
                 f"(tolerance {source.tolerance.absolute:g} {source.unit} + "
                 f"{source.tolerance.relative * 100:.0f} %)",
-                peak, source.tolerance.absolute,
-                source.label(int(column)) if source.name == "joint_vel" else None,
+                value=peak, limit=source.tolerance.absolute,
+                subject=source.label(int(column)) if source.name == "joint_vel" else None,
             ))
     findings.sort(key=lambda f: -(f.value or 0.0))
     if len(findings) > max_findings:
         rest = findings[max_findings:]
-        start = min(f.frames[0] for f in rest if f.frames)
-        end = max(f.frames[1] for f in rest if f.frames)
-        findings = findings[:max_findings] + [CheckFinding(
-            source.code, "warning", (start, end),
-            f"{len(rest)} more stretches where {source.name} differs from the derivative", None, None)]
+        findings = findings[:max_findings] + [summary_finding(
+            rest, source.code, f"{len(rest)} more stretches where {source.name} differs from the derivative")]
     return findings
 
 
-__all__ = ["RateFit", "check_velocities", "fit_rate", "snap_rate"]
+__all__ = ["RateFit", "VelocityOptions", "check_velocities", "fit_rate", "snap_rate"]

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Literal
 
 from motionref.errors import InputError
+from motionref.findings import Finding
 from motionref.io.folder import (
     MotionFormatError,
     discover_motions,
@@ -28,11 +29,10 @@ from motionref.io.folder import (
 )
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
-from motionref.validate.check_findings import CheckFinding
 from motionref.validate.strict import MotionReport, validate_scan
 
 Status = Literal["pending", "ok", "invalid"]
-Checker = Callable[[Motion], list[CheckFinding]]
+Checker = Callable[[Motion], list[Finding]]
 """Physical check of one motion (``motionref.validate.physical.check_motion`` or a stand-in)."""
 
 FRAMES_FILE = "joint_pos.csv"
@@ -66,7 +66,7 @@ class MotionEntry:
     status: Status = "pending"
     error: str | None = None
     warnings: int = 0
-    findings: list[CheckFinding] | None = None
+    findings: list[Finding] | None = None
 
     @property
     def duration(self) -> float | None:
@@ -257,11 +257,11 @@ class MotionCatalog:
             try:
                 findings = self.checker(motion)
             except Exception as exc:  # noqa: BLE001 - a failing check is reported, not fatal
-                findings = [CheckFinding("check_error", "error", None, f"the physical check failed: {exc}")]
+                findings = [Finding(code="check_error", severity="error", message=f"the physical check failed: {exc}")]
             self.set_findings(name, findings)
         return self.get(name)
 
-    def set_findings(self, name: str, findings: list[CheckFinding]) -> None:
+    def set_findings(self, name: str, findings: list[Finding]) -> None:
         """Record the physical-check findings of ``name``."""
         self._update(name, findings=list(findings))
 

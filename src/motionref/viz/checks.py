@@ -10,9 +10,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from motionref.findings import Finding
 from motionref.motion import Motion
 from motionref.robot.model import KinematicTree
-from motionref.validate.check_findings import CheckFinding
+from motionref.validate.physical import CheckLimits, check_motion
+from motionref.validate.self_collision import SelfCollisionChecker
 from motionref.viz.catalog import Checker
 
 SEVERITY_COLOURS = {"error": "#e03131", "warning": "#f08c00"}
@@ -24,13 +26,10 @@ def physical_checker(tree: KinematicTree | None = None, self_collision: bool = T
 
     One self-collision checker is built lazily and reused for every motion.
     """
-    from motionref.validate.physical import CheckLimits, check_motion
-    from motionref.validate.self_collision import SelfCollisionChecker
-
     limits = CheckLimits()
     collisions: list[SelfCollisionChecker] = []
 
-    def check(motion: Motion) -> list[CheckFinding]:
+    def check(motion: Motion) -> list[Finding]:
         if self_collision and not collisions:
             collisions.append(SelfCollisionChecker(limits.self_collision_depth))
         checker = collisions[0] if collisions else False
@@ -45,7 +44,7 @@ class TimelineSpan:
 
     index: int
     """Position of the finding in the motion's list of findings."""
-    finding: CheckFinding
+    finding: Finding
     left: float
     width: float
     lane: int = 0
@@ -61,7 +60,7 @@ class TimelineSpan:
         return SEVERITY_COLOURS.get(self.finding.severity, "#868e96")
 
 
-def timeline_spans(findings: list[CheckFinding], frames: int, min_width: float = 0.6) -> list[TimelineSpan]:
+def timeline_spans(findings: list[Finding], frames: int, min_width: float = 0.6) -> list[TimelineSpan]:
     """Spans of the findings with a frame range on a bar of ``frames`` frames (frame f covers
     ``[f, f + 1)``), at least ``min_width`` percent wide so one-frame findings stay clickable.
     Each finding code gets its own lane."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from html import escape
 
+from motionref.findings import format_frames
 from motionref.viz.catalog import MotionEntry
 from motionref.viz.checks import TimelineSpan
 
@@ -124,7 +125,7 @@ def timeline_html(spans: list[TimelineSpan], labels: dict[int, str], frames: int
         label = labels.get(span.index)
         if label is None:
             continue
-        title = escape(f"{span.finding.frames_text()}: {span.finding.code} — {span.finding.message}", quote=True)
+        title = escape(f"{format_frames(span.finding.frames)}: {span.finding.code} — {span.finding.message}", quote=True)
         top = 2 + span.lane * _LANE_PX
         parts.append(
             f'<div class="motionref-span" data-button="{escape(label, quote=True)}" '

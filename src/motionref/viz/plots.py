@@ -21,11 +21,11 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from motionref import quat
+from motionref.findings import Finding
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.robot.contact import foot_heights
 from motionref.robot.model import KinematicTree
-from motionref.validate.check_findings import CheckFinding
 from motionref.validate.physical import CheckLimits, root_tilt
 
 SEVERITY_COLORS = {"error": "#d62728", "warning": "#ff9f1a"}
@@ -47,7 +47,7 @@ def _png(figure: Figure) -> bytes:
     return buffer.getvalue()
 
 
-def _shade(ax: Axes, findings: Sequence[CheckFinding], fps: float, label: bool = False) -> None:
+def _shade(ax: Axes, findings: Sequence[Finding], fps: float, label: bool = False) -> None:
     for f in findings:
         if f.frames is None:
             continue
@@ -59,7 +59,7 @@ def _shade(ax: Axes, findings: Sequence[CheckFinding], fps: float, label: bool =
                     va="top", ha="left", color=SEVERITY_COLORS.get(f.severity, "grey"), clip_on=True)
 
 
-def joint_figure(motion: Motion, findings: Sequence[CheckFinding] = ()) -> bytes:
+def joint_figure(motion: Motion, findings: Sequence[Finding] = ()) -> bytes:
     """PNG of the joint angles with limit bands (see the module docstring)."""
     frames = motion.frames
     figure = Figure(figsize=(15, 9.5))
@@ -113,7 +113,7 @@ def _unwrapped_heading_deg(root_quat: np.ndarray) -> np.ndarray:
 
 def timeline_figure(
     motion: Motion,
-    findings: Sequence[CheckFinding] = (),
+    findings: Sequence[Finding] = (),
     tree: KinematicTree | None = None,
     limits: CheckLimits | None = None,
 ) -> bytes:

@@ -20,6 +20,7 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import io  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
 import warnings  # noqa: E402
@@ -356,9 +357,7 @@ def contact_sheet(
 
 def png_bytes(image: np.ndarray) -> bytes:
     """PNG encoding of an RGB uint8 image."""
-    import io
-
-    from PIL import Image
+    from PIL import Image  # Pillow: only for PNG / GIF output
 
     buffer = io.BytesIO()
     Image.fromarray(image).save(buffer, format="PNG", optimize=False, compress_level=6)
@@ -376,7 +375,7 @@ def _even(image: np.ndarray) -> np.ndarray:
 
 def write_mp4(images: Iterable[np.ndarray], path: Path, fps: float = FPS) -> int:
     """Encode RGB frames as H.264 MP4 (yuv420p, ``fps`` frames per second); returns the frame count."""
-    import imageio_ffmpeg
+    import imageio_ffmpeg  # the ffmpeg binary wrapper: only for MP4 output
 
     writer = None
     count = 0
@@ -403,7 +402,7 @@ def write_gif(images: Iterable[np.ndarray], path: Path, fps: float = FPS) -> int
 
     Frames are palettized (one byte per pixel) and held until the file is written.
     """
-    from PIL import Image
+    from PIL import Image  # Pillow: only for PNG / GIF output
 
     frames = [Image.fromarray(image).quantize(colors=128, method=Image.Quantize.FASTOCTREE) for image in images]
     if not frames:
@@ -414,6 +413,22 @@ def write_gif(images: Iterable[np.ndarray], path: Path, fps: float = FPS) -> int
 
 
 # ---- whole jobs ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RenderOptions:
+    """How `render_motions` renders (the defaults are those of ``motionref render``)."""
+
+    width: int = DEFAULT_WIDTH
+    """Image width in pixels (16..8192); a dataset's PNG contact sheet uses tiles of half that."""
+    height: int = DEFAULT_HEIGHT
+    """Image height in pixels (16..8192); halved like ``width`` for a dataset's contact sheet."""
+    camera: str = "follow"
+    """``follow`` (the smoothed root) or ``fixed`` (see `CAMERA_MODES`)."""
+    model: mujoco.MjModel | str | os.PathLike[str] | None = None
+    """A compiled model, an MJCF path, or None for the bundled G1."""
+    shadows: bool = False
+    """Render shadows (prettier, about 2x slower on the CPU)."""
+
+
 @dataclass(frozen=True)
 class RenderResult:
     """What `render_motions` wrote: the file, its frame count (images in the sheet for PNG), size."""
@@ -436,20 +451,20 @@ def frames_to_render(motions: Sequence[Motion], suffix: str) -> int:
 def render_motions(
     motions: Sequence[Motion],
     out: str | os.PathLike[str],
+    options: RenderOptions | None = None,
     *,
-    width: int = DEFAULT_WIDTH,
-    height: int = DEFAULT_HEIGHT,
-    camera: str = "follow",
-    model: mujoco.MjModel | str | os.PathLike[str] | None = None,
     findings: dict[str, Sequence[Any]] | None = None,
-    shadows: bool = False,
     progress: Callable[[int], None] | None = None,
 ) -> RenderResult:
     """Render motions into ``out`` (by suffix): ``.mp4`` / ``.gif`` play every frame of every motion
     in order at 50 fps (real time); ``.png`` is a contact sheet: 12 evenly spaced frames of a
     single motion (4 columns), or one row of 4 frames per motion of a dataset (tiles of half the
-    size). ``findings`` maps motion names to their check findings (flagged codes are drawn).
+    size). ``options``: size, camera, model, shadows (default `RenderOptions()`). ``findings``
+    maps motion names to their check findings (flagged codes are drawn); ``progress(1)`` after
+    each rendered image.
     """
+    options = RenderOptions() if options is None else options
+    width, height = options.width, options.height
     out = Path(out)
     suffix = out.suffix.lower()
     if suffix not in OUTPUT_SUFFIXES:
@@ -461,7 +476,7 @@ def render_motions(
     if not out.parent.exists():
         raise RenderError(f"{out.parent}: no such directory")
     tile_w, tile_h = (width, height) if suffix != ".png" or len(motions) == 1 else (max(width // 2, 16), max(height // 2, 16))
-    with MotionRenderer(model, tile_w, tile_h, camera, shadows) as renderer:
+    with MotionRenderer(options.model, tile_w, tile_h, options.camera, options.shadows) as renderer:
         if suffix == ".png":
             if len(motions) == 1:
                 image = contact_sheet(renderer, motions[0], findings=findings.get(motions[0].name, ()),
@@ -488,6 +503,7 @@ __all__ = [
     "MotionRenderer",
     "RenderBackendError",
     "RenderError",
+    "RenderOptions",
     "RenderResult",
     "backend_help",
     "camera_track",

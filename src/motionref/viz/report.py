@@ -20,10 +20,10 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
+from motionref.findings import Finding
 from motionref.io.folder import write_file_atomically
 from motionref.motion import FPS, Motion
 from motionref.robot.model import KinematicTree
-from motionref.validate.check_findings import CheckFinding
 from motionref.validate.physical import CheckLimits, MotionCheck
 
 SHEET_TILE = (320, 240)
@@ -55,7 +55,7 @@ def _img(png: bytes, alt: str) -> str:
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
 
 
-def _frames_cell(finding: CheckFinding) -> str:
+def _frames_cell(finding: Finding) -> str:
     if finding.frames is None:
         return "-"
     start, end = finding.frames
@@ -98,6 +98,7 @@ class CheckReport:
 
     def add(self, check: MotionCheck, motion: Motion | None) -> None:
         """Add one motion's section (figures are made now)."""
+        # matplotlib only when a report is made
         from motionref.viz.plots import joint_figure, timeline_figure
 
         index = len(self._entries)
@@ -116,7 +117,7 @@ class CheckReport:
                 parts.append(self._sheet(motion, check.findings))
         self._entries.append(_Entry(check, "\n".join(parts)))
 
-    def _findings_table(self, findings: Sequence[CheckFinding]) -> str:
+    def _findings_table(self, findings: Sequence[Finding]) -> str:
         if not findings:
             return '<p class="clean">no findings</p>'
         rows = ["<table><tr><th>code</th><th>severity</th><th>frames</th><th>message</th></tr>"]
@@ -127,11 +128,12 @@ class CheckReport:
         rows.append("</table>")
         return "\n".join(rows)
 
-    def _sheet(self, motion: Motion, findings: Sequence[CheckFinding]) -> str:
+    def _sheet(self, motion: Motion, findings: Sequence[Finding]) -> str:
         if not self.render:
             return ""
         if self._render_error is None and self._renderer is None:
             try:
+                # MuJoCo rendering (sets MUJOCO_GL, needs OpenGL) only when a contact sheet is drawn
                 from motionref.viz.render import MotionRenderer
 
                 self._renderer = MotionRenderer(self.model, *SHEET_TILE)
@@ -139,7 +141,7 @@ class CheckReport:
                 self._render_error = str(error) or type(error).__name__
         if self._renderer is None:
             return f"<p class=note>no contact sheet: rendering is unavailable ({html.escape(self._render_error or '')})</p>"
-        from motionref.viz.render import contact_sheet, png_bytes
+        from motionref.viz.render import contact_sheet, png_bytes  # see MotionRenderer above
 
         sheet = contact_sheet(self._renderer, motion, SHEET_FRAMES, 4, findings)
         return _img(png_bytes(sheet), f"{motion.name}: rendered frames")

@@ -140,6 +140,8 @@ def run_viewer(
     ``model``: a compiled model, an MJCF path or None (bundled G1). ``findings`` maps motion
     names to check findings (objects with ``code`` and ``frames``).
     """
+    # MuJoCo (and the modules that need it) only here: `ViewerState` stays importable and testable
+    # without MuJoCo or a display
     import mujoco
     import mujoco.viewer
 

@@ -38,9 +38,9 @@ except ImportError as _error:  # pragma: no cover - exercised only without the [
         "the browser viewer needs viser: pip install 'motionref[web]' (or pip install viser)"
     ) from _error
 
+from motionref.findings import Finding, format_frames
 from motionref.motion import FPS
 from motionref.robot.model import KinematicTree, load_model
-from motionref.validate.check_findings import CheckFinding
 from motionref.viz.catalog import Checker, MotionCatalog, MotionEntry, MotionUnplayable
 from motionref.viz.checks import physical_checker, timeline_spans
 from motionref.viz.geometry import LinkMesh, robot_meshes
@@ -153,7 +153,7 @@ class WebViewer:
         self.current: str | None = None
         self.prepared: PreparedMotion | None = None
         self.compare_prepared: PreparedMotion | None = None
-        self.findings: list[CheckFinding] = []
+        self.findings: list[Finding] = []
         self.last_switch_seconds: float | None = None
         """Seconds the last `select` took (validate, load, FK, scene update)."""
         self.server: viser.ViserServer | None = None
@@ -303,55 +303,41 @@ class WebViewer:
         return self.server
 
     # ---- controls -------------------------------------------------------------------------------
-    def toggle(self) -> None:
+    def _control(self, change: Callable[[PlaybackState], object]) -> None:
+        """Apply ``change`` to the playback state under the lock, then redraw everything."""
         with self._lock:
-            self.state.toggle()
+            change(self.state)
             self._render(full=True)
+
+    def toggle(self) -> None:
+        self._control(PlaybackState.toggle)
 
     def play(self) -> None:
-        with self._lock:
-            self.state.play()
-            self._render(full=True)
+        self._control(PlaybackState.play)
 
     def pause(self) -> None:
-        with self._lock:
-            self.state.pause()
-            self._render(full=True)
+        self._control(PlaybackState.pause)
 
     def restart(self) -> None:
-        with self._lock:
-            self.state.restart()
-            self._render(full=True)
+        self._control(PlaybackState.restart)
 
     def step(self, frames: int) -> None:
-        with self._lock:
-            self.state.step(frames)
-            self._render(full=True)
+        self._control(lambda state: state.step(frames))
 
     def seek(self, frame: int) -> None:
-        with self._lock:
-            self.state.seek(frame)
-            self._render(full=True)
+        self._control(lambda state: state.seek(frame))
 
     def faster(self) -> None:
-        with self._lock:
-            self.state.faster()
-            self._render(full=True)
+        self._control(PlaybackState.faster)
 
     def slower(self) -> None:
-        with self._lock:
-            self.state.slower()
-            self._render(full=True)
+        self._control(PlaybackState.slower)
 
     def set_speed(self, speed: float) -> None:
-        with self._lock:
-            self.state.set_speed(speed)
-            self._render(full=True)
+        self._control(lambda state: state.set_speed(speed))
 
     def set_loop(self, loop: bool) -> None:
-        with self._lock:
-            self.state.set_loop(loop)
-            self._render(full=True)
+        self._control(lambda state: state.set_loop(loop))
 
     def jump_to_finding(self, index: int) -> None:
         """Pause at the first frame of finding ``index`` of the current motion."""
@@ -519,7 +505,7 @@ class WebViewer:
         return "\n\n".join(lines)
 
     # ---- findings -------------------------------------------------------------------------------
-    def _set_findings(self, findings: list[CheckFinding] | None) -> None:
+    def _set_findings(self, findings: list[Finding] | None) -> None:
         """Show the findings of the current motion as buttons and timeline spans."""
         if not self.checking:
             return
@@ -540,7 +526,7 @@ class WebViewer:
                 f" ({more} more not listed)" if more else "")
             with self._findings_folder:
                 for index, finding in enumerate(shown):
-                    label = finding_button_label(index, f"{finding.frames_text() or 'no frames'} · {finding.code}")
+                    label = finding_button_label(index, f"{format_frames(finding.frames) or 'no frames'} · {finding.code}")
                     button = gui.add_button(label, color="red" if finding.severity == "error" else "orange",
                                             hint=finding.message, disabled=finding.frames is None)
                     button.on_click(lambda _e, index=index: self.jump_to_finding(index))

@@ -34,6 +34,7 @@ from motionref.io.folder import discover_motions, is_motion_folder, load_motion,
 from motionref.motion import Motion
 from motionref.robot.kinematics import recompute_bodies
 from motionref.validate.physical import check_motion, tree_for
+from motionref.viz.render import RenderOptions, render_motions
 
 Velocities = Literal["filtered", "central", "keep"]
 Progress = Callable[[str], None] | None
@@ -145,41 +146,27 @@ def _on_pair(pair: tuple[Path, Path], job: Callable[..., MotionResult], **option
 
 
 # ---- render (one file per motion) ------------------------------------------------------------------
-@dataclass(frozen=True)
-class RenderJob:
-    """How ``render`` draws each motion: frame size (pixels), camera (``follow`` / ``fixed``),
-    the bundled G1 or the MJCF ``model_path``, shadows, and findings stamped on (``check``)."""
-
-    width: int = 640
-    height: int = 480
-    camera: str = "follow"
-    model_path: str | None = None
-    shadows: bool = False
-    check: bool = False
-
-
-def render_folder(folder: Path, target: Path, settings: RenderJob = RenderJob(), resume: bool = False) -> MotionResult:
-    """Render one motion folder into ``target`` (.mp4 / .gif / .png), atomically."""
-    from motionref.viz.render import render_motions  # sets MUJOCO_GL before MuJoCo's GL loads
-
+def render_folder(folder: Path, target: Path, options: RenderOptions = RenderOptions(), check: bool = False,
+                  resume: bool = False) -> MotionResult:
+    """Render one motion folder into ``target`` (.mp4 / .gif / .png), atomically; with ``check``
+    its findings stamped on."""
     if resume and target.is_file():
         return MotionResult(folder.name, status="existing")
     motion = load_motion(folder)
-    flagged = {motion.name: check_motion(motion)} if settings.check else None
-    replace_into(target, lambda p: render_motions([motion], p, width=settings.width, height=settings.height,
-                                                  camera=settings.camera, model=settings.model_path,
-                                                  findings=flagged, shadows=settings.shadows))
+    flagged = {motion.name: check_motion(motion)} if check else None
+    replace_into(target, lambda p: render_motions([motion], p, options, findings=flagged))
     return _written(motion)
 
 
-def render_dataset(source: Path, out_dir: Path, suffix: str = ".mp4", job: RenderJob = RenderJob(),
-                   batch: BatchOptions = BatchOptions(), progress: Progress = None) -> list[Outcome[MotionResult]]:
+def render_dataset(source: Path, out_dir: Path, suffix: str = ".mp4", options: RenderOptions = RenderOptions(),
+                   check: bool = False, batch: BatchOptions = BatchOptions(),
+                   progress: Progress = None) -> list[Outcome[MotionResult]]:
     """Render every motion of ``source`` to ``out_dir/<name><suffix>`` on the executor."""
     folders = motion_folders(source)
     targets = [out_dir / f"{f.name}{suffix}" for f in folders]
     refuse_existing(targets, batch)
     out_dir.mkdir(parents=True, exist_ok=True)
-    work = partial(_on_pair, job=render_folder, settings=job, resume=batch.resume)
+    work = partial(_on_pair, job=render_folder, options=options, check=check, resume=batch.resume)
     # forkserver: a worker must not inherit this process's OpenGL state
     return run_motions(work, list(zip(folders, targets, strict=True)), [f.name for f in folders], batch, progress,
                        start_method="forkserver")
@@ -213,5 +200,5 @@ def edit_dataset(sources: Sequence[Path], out_dir: Path, op: Callable[[list[Moti
     return outcomes
 
 
-__all__ = ["FkOptions", "RenderJob", "Velocities", "edit_dataset", "edit_folder", "export_dataset", "export_file",
+__all__ = ["FkOptions", "Velocities", "edit_dataset", "edit_folder", "export_dataset", "export_file",
            "fk_dataset", "fk_folder", "render_dataset", "render_folder"]

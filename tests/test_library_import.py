@@ -23,7 +23,7 @@ from motionref.formats.common import ImportOptions, SourceError
 from motionref.io import load_motion
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
-from tests.test_importers import (
+from tests.formats.test_importers import (
     IL,
     MJ,
     assert_same,
@@ -137,7 +137,7 @@ def test_mjlab_npz_is_detected_as_mujoco_order(tmp_path):
 
 def test_isaaclab_npz_is_detected_as_isaaclab(tmp_path):
     full = known_motion(bodies=g1.BODY_SETS["all"])
-    from tests.test_importers import beyondmimic_file
+    from tests.formats.test_importers import beyondmimic_file
 
     result, got = read(beyondmimic_file(tmp_path / "il.npz", full))
     assert any(n.startswith("joint order isaaclab (") and "vs 1" in n for n in result.notes), result.notes
@@ -146,7 +146,7 @@ def test_isaaclab_npz_is_detected_as_isaaclab(tmp_path):
 
 def test_mismatching_npz_is_refused_with_both_residuals(tmp_path):
     full = known_motion(bodies=g1.BODY_SETS["all"])
-    from tests.test_importers import beyondmimic_file
+    from tests.formats.test_importers import beyondmimic_file
 
     moved = full.copy(body_pos=full.body_pos + 0.02 * (np.arange(30) > 0)[None, :, None])
     path = beyondmimic_file(tmp_path / "bad.npz", moved)

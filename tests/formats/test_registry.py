@@ -18,7 +18,7 @@ import pytest
 from motionref import formats
 from motionref.errors import SourceError
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "motionref"
+SRC = Path(__file__).resolve().parents[2] / "src" / "motionref"
 
 TOY_MODULE = '''
 """A toy format: ``TOY`` on the first line, then the frame count; a standing G1."""

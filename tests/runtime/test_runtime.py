@@ -37,7 +37,7 @@ from motionref.runtime import (
 from motionref.runtime.observations import LOWERBODY_COLUMNS, WRIST_COLUMNS
 from motionref.runtime.session import SESSION_HEADER, parse_session
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+SHARED = Path(__file__).resolve().parents[2].parent / "shared"
 FIXTURE_DATASET = SHARED / "fixtures" / "sonic_pkl" / "expected_output"
 RUNTIME_FIXTURE = SHARED / "fixtures" / "runtime"
 STATE_KEYS = ("motion_index", "frame", "playing")

@@ -11,7 +11,7 @@ from motionref.cli import app
 from motionref.io import save_motion
 from motionref.runtime.session import SessionRow, write_session
 from motionref.validate import validate
-from tests.test_sim import hip_swing_motion, wave_motion
+from tests.sim.test_sim import hip_swing_motion, wave_motion
 
 runner = CliRunner()
 

@@ -27,7 +27,7 @@ from motionref.runtime.policy_config import (
 from motionref.runtime.robot_state import RobotState, StateHistory, entry_values, gravity_dir
 from motionref.runtime.states_csv import STATES_HEADER, StatesFormatError, parse_states
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+SHARED = Path(__file__).resolve().parents[2].parent / "shared"
 POLICY = SHARED / "fixtures" / "policy"
 DATASET = SHARED / "fixtures" / "sonic_pkl" / "expected_output"
 needs_shared = pytest.mark.skipif(not (POLICY / "expected.npz").exists(), reason="shared fixtures absent")

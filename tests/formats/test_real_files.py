@@ -31,8 +31,7 @@ import motionref
 from motionref.cli import app
 from motionref.io import load_dataset
 from motionref.validate.physical import check_path
-
-from .conftest import shared_path
+from tests.conftest import shared_path
 
 runner = CliRunner()
 

@@ -33,7 +33,7 @@ from motionref.robot.model import (
     load_model,
 )
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+SHARED = Path(__file__).resolve().parents[2].parent / "shared"
 SONIC_XML = SHARED / "reference" / "g1" / "g1_29dof.xml"
 REV_1_0_XML = SHARED / "reference" / "g1_rev_1_0_meshes" / "g1_29dof_rev_1_0.xml"
 FK_FIXTURE = SHARED / "fixtures" / "fk"
@@ -46,7 +46,7 @@ def _load_build_model():
     import importlib.util
     import sys
 
-    path = Path(__file__).resolve().parents[1] / "tools" / "build_model.py"
+    path = Path(__file__).resolve().parents[2] / "tools" / "build_model.py"
     spec = importlib.util.spec_from_file_location("build_model", path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # its dataclasses look their module up

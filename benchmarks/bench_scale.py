@@ -27,6 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import motionref
+from motionref.datasets import BatchOptions
 from motionref.generate import generate
 
 KINDS = ("squat", "wave", "step-in-place")
@@ -70,11 +71,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dataset: {args.motions} motions x {args.frames} frames; simulate on {len(sims)}")
 
         jobs_of = {
-            "validate": lambda kw: [r.to_json() for r in validate(data, **kw)],
-            "check": lambda kw: [c.to_json() for c, _ in check_dataset(data, **kw)],
+            "validate": lambda kw: [r.to_json() for r in validate(data, BatchOptions(**kw))],
+            "check": lambda kw: [c.to_json() for c, _ in check_dataset(data, batch=BatchOptions(**kw))],
             "fk": lambda kw: [o.value for o in fk_dataset(data, work / f"fk_{len(kw)}_{kw.get('jobs')}",
-                                                          force=True, **kw)],
-            "simulate": lambda kw: [o.value[0].to_json() for o in simulate_folders(sims, SimOptions(), **kw)],
+                                                          batch=BatchOptions(force=True, **kw))],
+            "simulate": lambda kw: [o.value[0].to_json() for o in simulate_folders(sims, SimOptions(),
+                                                                                   BatchOptions(**kw))],
         }
         # the process pools first: a running Ray has threads, and a process with threads forks
         # its workers through a forkserver (slower to start) instead of forking them directly
@@ -103,8 +105,8 @@ def main(argv: list[str] | None = None) -> int:
         small.mkdir()
         for folder in sorted(p for p in data.iterdir() if p.is_dir())[:48]:
             shutil.copytree(folder, small / folder.name)
-        one, _ = timed(lambda: check_dataset(small, jobs=1))
-        two, _ = timed(lambda: check_dataset(small, jobs=2))
+        one, _ = timed(lambda: check_dataset(small, batch=BatchOptions(jobs=1)))
+        two, _ = timed(lambda: check_dataset(small, batch=BatchOptions(jobs=2)))
         print(f"check over 48 motions: jobs 1 {one:.2f} s, jobs 2 {two:.2f} s, ratio {one / two:.2f} (issue: >= 1.5)")
         ratio = seconds[("check", "jobs 1")] / seconds[("check", "jobs 2")]
         overhead = seconds[("check", "ray")] / seconds[("check", "jobs 2")]

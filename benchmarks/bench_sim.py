@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from motionref.datasets import BatchOptions
 from motionref.io import load_dataset, save_dataset
 from motionref.motion import Motion
 from motionref.robot import g1
@@ -71,7 +72,7 @@ def bench_dataset(count: int, jobs: int) -> None:
         seconds = sum(m.frames for m in motions) / 50.0
         t0 = time.perf_counter()
         loaded = load_dataset(root)
-        results = simulate_dataset(loaded, SimOptions(), jobs=jobs)
+        results = simulate_dataset(loaded, SimOptions(), BatchOptions(jobs=jobs))
         wall = time.perf_counter() - t0
     bad = sum(not r.ok for r, _ in results)
     print(f"{len(results)} motions ({seconds:.0f} s of motion) loaded and simulated with --jobs {jobs}: "

@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from motionref.cli import app
 from motionref.demo import demo_dataset
-from motionref.executor import ExecutorError, chunk_items, run_batch
+from motionref.executor import ExecutorError, PoolOptions, chunk_items, run_batch
 
 runner = CliRunner()
 DEMO = demo_dataset()
@@ -35,7 +35,7 @@ def test_run_batch_keeps_order_and_isolates_failures(jobs):
     items = list(range(23))
     seen: list[str] = []
     outcomes = run_batch(partial(_square_or_fail, bad=7), items, names=[f"m{i}" for i in items], jobs=jobs,
-                         chunk_size=3, progress=seen.append)
+                         progress=seen.append, pool=PoolOptions(chunk_size=3))
     assert [o.name for o in outcomes] == [f"m{i}" for i in items]
     assert [o.value for o in outcomes if o.ok] == [i * i for i in items if i != 7]
     assert outcomes[7].error == "item 7 is bad" and outcomes[7].value is None
@@ -166,7 +166,7 @@ def _die_on(x: int, bad: int = -1) -> int:
 
 
 def test_a_dying_worker_fails_its_items_not_the_run():
-    outcomes = run_batch(partial(_die_on, bad=5), list(range(12)), jobs=2, chunk_size=2)
+    outcomes = run_batch(partial(_die_on, bad=5), list(range(12)), jobs=2, pool=PoolOptions(chunk_size=2))
     assert len(outcomes) == 12
     assert outcomes[5].error and "worker failed" in outcomes[5].error
     # the pool broke, but every other item was retried and done

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from motionref.errors import MotionIOError, UsageError
-from motionref.executor import EXECUTORS, Outcome, run_batch
+from motionref.executor import EXECUTORS, Outcome, PoolOptions, run_batch
 from motionref.io.folder import discover_motions, is_motion_folder, write_file_atomically
 from motionref.io.layout import METADATA_FILE, SUMMARY_FILE
 from motionref.io.metadata import format_summary
@@ -71,7 +71,7 @@ def run_motions(
 ) -> list[Outcome[R]]:
     """``job(item)`` for every item on the batch's executor; one outcome per item, in order."""
     return run_batch(job, items, names=names, jobs=batch.jobs, executor=batch.executor,
-                     ray_address=batch.ray_address, progress=progress, start_method=start_method)
+                     ray_address=batch.ray_address, progress=progress, pool=PoolOptions(start_method=start_method))
 
 
 # ---- inputs and outputs ----------------------------------------------------------------------------

@@ -79,22 +79,25 @@ def _source(motion: Motion) -> str:
     return f"{motion.name} ({motion.frames} frames)"
 
 
+def _record(op: str, params: dict[str, Any], source: str | list[str]) -> dict[str, Any]:
+    """How an edit is recorded in ``info["edits"]``: the op, its parameters, its source(s)."""
+    return {"op": op, "params": params, "source": source}
+
+
 def _finish(
     template: Motion,
     joint_pos: np.ndarray,
     root_pos: np.ndarray,
     root_quat: np.ndarray,
     *,
-    op: str,
-    params: dict[str, Any],
-    source: str | list[str],
+    edit: dict[str, Any],
     smpl: tuple[np.ndarray | None, np.ndarray | None] | None = None,
     fps: float | None = None,
 ) -> Motion:
     """The edited motion: FK bodies and velocities recomputed, the edit recorded in ``info``."""
     dropped = [n for n in ("smpl_joint", "smpl_pose") if getattr(template, n) is not None and smpl is None]
     smpl_joint, smpl_pose = smpl if smpl is not None else (None, None)
-    entry: dict[str, Any] = {"op": op, "params": params, "source": source}
+    entry = dict(edit)
     if dropped:
         entry["dropped"] = dropped
     info = dict(template.info)
@@ -145,9 +148,7 @@ def trim(motion: Motion, start_frame: int, end_frame: int) -> Motion:
         None if motion.smpl_joint is None else motion.smpl_joint[rows].copy(),
         None if motion.smpl_pose is None else motion.smpl_pose[rows].copy(),
     )
-    return _finish(motion, motion.joint_pos[rows], motion.root_pos[rows], motion.root_quat[rows], op="trim",
-                   params={"start_frame": int(start_frame), "end_frame": int(end_frame)},
-                   source=_source(motion), smpl=smpl)  # fmt: skip
+    return _finish(motion, motion.joint_pos[rows], motion.root_pos[rows], motion.root_quat[rows], edit=_record("trim", {"start_frame": int(start_frame), "end_frame": int(end_frame)}, _source(motion)), smpl=smpl)
 
 
 def trim_seconds(motion: Motion, start_seconds: float, end_seconds: float) -> Motion:
@@ -283,9 +284,7 @@ def concat(motions: Sequence[Motion], blend_seconds: float = 0.0) -> Motion:
     root_pos[:, :2] = motions[0].root_pos[0, :2] + np.concatenate([[[0.0, 0.0]], np.cumsum(world_step[:, :2], axis=0)])
     root_pos[:, 2] = height
     root_quat = quat.mul(_z_rotation(psi_out), quat.normalize(tilt))
-    return _finish(motions[0], joint_pos, root_pos, root_quat, op="concat",
-                   params={"blend_seconds": float(blend_seconds), "blend_frames": n},
-                   source=[_source(m) for m in motions])  # fmt: skip
+    return _finish(motions[0], joint_pos, root_pos, root_quat, edit=_record("concat", {"blend_seconds": float(blend_seconds), "blend_frames": n}, [_source(m) for m in motions]))
 
 
 # ---- mirror --------------------------------------------------------------------------------------
@@ -328,8 +327,7 @@ def mirror(motion: Motion) -> Motion:
     _check_robot_motion(motion, "mirror")
     root_pos = motion.root_pos * np.array([1.0, -1.0, 1.0])
     root_quat = motion.root_quat * np.array([1.0, -1.0, 1.0, -1.0])
-    return _finish(motion, mirror_joint_pos(motion.joint_pos), root_pos, root_quat, op="mirror",
-                   params={}, source=_source(motion))  # fmt: skip
+    return _finish(motion, mirror_joint_pos(motion.joint_pos), root_pos, root_quat, edit=_record("mirror", {}, _source(motion)))
 
 
 # ---- ground / recenter ---------------------------------------------------------------------------
@@ -349,8 +347,7 @@ def ground(motion: Motion, per_frame: bool = False) -> Motion:
     params: dict[str, Any] = {"per_frame": bool(per_frame)}
     if not per_frame:
         params["shift_m"] = round(float(shift[0]), 6)
-    return _finish(motion, motion.joint_pos, root_pos, motion.root_quat, op="ground", params=params,
-                   source=_source(motion))  # fmt: skip
+    return _finish(motion, motion.joint_pos, root_pos, motion.root_quat, edit=_record("ground", params, _source(motion)))
 
 
 def recenter(motion: Motion) -> Motion:
@@ -365,10 +362,8 @@ def recenter(motion: Motion) -> Motion:
     origin = np.array([motion.root_pos[0, 0], motion.root_pos[0, 1], 0.0])
     root_pos = quat.rotate(turn, motion.root_pos - origin)
     root_quat = quat.mul(turn, motion.root_quat)
-    return _finish(motion, motion.joint_pos, root_pos, root_quat, op="recenter",
-                   params={"moved_xy_m": [round(float(v), 6) for v in -origin[:2]],
-                           "turned_rad": round(-first_heading, 6)},
-                   source=_source(motion))  # fmt: skip
+    return _finish(motion, motion.joint_pos, root_pos, root_quat, edit=_record("recenter", {"moved_xy_m": [round(float(v), 6) for v in -origin[:2]],
+                           "turned_rad": round(-first_heading, 6)}, _source(motion)))
 
 
 # ---- speed ---------------------------------------------------------------------------------------
@@ -397,8 +392,7 @@ def speed(motion: Motion, factor: float) -> Motion:
     smpl = None
     if motion.smpl_joint is not None or motion.smpl_pose is not None:
         smpl = (timed.smpl_joint, timed.smpl_pose)
-    return _finish(motion, timed.joint_pos, timed.root_pos, timed.root_quat, op="speed",
-                   params={"factor": float(factor)}, source=_source(motion), smpl=smpl)  # fmt: skip
+    return _finish(motion, timed.joint_pos, timed.root_pos, timed.root_quat, edit=_record("speed", {"factor": float(factor)}, _source(motion)), smpl=smpl)
 
 
 # ---- pad -----------------------------------------------------------------------------------------
@@ -453,10 +447,8 @@ def pad(motion: Motion, from_default_seconds: float = 1.0, to_default_seconds: f
         joint_pos[0] = default
     if after:
         joint_pos[-1] = default
-    return _finish(motion, joint_pos, np.concatenate(parts_pos), np.concatenate(parts_quat), op="pad",
-                   params={"from_default_seconds": float(from_default_seconds), "from_default_frames": before,
-                           "to_default_seconds": float(to_default_seconds), "to_default_frames": after},
-                   source=_source(motion))  # fmt: skip
+    return _finish(motion, joint_pos, np.concatenate(parts_pos), np.concatenate(parts_quat), edit=_record("pad", {"from_default_seconds": float(from_default_seconds), "from_default_frames": before,
+                           "to_default_seconds": float(to_default_seconds), "to_default_frames": after}, _source(motion)))
 
 
 # ---- an edit as data -----------------------------------------------------------------------------

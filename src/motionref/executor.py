@@ -36,6 +36,18 @@ class ExecutorError(UsageError):
 
 
 @dataclass(frozen=True)
+class PoolOptions:
+    """How the work is cut and the workers start: ``chunk_size`` items per task (None: about 4
+    chunks per worker, at most 64 items); ``start_method`` of worker processes (None:
+    `default_start_method`, ``fork`` when this process runs no other thread, else
+    ``forkserver``; pass ``forkserver`` for work that must not inherit this process's state,
+    an OpenGL context for one)."""
+
+    chunk_size: int | None = None
+    start_method: str | None = None
+
+
+@dataclass(frozen=True)
 class Outcome(Generic[R]):
     """What one item gave: its ``value``, or ``error`` (a message) when ``fn`` raised."""
 
@@ -84,20 +96,18 @@ def run_batch(
     jobs: int = 1,
     executor: str = "process",
     ray_address: str | None = None,
-    chunk_size: int | None = None,
     progress: Callable[[str], None] | None = None,
-    start_method: str | None = None,
+    pool: PoolOptions = PoolOptions(),
 ) -> list[Outcome[R]]:
     """``fn(item)`` for every item; returns the outcomes in item order.
 
     ``executor``: ``process`` (``jobs`` worker processes; ``jobs=1`` runs here, in order) or
     ``ray`` (``ray.init(address=ray_address)``, or a local Ray with ``jobs`` CPUs when no address
     is given). ``names`` label the items in outcomes and progress (default: their index).
-    ``progress(name)`` is called in this process once per finished item. ``start_method`` of
-    the worker processes: default `default_start_method` (``fork`` when this process runs no
-    other thread, else ``forkserver``); pass ``forkserver`` for work that must not inherit this
-    process's state (an OpenGL context, for one).
+    ``progress(name)`` is called in this process once per finished item; ``pool`` tunes the
+    chunk size and how worker processes start (`PoolOptions`).
     """
+    chunk_size, start_method = pool.chunk_size, pool.start_method
     if executor not in EXECUTORS:
         raise ExecutorError(f"unknown executor {executor!r}; use 'process' or 'ray'")
     if jobs < 1:

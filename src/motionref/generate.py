@@ -448,6 +448,7 @@ def generate(
         "seed": seed if kind in ("squat", "wave", "step-in-place") else "unused",
         "parameters": {k: (round(v, 6) if isinstance(v, float) else v) for k, v in params.items()},
     }
-    return motion_from_root_and_joints(
-        name or kind.replace("-", "_"), root_pos, root_quat, joint_pos, fps=FPS, bodies=bodies, info=info
-    )
+    motion = motion_from_root_and_joints(name or kind.replace("-", "_"), root_pos, root_quat, joint_pos, fps=FPS,
+                                         bodies=bodies)
+    motion.info = info
+    return motion

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from motionref.formats.base import Evidence, Format, ReadOptions
-from motionref.formats.common import ImportResult, motion_from_root_joints
+from motionref.formats.common import ImportResult, Origin, motion_from_root_joints
 from motionref.robot import g1
 
 
@@ -46,7 +46,7 @@ class Toy(Format):
         root_quat = np.tile([1.0, 0.0, 0.0, 0.0], (frames, 1))
         joints = np.zeros((frames, g1.NUM_JOINTS))
         motion = motion_from_root_joints(options.name or Path(path).stem, 50.0, root_pos, root_quat, joints,
-                                         options.importer, what=Path(path).name)
+                                         options.importer, Origin(Path(path).name))
         return ImportResult(self.name, motions=[motion])
 
     def write(self, motions, path):
@@ -135,7 +135,7 @@ def test_every_listed_format_has_the_contract():
         seen.add(fmt.name)
         assert fmt.extensions and all(e.startswith(".") and e == e.lower() for e in fmt.extensions)
         assert fmt.description
-        assert fmt.writes == (type(fmt).write is not formats.Format.write)
+        assert fmt.writes == (type(fmt).write_one is not None or type(fmt).write is not formats.Format.write)
     assert set(formats.writable()) <= seen
 
 

@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from motionref.datasets import BatchOptions
 from motionref.io import load_dataset, load_motion, save_motion
 from motionref.motion import Motion
 from motionref.robot import g1
@@ -257,8 +258,8 @@ def test_recorded_simulation_validates_and_replays_deterministically(tmp_path):
 
 def test_parallel_jobs_give_the_same_reports():
     motions = [stand_motion(0.6), wave_motion(0.8), hip_swing_motion(0.6)]
-    serial = [r.to_json() for r, _ in simulate_dataset(motions, jobs=1)]
-    parallel = [r.to_json() for r, _ in simulate_dataset(motions, jobs=2)]
+    serial = [r.to_json() for r, _ in simulate_dataset(motions, batch=BatchOptions(jobs=1))]
+    parallel = [r.to_json() for r, _ in simulate_dataset(motions, batch=BatchOptions(jobs=2))]
     assert serial == parallel
 
 

@@ -56,13 +56,8 @@ def fk(
     out_dir: Annotated[Path, typer.Argument(help="Output dataset folder.")],
     bodies: Annotated[str | None, typer.Option("--bodies", help="tracking, all, root or IsaacLab indexes like 0,4,10 (default: each motion's metadata indexes, else tracking).")] = None,
     velocities: Annotated[str, typer.Option("--velocities", help="filtered (the stack's), central, or keep.")] = "filtered",
-    model: Model = None,
-    precision: Precision = 6,
-    force: Force = False,
-    resume: Resume = False,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
-    ray_address: RayAddress = None,
+    model: Model = None, precision: Precision = 6, force: Force = False, resume: Resume = False,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
 ) -> None:
     """Recompute body poses and velocities from joints and root with the deployment stack's FK.
 

@@ -37,10 +37,7 @@ TO_HELP = f"Output format: {', '.join(formats.writable())}."
 
 def validate(
     path: Annotated[Path, typer.Argument(help="A dataset folder (one motion per subfolder) or one motion folder.")],
-    as_json: Json = False,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
-    ray_address: RayAddress = None,
+    as_json: Json = False, jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
 ) -> None:
     """Predict the C++ reader's verdict for every motion, then list what it lets through.
 
@@ -52,8 +49,8 @@ def validate(
     """
     folders = motion_folders_or_fail(path)
     with progress_bar(len(folders), "validate") as advance:
-        reports = run_user(lambda: run_validate(path, jobs=jobs, executor=executor, ray_address=ray_address,
-                                                progress=advance))
+        batch = run_user(lambda: BatchOptions(jobs, executor, ray_address))
+        reports = run_user(lambda: run_validate(path, batch, advance))
     if as_json:
         print_json({"motions": [r.to_json() for r in reports]})
     else:
@@ -151,10 +148,7 @@ def convert(
     joint_order: Annotated[str, typer.Option("--joint-order", help="npz joint (and body) order: auto (FK check), isaaclab, mujoco.")] = "auto",
     up_axis: Annotated[str, typer.Option("--up-axis", help="The source's up axis: auto (Z; a Y-up looking source is refused), z, or y (rotated onto +Z).")] = "auto",
     length_unit: Annotated[str | None, typer.Option("--length-unit", help="Source length unit: m, cm or mm (default: the format's).")] = None,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
-    ray_address: RayAddress = None,
-    resume: Resume = False,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None, resume: Resume = False,
 ) -> None:
     """Convert motions into the format: resampled to 50 Hz, IsaacLab order, FK bodies, velocities.
 
@@ -202,10 +196,7 @@ def export(
     source: Annotated[Path, typer.Argument(help="A dataset folder or one motion folder.")],
     output: Annotated[Path, typer.Argument(help="Output folder (one file per motion), or file for sonic-pkl / phc-pkl.")],
     to: Annotated[str, typer.Option("--to", help=TO_HELP)] = formats.DEFAULT_EXPORT,
-    force: Force = False,
-    resume: Resume = False,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
+    force: Force = False, resume: Resume = False, jobs: Jobs = 1, executor: Executor = "process",
     ray_address: RayAddress = None,
 ) -> None:
     """Export motions to another format (`convert` reads every one of them back).

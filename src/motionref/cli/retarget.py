@@ -53,13 +53,8 @@ def retarget(
     skeleton: Annotated[str, typer.Option("--skeleton", help=SKELETON_HELP)] = "auto",
     height: Annotated[float | None, typer.Option("--height", help="The performer's height in metres: scale by it instead of the unit decided from the skeleton.")] = None,
     bodies: Annotated[str | None, typer.Option("--bodies", help="tracking (default), all, root or IsaacLab indexes like 0,4,10.")] = None,
-    model: Model = None,
-    precision: Precision = 6,
-    force: Force = False,
-    resume: Resume = False,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
-    ray_address: RayAddress = None,
+    model: Model = None, precision: Precision = 6, force: Force = False, resume: Resume = False,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
     json_out: Json = False,
 ) -> None:
     """Retarget human motion capture (BVH) to the G1: validated 50 Hz motion folders.

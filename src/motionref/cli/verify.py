@@ -72,10 +72,7 @@ def check_command(
     report: Annotated[Path | None, typer.Option("--report", help="Write a self-contained HTML report (plots, rendered frames).")] = None,
     model: Model = None,
     self_collision: Annotated[bool, typer.Option("--self-collision/--no-self-collision", help="Check link interpenetration (bundled primitive model).")] = True,
-    force: Force = False,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
-    ray_address: RayAddress = None,
+    force: Force = False, jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
 ) -> None:
     """Check that motions are physically plausible: joint limits, floor, jumps, FK, velocities, frame rate.
 
@@ -94,9 +91,8 @@ def check_command(
         check_new_output(report, force, "--report")
     options = CheckOptions(model_path=model, self_collision=self_collision)
     with progress_bar(len(folders), "check") as advance:
-        results = run_user(lambda: check_dataset(
-            path, options, keep_motions=report is not None,
-            jobs=jobs, executor=executor, ray_address=ray_address, progress=advance))
+        batch = run_user(lambda: BatchOptions(jobs, executor, ray_address))
+        results = run_user(lambda: check_dataset(path, options, batch, advance, keep_motions=report is not None))
     checks = [c for c, _ in results]
     if report is not None:
         if report.exists() and not force:  # appeared while checking
@@ -166,10 +162,7 @@ def render_command(
     shadows: Annotated[bool, typer.Option("--shadows", help="Render shadows (slower on the CPU).")] = False,
     check: Check = False,
     findings: Annotated[bool, typer.Option("--findings", hidden=True, help="Old name of --check.")] = False,
-    force: Force = False,
-    resume: Resume = False,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
+    force: Force = False, resume: Resume = False, jobs: Jobs = 1, executor: Executor = "process",
     ray_address: RayAddress = None,
 ) -> None:
     """Render motions offscreen (MUJOCO_GL=egl by default, CPU is fine) to a video, GIF or contact sheet.
@@ -330,10 +323,7 @@ def simulate_command(
     report: Annotated[Path | None, typer.Option("--report", help="Also write an HTML report to this file.")] = None,
     record: Record = False,
     record_dir: RecordDir = Path("reference"),
-    model: Model = None,
-    force: Force = False,
-    jobs: Jobs = 1,
-    executor: Executor = "process",
+    model: Model = None, force: Force = False, jobs: Jobs = 1, executor: Executor = "process",
     ray_address: RayAddress = None,
     zmq_out: ZmqOut = None,
 ) -> None:
@@ -392,9 +382,8 @@ def simulate_command(
                     results.append((folder.name, rep, trace, None))
                     advance(folder.name)
             else:
-                outcomes = run_user(lambda: simulate_folders(
-                    folders, options, keep_traces=record, jobs=jobs, executor=executor,
-                    ray_address=ray_address, progress=advance))
+                batch = run_user(lambda: BatchOptions(jobs, executor, ray_address))
+                outcomes = run_user(lambda: simulate_folders(folders, options, batch, advance, keep_traces=record))
                 results = [(o.name, *(o.value if o.value is not None else (None, None)), o.error) for o in outcomes]
     finally:
         if publisher is not None:

@@ -187,6 +187,8 @@ class Format(ABC):
     """``write`` puts every motion in one file (else one file per motion)."""
     write_extension: ClassVar[str] = ""
     """Extension of the files ``write`` makes (empty: the format does not write)."""
+    write_one: ClassVar[Callable[[Motion, Path], Path] | None] = None
+    """A one-motion format's writer of one motion to one file (what `write` calls)."""
 
     def sniff(self, probe: Probe) -> Evidence | None:
         """Evidence that ``probe``'s file is in this format, None when it is not (default: the
@@ -209,7 +211,9 @@ class Format(ABC):
 
     def write(self, motions: Sequence[Motion], path: Path) -> Path:
         """Write ``motions`` to ``path`` (one motion unless `bundle`)."""
-        raise SourceError(f"{self.name}: cannot be written")
+        if type(self).write_one is None:
+            raise SourceError(f"{self.name}: cannot be written")
+        return type(self).write_one(motions[0], path)
 
     def write_folders(self, path: Path, options: ReadOptions, sink: FolderSink) -> str:
         """Convert ``path`` into motion folders through ``sink``; returns the format name used.

@@ -24,7 +24,6 @@ tracking bodies of a 30-body set, else every column).
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -356,10 +355,8 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
 
 
 class BeyondMimicNpz(Format):
-    name = NAME
-    extensions = EXTENSIONS
-    description = DESCRIPTION
-    write_extension = ".npz"
+    name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".npz"
+    write_one = staticmethod(write)
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if all(k in probe.npz_keys() for k in REQUIRED):
@@ -368,9 +365,6 @@ class BeyondMimicNpz(Format):
 
     def read(self, path: Path, options: ReadOptions) -> ImportResult:
         return read(path, options.importer, options.name, options.content)
-
-    def write(self, motions: Sequence[Motion], path: Path) -> Path:
-        return write(motions[0], path)
 
 
 FORMAT = BeyondMimicNpz()

@@ -11,7 +11,6 @@ clips are resampled to 50 Hz by interpolation.
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +21,7 @@ from motionref.formats.base import Evidence, Format, Probe, ReadOptions
 from motionref.formats.common import (
     ImportOptions,
     ImportResult,
+    Origin,
     canonical_joint_name,
     joints_to_isaaclab,
     motion_from_root_joints,
@@ -92,8 +92,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     joints = joints_to_isaaclab(np.deg2rad(values[:, len(ROOT_COLUMNS):]), what, names=names,
                                 warnings=result.warnings)
     root_quat = euler_xyz_to_quat(np.deg2rad(values[:, 4:7]))
-    motion = motion_from_root_joints(name, fps, values[:, 1:4], root_quat, joints, options, what=what,
-                                     default_unit="cm", info={"source": path.name, "source_format": NAME})
+    motion = motion_from_root_joints(name, fps, values[:, 1:4], root_quat, joints, options, Origin(what, {"source": path.name, "source_format": NAME}, unit="cm"))
     result.motions.append(motion)
     return result
 
@@ -120,10 +119,8 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
 
 
 class BonesCsv(Format):
-    name = NAME
-    extensions = EXTENSIONS
-    description = DESCRIPTION
-    write_extension = ".csv"
+    name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".csv"
+    write_one = staticmethod(write)
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if header_matches(probe.first_cells()):
@@ -132,9 +129,6 @@ class BonesCsv(Format):
 
     def read(self, path: Path, options: ReadOptions) -> ImportResult:
         return read(path, options.importer, options.name)
-
-    def write(self, motions: Sequence[Motion], path: Path) -> Path:
-        return write(motions[0], path)
 
 
 FORMAT = BonesCsv()

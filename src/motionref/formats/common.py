@@ -54,6 +54,7 @@ __all__ = [
     "joints_to_isaaclab",
     "load_npz",
     "motion_from_bodies",
+    "Origin",
     "motion_from_root_joints",
     "read_joint_names_file",
     "resolve_joints",
@@ -453,6 +454,17 @@ def _bodies(bodies: Sequence[int] | None) -> list[int]:
 
 
 # ---- building motions --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Origin:
+    """Where a motion's arrays come from: ``what`` names the input in messages (file and
+    motion), ``info`` is its provenance for ``info.txt``, ``unit`` the format's length unit
+    (used when ``--length-unit`` is not given)."""
+
+    what: str
+    info: dict[str, Any] | None = None
+    unit: str = "m"
+
+
 def motion_from_root_joints(
     name: str,
     fps: float,
@@ -460,12 +472,8 @@ def motion_from_root_joints(
     root_quat: np.ndarray,
     joint_pos_isaaclab: np.ndarray,
     options: ImportOptions,
-    *,
-    what: str,
-    default_unit: str = "m",
+    origin: Origin,
     smpl_joint: np.ndarray | None = None,
-    smpl_pose: np.ndarray | None = None,
-    info: dict[str, Any] | None = None,
 ) -> Motion:
     """A complete 50 Hz `Motion` from a root trajectory and joint angles at ``fps``.
 
@@ -477,14 +485,12 @@ def motion_from_root_joints(
         root_quat: (T, 4) pelvis orientation (w, x, y, z), source world frame.
         joint_pos_isaaclab: (T, 29) joint angles (rad), IsaacLab order.
         options: the user's options (bodies, up axis, length unit).
-        what: how to name the input in messages (file and motion).
-        default_unit: the format's length unit when ``options.length_unit`` is None.
+        origin: the input's name in messages, its provenance for ``info.txt``, its length unit.
         smpl_joint: optional (T, S, 3) SMPL joint positions, same frame and unit as ``root_pos``.
-        smpl_pose: optional (T, P, 3) SMPL axis-angle poses (rad).
-        info: provenance for ``info.txt``.
 
     Raises `SourceError` for bad shapes, NaN, a Y-up or centimetre source without the option.
     """
+    what, info, default_unit = origin.what, origin.info, origin.unit
     root_pos = numeric_array(root_pos, f"{what}: root position", ndim=2, width=3)
     root_quat = numeric_array(root_quat, f"{what}: root quaternion", ndim=2, width=4)
     joints = numeric_array(joint_pos_isaaclab, f"{what}: joint angles", ndim=2, width=g1.NUM_JOINTS)
@@ -494,7 +500,7 @@ def motion_from_root_joints(
     for array, label in ((root_quat, "root quaternion"), (joints, "joint angles")):
         if array.shape[0] != frames:
             raise SourceError(f"{what}: {label} has {array.shape[0]} frames, the root position {frames}")
-    extra = {"smpl_joint": smpl_joint, "smpl_pose": smpl_pose}
+    extra = {"smpl_joint": smpl_joint, "smpl_pose": None}
     for key, array in extra.items():
         if array is not None:
             array = numeric_array(array, f"{what}: {key}", ndim=3, width=3)

@@ -11,7 +11,6 @@ with the restricted unpickler (no code from the file runs).
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +23,7 @@ from motionref.formats.base import PICKLE, Evidence, Format, Probe, ReadOptions
 from motionref.formats.common import (
     ImportOptions,
     ImportResult,
+    Origin,
     motion_from_root_joints,
     resolve_joints,
     scalar_fps,
@@ -77,9 +77,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
         body_pos_local=local if isinstance(local, np.ndarray) and local.dtype.kind == "f" else None,
         body_from="local_body_pos"))
     motion = motion_from_root_joints(
-        name, fps, data["root_pos"], root_quat, joints, options, what=what,
-        info={"source": path.name, "source_format": NAME},
-    )
+        name, fps, data["root_pos"], root_quat, joints, options, Origin(what, {"source": path.name, "source_format": NAME}))
     result.motions.append(motion)
     return result
 
@@ -99,10 +97,8 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
 
 
 class GmrPickle(Format):
-    name = NAME
-    extensions = EXTENSIONS
-    description = DESCRIPTION
-    write_extension = ".pkl"
+    name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".pkl"
+    write_one = staticmethod(write)
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if not probe.content:
@@ -116,9 +112,6 @@ class GmrPickle(Format):
 
     def read(self, path: Path, options: ReadOptions) -> ImportResult:
         return read(path, options.importer, options.name, options.content)
-
-    def write(self, motions: Sequence[Motion], path: Path) -> Path:
-        return write(motions[0], path)
 
 
 FORMAT = GmrPickle()

@@ -139,9 +139,7 @@ def _qpos_shaped(path: Path) -> bool:
 
 
 class HolosomaNpz(Format):
-    name = NAME
-    extensions = EXTENSIONS
-    description = DESCRIPTION
+    name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if all(k in probe.npz_keys() for k in REQUIRED) and _qpos_shaped(probe.path):

@@ -34,9 +34,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 class KimodoCsv(Format):
     """Detected by `motionref.formats.lafan_csv` (the data decides the quaternion order)."""
 
-    name = NAME
-    extensions = EXTENSIONS
-    description = DESCRIPTION
+    name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
 
     def read(self, path: Path, options: ReadOptions) -> ImportResult:
         return read(path, options.importer, options.name, options.content, decided=options.decided)

@@ -12,7 +12,6 @@ such files is a dataset (one motion per file, named after it).
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +22,7 @@ from motionref.formats.base import Evidence, Format, PendingKind, Probe, ReadOpt
 from motionref.formats.common import (
     ImportOptions,
     ImportResult,
+    Origin,
     format_csv,
     joints_to_isaaclab,
     motion_from_root_joints,
@@ -136,10 +136,8 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
                             LayoutHints(stated=MUJOCO_29, stated_by=f"{format_name} columns are MuJoCo order",
                                         root_pos=values[:, 0:3], root_quat=quat.normalize(root_quat)))
     motion = motion_from_root_joints(
-        name, fps, values[:, 0:3], root_quat, joints, options, what=what,
-        info={"source": path.name, "source_format": format_name,
-              "root_quaternion": f"{' '.join(order)} ({decided or '--from'})"},
-    )
+        name, fps, values[:, 0:3], root_quat, joints, options, Origin(what, {"source": path.name, "source_format": format_name,
+              "root_quaternion": f"{' '.join(order)} ({decided or '--from'})"}))
     result.motions.append(motion)
     return result
 
@@ -167,10 +165,8 @@ HEADERLESS = PendingKind(
 class LafanCsv(Format):
     """Also decides kimodo-csv: a headerless CSV's quaternion order is weighed from its data."""
 
-    name = NAME
-    extensions = EXTENSIONS
-    description = DESCRIPTION
-    write_extension = ".csv"
+    name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".csv"
+    write_one = staticmethod(write)
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if not probe.first_line_numeric():
@@ -183,9 +179,6 @@ class LafanCsv(Format):
 
     def read(self, path: Path, options: ReadOptions) -> ImportResult:
         return read(path, options.importer, options.name, options.content, decided=options.decided)
-
-    def write(self, motions: Sequence[Motion], path: Path) -> Path:
-        return write(motions[0], path)
 
 
 FORMAT = LafanCsv()

@@ -19,6 +19,7 @@ from motionref.formats.base import PICKLE, Evidence, Format, Probe, ReadOptions
 from motionref.formats.common import (
     ImportOptions,
     ImportResult,
+    Origin,
     motion_from_root_joints,
     numeric_array,
     resolve_joints,
@@ -66,15 +67,13 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     info = {"source": path.name, "source_format": NAME}
     if "loop_mode" in data:
         info["loop_mode"] = str(data["loop_mode"])
-    motion = motion_from_root_joints(name, fps, frames[:, 0:3], root_quat, joints, options, what=what, info=info)
+    motion = motion_from_root_joints(name, fps, frames[:, 0:3], root_quat, joints, options, Origin(what, info))
     result.motions.append(motion)
     return result
 
 
 class MimicKitPickle(Format):
-    name = NAME
-    extensions = EXTENSIONS
-    description = DESCRIPTION
+    name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if not probe.content:

@@ -36,6 +36,7 @@ from motionref.formats.base import Format, ReadOptions
 from motionref.formats.common import (
     ImportOptions,
     ImportResult,
+    Origin,
     motion_from_root_joints,
     resolve_joints,
     scalar_fps,
@@ -167,9 +168,7 @@ def _entry_motion(name: str, entry: Any, options: ImportOptions, what: str,
     if "pose_aa" in entry:
         info["pose_aa"] = "ignored (robot-body axis-angles, not SMPL poses)"
     motion = motion_from_root_joints(
-        name, fps, entry["root_trans_offset"], root_quat, joints, options, what=what,
-        smpl_joint=smpl, info=info,
-    )
+        name, fps, entry["root_trans_offset"], root_quat, joints, options, Origin(what, info), smpl_joint=smpl)
     motion.info["joint_layout"] = entry_result.notes[-1] if entry_result.notes else ""
     return motion, placeholder, note
 
@@ -200,9 +199,7 @@ class PhcPickle(Format):
     """Not detected on its own: files of this layout are detected as motion-lib (the same
     layout under the name SONIC users know); ``--from phc-pkl`` reads them by this name."""
 
-    name = NAME
-    extensions = EXTENSIONS
-    description = DESCRIPTION
+    name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
     many_motions = True
     bundle = True
     write_extension = ".pkl"

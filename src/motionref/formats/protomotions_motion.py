@@ -28,6 +28,7 @@ from motionref.formats.base import Evidence, Format, Probe, ReadOptions
 from motionref.formats.common import (
     ImportOptions,
     ImportResult,
+    Origin,
     motion_from_root_joints,
     numeric_array,
     resolve_joints,
@@ -119,15 +120,13 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     for key, label in labels.items():
         result.notes.append(f"{key}: {label} (a ProtoMotions label, not imported)")
         info[key] = label
-    motion = motion_from_root_joints(name, fps, root_pos, root_quat, joints, options, what=what, info=info)
+    motion = motion_from_root_joints(name, fps, root_pos, root_quat, joints, options, Origin(what, info))
     result.motions.append(motion)
     return result
 
 
 class ProtoMotionsMotion(Format):
-    name = NAME
-    extensions = EXTENSIONS
-    description = DESCRIPTION
+    name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if not is_torch_zip(probe.path):

@@ -12,7 +12,6 @@ z** (MuJoCo's free joint), then the 29 joint angles (rad) in **MuJoCo order** â€
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +22,7 @@ from motionref.formats.base import Evidence, Format, Probe, ReadOptions
 from motionref.formats.common import (
     ImportOptions,
     ImportResult,
+    Origin,
     canonical_joint_name,
     format_csv,
     joints_to_isaaclab,
@@ -85,8 +85,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
         joints = resolve_joints(qpos[:, 7:], f"{what}: qpos joints", options, result, LayoutHints(
             stated=MUJOCO_29, stated_by="qpos[7:] of the G1 MJCF", root_pos=qpos[:, 0:3],
             root_quat=quat.normalize(qpos[:, 3:7])))
-    motion = motion_from_root_joints(name, fps, qpos[:, 0:3], qpos[:, 3:7], joints, options, what=what,
-                                     info={"source": path.name, "source_format": NAME})
+    motion = motion_from_root_joints(name, fps, qpos[:, 0:3], qpos[:, 3:7], joints, options, Origin(what, {"source": path.name, "source_format": NAME}))
     result.motions.append(motion)
     return result
 
@@ -119,10 +118,8 @@ def record_log(log: Path, out: Path, options: ImportOptions, precision: int = 6,
 
 
 class Qpos(Format):
-    name = NAME
-    extensions = EXTENSIONS
-    description = DESCRIPTION
-    write_extension = ".npz"
+    name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".npz"
+    write_one = staticmethod(write)
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if probe.suffix == ".npz":
@@ -134,9 +131,6 @@ class Qpos(Format):
 
     def read(self, path: Path, options: ReadOptions) -> ImportResult:
         return read(path, options.importer, options.name)
-
-    def write(self, motions: Sequence[Motion], path: Path) -> Path:
-        return write(motions[0], path)
 
 
 FORMAT = Qpos()

@@ -718,7 +718,6 @@ def motion_from_root_and_joints(
     bodies: list[int] | None = None,
     velocities: VelocityMethod = "filtered",
     tree: KinematicTree | None = None,
-    info: dict | None = None,
 ) -> Motion:
     """A complete robot `Motion` (joints, bodies, velocities) from a root trajectory and joints.
 
@@ -731,7 +730,8 @@ def motion_from_root_and_joints(
         bodies: IsaacLab bodies to store, starting with 0 (default: the 14 tracking bodies).
         velocities: ``"filtered"`` (the stack's) or ``"central"``.
         tree: kinematic tree (default: the bundled SONIC G1 model's).
-        info: provenance for ``info.txt``.
+
+    Its ``info`` (provenance for ``info.txt``) is empty: the caller sets it.
     """
     _check_method(velocities)
     tree = default_tree() if tree is None else tree
@@ -750,5 +750,4 @@ def motion_from_root_and_joints(
         body_lin_vel=lin,
         body_ang_vel=ang,
         body_indexes=list(bodies),
-        info=dict(info or {}),
     )

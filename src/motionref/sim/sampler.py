@@ -87,10 +87,10 @@ class SimulationRecorder:
             raise ValueError("nothing recorded yet: call sample(data) after physics steps")
         rows = np.array(self._frames)
         root_quat = Q.make_continuous(Q.normalize(rows[:, 3:7]))
-        return motion_from_root_and_joints(
-            self.name, rows[:, :3], root_quat, rows[:, 7:], fps=self.fps, bodies=self.bodies,
-            tree=self._tree, info={"source": "MuJoCo simulation (SimulationRecorder)"},
-        )
+        motion = motion_from_root_and_joints(self.name, rows[:, :3], root_quat, rows[:, 7:], fps=self.fps,
+                                             bodies=self.bodies, tree=self._tree)
+        motion.info = {"source": "MuJoCo simulation (SimulationRecorder)"}
+        return motion
 
     def save(self, folder: str | os.PathLike[str], *, precision: int = 6, force: bool = False) -> Path:
         """Write the recording as a motion folder, atomically."""

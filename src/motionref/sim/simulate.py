@@ -15,12 +15,10 @@ from dataclasses import dataclass
 from datetime import datetime
 from functools import lru_cache, partial
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from motionref.errors import UsageError
-from motionref.executor import Outcome, run_batch
+from motionref.datasets import BatchOptions, Outcome, run_motions
 from motionref.io.folder import load_motion
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
@@ -92,18 +90,14 @@ def simulate_folder(folder: Path, options: SimOptions, keep_trace: bool = False)
 def simulate_dataset(
     motions: Sequence[Motion],
     options: SimOptions = SimOptions(),
+    batch: BatchOptions = BatchOptions(),
+    on_done: Callable[[str], None] | None = None,
     *,
-    jobs: int = 1,
-    executor: str = "process",
-    ray_address: str | None = None,
     keep_traces: bool = False,
     publisher: object | None = None,
-    on_done: Callable[[str], None] | None = None,
 ) -> list[tuple[MotionSimReport, SimTrace | None]]:
     """Simulate every motion (in order) on `motionref.executor.run_batch` (``publisher``, which
     streams from this process, forces one job here); raises `RuntimeError` when one fails."""
-    if jobs < 1:
-        raise UsageError(f"--jobs must be at least 1, got {jobs}")
     if publisher is not None:
         results: list[tuple[MotionSimReport, SimTrace | None]] = []
         for motion in motions:
@@ -112,8 +106,7 @@ def simulate_dataset(
             if on_done is not None:
                 on_done(motion.name)
         return results
-    outcomes = _batch(_run_for_pool, motions, [m.name for m in motions], options, keep_traces,
-                      jobs=jobs, executor=executor, ray_address=ray_address, progress=on_done)
+    outcomes = _batch(_run_for_pool, motions, [m.name for m in motions], options, keep_traces, batch, on_done)
     failed = [o for o in outcomes if not o.ok]
     if failed:
         raise RuntimeError(f"simulation of {failed[0].name} failed: {failed[0].error}")
@@ -123,17 +116,14 @@ def simulate_dataset(
 def simulate_folders(
     folders: Sequence[Path],
     options: SimOptions = SimOptions(),
-    *,
-    jobs: int = 1,
-    executor: str = "process",
-    ray_address: str | None = None,
-    keep_traces: bool = False,
+    batch: BatchOptions = BatchOptions(),
     progress: Callable[[str], None] | None = None,
+    *,
+    keep_traces: bool = False,
 ) -> list[Outcome[tuple[MotionSimReport, SimTrace | None]]]:
     """Load and simulate every motion folder on `motionref.executor.run_batch`; one outcome per
     folder in order (a motion that does not load is an outcome with an ``error``, the others run)."""
-    return _batch(simulate_folder, folders, [f.name for f in folders], options, keep_traces,
-                  jobs=jobs, executor=executor, ray_address=ray_address, progress=progress)
+    return _batch(simulate_folder, folders, [f.name for f in folders], options, keep_traces, batch, progress)
 
 
 def _batch(
@@ -142,11 +132,11 @@ def _batch(
     names: list[str],
     options: SimOptions,
     keep_traces: bool,
-    **batch: Any,
+    batch: BatchOptions,
+    progress: Callable[[str], None] | None,
 ) -> list[Outcome[tuple[MotionSimReport, SimTrace | None]]]:
-    """``worker(item, options, keep_trace)`` for every item on `motionref.executor.run_batch`
-    (``batch``: its ``jobs``, ``executor``, ``ray_address``, ``progress``)."""
-    return run_batch(partial(worker, options=options, keep_trace=keep_traces), list(items), names=names, **batch)
+    """``worker(item, options, keep_trace)`` for every item on the batch's executor."""
+    return run_motions(partial(worker, options=options, keep_trace=keep_traces), list(items), names, batch, progress)
 
 
 # ---- recording ---------------------------------------------------------------------------------

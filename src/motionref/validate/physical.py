@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from motionref import quat
-from motionref.executor import run_batch
+from motionref.datasets import BatchOptions, run_motions
 from motionref.findings import Finding, format_frames
 from motionref.io.folder import (
     MotionFormatError,
@@ -538,23 +538,20 @@ def check_folder(
 def check_dataset(
     path: str | os.PathLike[str],
     options: CheckOptions | None = None,
+    batch: BatchOptions = BatchOptions(),
+    progress: Callable[[str], None] | None = None,
     *,
     keep_motions: bool = False,
-    jobs: int = 1,
-    executor: str = "process",
-    ray_address: str | None = None,
-    progress: Callable[[str], None] | None = None,
 ) -> list[tuple[MotionCheck, Motion | None]]:
     """Check every motion of a dataset (or one motion folder) on `motionref.executor.run_batch`:
     ``(check, motion)`` in name order, the same whatever runs them (``motion`` only with
     ``keep_motions``). Raises `MotionIOError` when ``path`` is missing or not a directory.
 
     ``options``: the model, thresholds and self-collision switch (default `CheckOptions()`);
-    ``jobs`` / ``executor`` / ``ray_address`` / ``progress`` as in `run_batch`."""
+    ``batch``: jobs and executor; ``progress(name)`` per motion."""
     folders = motion_folders(path)
     work = partial(check_folder, options=options, keep_motion=keep_motions)
-    outcomes = run_batch(work, folders, names=[f.name for f in folders], jobs=jobs, executor=executor,
-                         ray_address=ray_address, progress=progress)
+    outcomes = run_motions(work, folders, [f.name for f in folders], batch, progress)
     return [o.value if o.value is not None else (load_error_check(f, RuntimeError(o.error)), None)
             for f, o in zip(folders, outcomes, strict=True)]
 

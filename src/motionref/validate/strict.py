@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from motionref.executor import run_batch
+from motionref.datasets import BatchOptions, run_motions
 from motionref.findings import Finding
 from motionref.io.folder import FolderScan, discover_motions, is_motion_folder, scan_folder
 from motionref.io.layout import CSV_SPECS, METADATA_FILE, ROBOT_FILES, SPEC_BY_FILE
@@ -232,23 +232,19 @@ def apply_dataset_verdicts(reports: list[MotionReport]) -> list[MotionReport]:
 
 def validate(
     path: str | os.PathLike[str],
-    *,
-    jobs: int = 1,
-    executor: str = "process",
-    ray_address: str | None = None,
+    batch: BatchOptions = BatchOptions(),
     progress: Callable[[str], None] | None = None,
 ) -> list[MotionReport]:
     """Validate a dataset folder (every motion, sorted by name) or a single motion folder.
 
     For a dataset the reports are the reader's verdict on the whole dataset: a motion that
     aborts the C++ program makes every motion not compatible (`apply_dataset_verdicts`).
-    ``jobs`` / ``executor`` / ``ray_address`` run the motions on `motionref.executor.run_batch`
-    (same reports whatever runs them); ``progress(name)`` is called per motion.
+    ``batch`` runs the motions on its executor (same reports whatever runs them);
+    ``progress(name)`` is called per motion.
     """
     path = Path(path)
     folders = [path] if is_motion_folder(path) else discover_motions(path)
-    outcomes = run_batch(validate_folder, folders, names=[f.name for f in folders], jobs=jobs,
-                         executor=executor, ray_address=ray_address, progress=progress)
+    outcomes = run_motions(validate_folder, folders, [f.name for f in folders], batch, progress)
     reports = [o.value if o.value is not None else unreadable_report(f, o.error or "")
                for f, o in zip(folders, outcomes, strict=True)]
     return apply_dataset_verdicts(reports)

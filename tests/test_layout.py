@@ -114,3 +114,50 @@ def test_every_batch_command_module_uses_the_one_executor():
         if any(word in source for word in ("ProcessPoolExecutor", "ray.remote", "joblib.Parallel", "from joblib import Parallel", "multiprocessing.Pool")):
             offenders.append(module_name(path))
     assert offenders == []
+
+
+def _parameter_count(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    args = node.args
+    names = [a.arg for a in (*args.posonlyargs, *args.args)]
+    count = len(names) + len(args.kwonlyargs) + bool(args.vararg) + bool(args.kwarg)
+    return count - (1 if names and names[0] in ("self", "cls") else 0)
+
+
+def _typer_commands() -> set[str]:
+    """``module.function`` of every command the app registers (their parameters are its flags)."""
+    from motionref.cli.app import app
+
+    def walk(typer_app):  # noqa: ANN001, ANN202
+        for command in typer_app.registered_commands:
+            yield command.callback
+        for group in typer_app.registered_groups:
+            yield from walk(group.typer_instance)
+
+    return {f"{cb.__module__}.{cb.__name__}" for cb in walk(app)}
+
+
+def test_no_function_takes_more_than_eight_parameters():
+    """Beyond eight, settings travel in an options dataclass; only the typer commands, whose
+    parameters are their flags, take more (and each builds the options objects once)."""
+    commands = _typer_commands()
+    offenders = []
+    for path in PACKAGE_ROOT.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and _parameter_count(node) > 8:
+                qualified = f"{module_name(path)}.{node.name}"
+                if qualified not in commands:
+                    offenders.append(f"{qualified} ({_parameter_count(node)})")
+    assert offenders == []
+    assert len(commands) >= 20  # the walk found the commands (a broken walk would exempt nothing)
+
+
+def test_batch_jobs_run_through_datasets():
+    """One way to run a per-motion job: only `motionref.datasets` calls the executor."""
+    callers = []
+    for path in PACKAGE_ROOT.rglob("*.py"):
+        if path.name in ("executor.py", "datasets.py"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", "")) == "run_batch":
+                callers.append(module_name(path))
+    assert callers == []

@@ -261,3 +261,10 @@ def test_block_rules_on_a_sample():
     blocks = fenced_blocks(sample)
     assert [(b.language, b.no_run, b.line) for b in blocks] == [("bash", "needs a robot", 4), ("python", None, 8)]
     assert command_lines(sample) == [(5, ["motionref", "deploy", "x"]), (12, ["motionref", "validate", "DIR", "--json"])]
+
+
+def test_the_formats_table_is_the_generated_one():
+    """The README's formats table is `motionref formats --markdown`: it cannot drift from the list."""
+    from motionref import formats
+
+    assert formats.markdown_table() in README.read_text(encoding="utf-8")

@@ -9,11 +9,12 @@ end from all motions, so a resumed run ends with the same files as one uninterru
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from motionref import formats
 from motionref.datasets import (
@@ -34,7 +35,9 @@ from motionref.io.folder import discover_motions, is_motion_folder, load_motion,
 from motionref.motion import Motion
 from motionref.robot.kinematics import recompute_bodies
 from motionref.validate.physical import check_motion, tree_for
-from motionref.viz.render import RenderOptions, render_motions
+
+if TYPE_CHECKING:
+    from motionref.viz.render import RenderOptions
 
 Velocities = Literal["filtered", "central", "keep"]
 Progress = Callable[[str], None] | None
@@ -69,11 +72,12 @@ def fk_folder(folder: Path, out_dir: Path, options: FkOptions = FkOptions(), res
     return _written(result)
 
 
-def fk_dataset(in_dir: Path, out_dir: Path, options: FkOptions = FkOptions(), batch: BatchOptions = BatchOptions(),
+def fk_dataset(in_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str], options: FkOptions = FkOptions(), batch: BatchOptions = BatchOptions(),
                progress: Progress = None) -> list[Outcome[MotionResult]]:
     """``fk`` over a dataset (or one motion folder) into the dataset ``out_dir``; one outcome per
     motion in name order; ``motion_summary.txt`` lists every complete motion. Refuses (raises
     `MotionIOError`) to replace existing motion folders unless ``force`` or ``resume``."""
+    in_dir, out_dir = Path(in_dir), Path(out_dir)
     folders = motion_folders(in_dir)
     refuse_existing([out_dir / f.name for f in folders], batch, what=str(out_dir))
     if batch.resume:
@@ -114,13 +118,14 @@ def export_targets(source: Path, output: Path, to: str) -> tuple[list[Path], lis
     return folders, [output / (f.name + fmt.write_extension) for f in folders], False
 
 
-def export_dataset(source: Path, output: Path, to: str, batch: BatchOptions = BatchOptions(),
+def export_dataset(source: str | os.PathLike[str], output: str | os.PathLike[str], to: str, batch: BatchOptions = BatchOptions(),
                    progress: Progress = None) -> list[Outcome[MotionResult]]:
     """Export every motion of ``source`` to ``output`` in format ``to``; one outcome per motion.
 
     Per-motion formats write one file per motion on the executor (resumable); bundle formats
     load the motions on the executor and write one file here.
     """
+    source, output = Path(source), Path(output)
     folders, targets, one_file = export_targets(source, output, to)
     refuse_existing(targets, batch, resumable=not one_file)
     fmt = formats.get(to)
@@ -146,22 +151,25 @@ def _on_pair(pair: tuple[Path, Path], job: Callable[..., MotionResult], **option
 
 
 # ---- render (one file per motion) ------------------------------------------------------------------
-def render_folder(folder: Path, target: Path, options: RenderOptions = RenderOptions(), check: bool = False,
+def render_folder(folder: Path, target: Path, options: RenderOptions | None = None, check: bool = False,
                   resume: bool = False) -> MotionResult:
     """Render one motion folder into ``target`` (.mp4 / .gif / .png), atomically; with ``check``
     its findings stamped on."""
+    # lazy: importing the renderer loads MuJoCo's GL backend, which fails for a bad MUJOCO_GL
+    from motionref.viz.render import RenderOptions, render_motions
     if resume and target.is_file():
         return MotionResult(folder.name, status="existing")
     motion = load_motion(folder)
     flagged = {motion.name: check_motion(motion)} if check else None
-    replace_into(target, lambda p: render_motions([motion], p, options, findings=flagged))
+    replace_into(target, lambda p: render_motions([motion], p, options or RenderOptions(), findings=flagged))
     return _written(motion)
 
 
-def render_dataset(source: Path, out_dir: Path, suffix: str = ".mp4", options: RenderOptions = RenderOptions(),
+def render_dataset(source: Path, out_dir: Path, suffix: str = ".mp4", options: RenderOptions | None = None,
                    check: bool = False, batch: BatchOptions = BatchOptions(),
                    progress: Progress = None) -> list[Outcome[MotionResult]]:
     """Render every motion of ``source`` to ``out_dir/<name><suffix>`` on the executor."""
+    source, out_dir = Path(source), Path(out_dir)
     folders = motion_folders(source)
     targets = [out_dir / f"{f.name}{suffix}" for f in folders]
     refuse_existing(targets, batch)
@@ -191,6 +199,7 @@ def edit_dataset(sources: Sequence[Path], out_dir: Path, op: Callable[[list[Moti
     """Apply ``op`` (a picklable edit, e.g. `motionref.edit.EditOp`) to every motion of the dataset
     ``sources[0]`` (with the motions of the same name in the other datasets, for ``concat``) into
     the dataset ``out_dir``; ``motion_summary.txt`` lists the edited motions."""
+    sources, out_dir = [Path(s) for s in sources], Path(out_dir)
     names = [f.name for f in discover_motions(sources[0])]
     refuse_existing([out_dir / n for n in names], batch, resumable=False, what=str(out_dir))
     work = partial(edit_folder, sources=tuple(sources), out_dir=out_dir, op=op, precision=precision,

@@ -352,4 +352,4 @@ def test_serve_without_viser_says_how_to_install(monkeypatch, tmp_path):
     monkeypatch.delattr(motionref.viz, "web", raising=False)
     result = CliRunner().invoke(app, ["serve", str(tmp_path)])
     assert result.exit_code == 2
-    assert "pip install 'motionref[web]'" in result.output and "Traceback" not in result.output
+    assert "pip install viser" in result.output and "Traceback" not in result.output

@@ -1,5 +1,5 @@
 """What ``convert`` prints (its typer signature lives in `motionref.cli.format`; the work is
-`motionref.convert.convert`).
+`motionref.conversion.convert`).
 
 Exit codes: 0 ok, 1 some motions failed or were skipped, 2 usage or I/O error.
 """
@@ -17,7 +17,7 @@ import typer
 from motionref import formats
 from motionref.cli import console
 from motionref.cli.console import text
-from motionref.convert import ConvertOptions, ConvertPlan, ConvertResult, InputResult, convert
+from motionref.conversion import ConvertOptions, ConvertPlan, ConvertResult, InputResult, convert
 from motionref.datasets import BatchOptions, Row
 from motionref.formats import ImportOptions
 

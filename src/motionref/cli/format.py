@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -21,7 +22,7 @@ from motionref.cli.console import (
 )
 from motionref.cli.convert import run_convert
 from motionref.cli.options import Executor, Force, Jobs, Json, Precision, RayAddress, Resume
-from motionref.convert import ConvertOptions
+from motionref.conversion import ConvertOptions
 from motionref.datasets import BatchOptions, motion_folders
 from motionref.formats import ImportOptions
 from motionref.jobs import export_dataset
@@ -212,9 +213,15 @@ def export(
     report_outcomes(outcomes, f"exported to {text(output)} as {text(to)}")
 
 
-def formats_command(as_json: Json = False) -> None:
+def formats_command(
+    as_json: Json = False,
+    markdown: Annotated[bool, typer.Option("--markdown", help="Print the README's markdown table.")] = False,
+) -> None:
     """Every file format: its name (for `--from` / `--to`), extensions, what it holds, and
-    whether motionref reads and writes it."""
+    whether motionref reads and writes it (detection tries them in this order)."""
+    if markdown:
+        sys.stdout.write(formats.markdown_table())
+        return
     rows = [{"name": f.name, "extensions": list(f.extensions), "read": True, "write": f.writes,
              "description": f.description} for f in formats.FORMATS]
     if as_json:

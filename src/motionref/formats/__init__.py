@@ -111,6 +111,15 @@ def choices_help(kind: str = "from") -> str:
     return "; ".join(f"{f.name}: {f.description}" for f in listed)
 
 
+def markdown_table() -> str:
+    """The README's table of formats (``motionref formats --markdown``), from `FORMATS`."""
+    lines = ["| format | reads | writes | source (who writes it) | layout |", "|---|---|---|---|---|"]
+    for f in FORMATS:
+        layout = f.description.replace("<", "&lt;").replace(">", "&gt;").replace("|", "\\|")
+        lines.append(f"| `{f.name}` | {' '.join(f.extensions)} | {f.write_extension or '-'} | {f.source} | {layout} |")
+    return "\n".join(lines) + "\n"
+
+
 # ---- detection -----------------------------------------------------------------------------------
 def detect(path: str | os.PathLike[str], options: ImportOptions | None = None, *,
            content: bool = True) -> Evidence:
@@ -226,5 +235,5 @@ def read_file(
 
 __all__ = ["FORMATS", "PENDING_KINDS", "PICKLE", "Evidence", "FolderSink", "Format", "ImportOptions",
            "ImportResult", "PendingKind", "Probe", "ReadOptions", "describe_content", "description",
-           "detect", "extensions", "get", "names", "peek_pickle", "read_file", "read_resolved", "resolve",
+           "detect", "extensions", "get", "markdown_table", "names", "peek_pickle", "read_file", "read_resolved", "resolve",
            "writable"]

@@ -179,6 +179,8 @@ class Format(ABC):
     """File name endings it reads (lower case, with the dot)."""
     description: ClassVar[str]
     """One line: layout, joint order, quaternion convention, units, fps."""
+    source: ClassVar[str] = ""
+    """Who writes such files (projects, tools), for ``motionref formats`` and the README."""
     title: ClassVar[str] = ""
     """A few words naming the format where it converts a file itself (``convert_file``)."""
     many_motions: ClassVar[bool] = False

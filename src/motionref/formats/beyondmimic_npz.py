@@ -355,6 +355,7 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
 
 
 class BeyondMimicNpz(Format):
+    source = 'BeyondMimic, mjlab, unitree_rl_lab `csv_to_npz.py`'
     name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".npz"
     write_one = staticmethod(write)
 

@@ -119,6 +119,7 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
 
 
 class BonesCsv(Format):
+    source = 'BONES-SEED mocap'
     name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".csv"
     write_one = staticmethod(write)
 

@@ -97,6 +97,7 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
 
 
 class GmrPickle(Format):
+    source = 'GMR, GMT (humanoid-general-motion-tracking)'
     name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".pkl"
     write_one = staticmethod(write)
 

@@ -139,6 +139,7 @@ def _qpos_shaped(path: Path) -> bool:
 
 
 class HolosomaNpz(Format):
+    source = 'amazon-far/holosoma `convert_data_format_mj.py`'
     name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
 
     def sniff(self, probe: Probe) -> Evidence | None:

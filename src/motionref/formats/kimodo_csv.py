@@ -34,6 +34,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 class KimodoCsv(Format):
     """Detected by `motionref.formats.lafan_csv` (the data decides the quaternion order)."""
 
+    source = 'Kimodo via NVlabs/ProtoMotions `data/g1-kimodo-generated`'
     name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
 
     def read(self, path: Path, options: ReadOptions) -> ImportResult:

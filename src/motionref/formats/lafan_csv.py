@@ -165,6 +165,7 @@ HEADERLESS = PendingKind(
 class LafanCsv(Format):
     """Also decides kimodo-csv: a headerless CSV's quaternion order is weighed from its data."""
 
+    source = "Unitree's LAFAN1 retargeting, unitree_rl_lab"
     name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".csv"
     write_one = staticmethod(write)
 

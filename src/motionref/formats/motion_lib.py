@@ -35,6 +35,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 
 
 class MotionLibPickle(phc_pkl.PhcPickle):
+    source = 'SONIC motion_lib (the PHC layout)'
     name = NAME
     description = DESCRIPTION
 

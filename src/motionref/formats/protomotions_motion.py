@@ -126,6 +126,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 
 
 class ProtoMotionsMotion(Format):
+    source = 'NVlabs/ProtoMotions `.motion`'
     name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
 
     def sniff(self, probe: Probe) -> Evidence | None:

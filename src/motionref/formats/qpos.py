@@ -118,6 +118,7 @@ def record_log(log: Path, out: Path, options: ImportOptions, precision: int = 6,
 
 
 class Qpos(Format):
+    source = 'MuJoCo recordings (`motionref record`)'
     name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".npz"
     write_one = staticmethod(write)
 

@@ -20,7 +20,7 @@ from functools import lru_cache, partial
 from pathlib import Path
 from typing import NamedTuple
 
-from motionref.convert import motion_name_for
+from motionref.conversion import motion_name_for
 from motionref.datasets import (
     BatchOptions,
     Row,

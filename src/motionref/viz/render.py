@@ -74,6 +74,9 @@ def _backend_error(backend: str, problem: str) -> RenderBackendError:
     return RenderBackendError(f"MUJOCO_GL={backend} cannot render here ({problem.rstrip('. ')}). {backend_help(backend)}")
 
 
+if os.environ.get("MOTIONREF_UNKNOWN_MUJOCO_GL") is not None:  # set aside by `motionref` on import
+    _unknown = os.environ["MOTIONREF_UNKNOWN_MUJOCO_GL"]
+    raise _backend_error(_unknown, f"invalid value for environment variable MUJOCO_GL: {_unknown.lower().strip()}")
 try:
     import mujoco  # noqa: E402
 except RuntimeError as _error:  # MuJoCo rejects an unknown MUJOCO_GL value when imported

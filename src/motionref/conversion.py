@@ -1,4 +1,4 @@
-"""``convert``: one input file or a folder tree of them -> a dataset folder.
+"""``convert``: one input file or a folder tree of them -> a dataset folder (`motionref.convert`).
 
     import motionref
     result = motionref.convert("clips/", "dataset/")        # every file, formats detected

@@ -355,9 +355,8 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
 
 
 class BeyondMimicNpz(Format):
-    source = 'BeyondMimic, mjlab, unitree_rl_lab `csv_to_npz.py`'
-    name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".npz"
-    write_one = staticmethod(write)
+    name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, 'BeyondMimic, mjlab, unitree_rl_lab `csv_to_npz.py`'
+    write_extension, write_one = ".npz", staticmethod(write)
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if all(k in probe.npz_keys() for k in REQUIRED):

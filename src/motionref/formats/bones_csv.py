@@ -116,12 +116,9 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
     return path
 
 
-
-
 class BonesCsv(Format):
-    source = 'BONES-SEED mocap'
-    name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".csv"
-    write_one = staticmethod(write)
+    name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, 'BONES-SEED mocap'
+    write_extension, write_one = ".csv", staticmethod(write)
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if header_matches(probe.first_cells()):

@@ -97,9 +97,8 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
 
 
 class GmrPickle(Format):
-    source = 'GMR, GMT (humanoid-general-motion-tracking)'
-    name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".pkl"
-    write_one = staticmethod(write)
+    name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, 'GMR, GMT (humanoid-general-motion-tracking)'
+    write_extension, write_one = ".pkl", staticmethod(write)
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if not probe.content:

@@ -139,8 +139,7 @@ def _qpos_shaped(path: Path) -> bool:
 
 
 class HolosomaNpz(Format):
-    source = 'amazon-far/holosoma `convert_data_format_mj.py`'
-    name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
+    name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, 'amazon-far/holosoma `convert_data_format_mj.py`'
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if all(k in probe.npz_keys() for k in REQUIRED) and _qpos_shaped(probe.path):

@@ -34,8 +34,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 class KimodoCsv(Format):
     """Detected by `motionref.formats.lafan_csv` (the data decides the quaternion order)."""
 
-    source = 'Kimodo via NVlabs/ProtoMotions `data/g1-kimodo-generated`'
-    name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
+    name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, 'Kimodo via NVlabs/ProtoMotions `data/g1-kimodo-generated`'
 
     def read(self, path: Path, options: ReadOptions) -> ImportResult:
         return read(path, options.importer, options.name, options.content, decided=options.decided)

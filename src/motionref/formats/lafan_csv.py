@@ -165,9 +165,8 @@ HEADERLESS = PendingKind(
 class LafanCsv(Format):
     """Also decides kimodo-csv: a headerless CSV's quaternion order is weighed from its data."""
 
-    source = "Unitree's LAFAN1 retargeting, unitree_rl_lab"
-    name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".csv"
-    write_one = staticmethod(write)
+    name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, "Unitree's LAFAN1 retargeting, unitree_rl_lab"
+    write_extension, write_one = ".csv", staticmethod(write)
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if not probe.first_line_numeric():

@@ -73,8 +73,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 
 
 class MimicKitPickle(Format):
-    source = 'MimicKit (e.g. uni_robojudo)'
-    name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
+    name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, 'MimicKit (e.g. uni_robojudo)'
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if not probe.content:

@@ -199,8 +199,7 @@ class PhcPickle(Format):
     """Not detected on its own: files of this layout are detected as motion-lib (the same
     layout under the name SONIC users know); ``--from phc-pkl`` reads them by this name."""
 
-    source = 'PHC, HumanoidVerse (ASAP, PBHC/KungfuBot)'
-    name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
+    name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, 'PHC, HumanoidVerse (ASAP, PBHC/KungfuBot)'
     many_motions = True
     bundle = True
     write_extension = ".pkl"

@@ -126,8 +126,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 
 
 class ProtoMotionsMotion(Format):
-    source = 'NVlabs/ProtoMotions `.motion`'
-    name, extensions, description = NAME, EXTENSIONS, DESCRIPTION
+    name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, 'NVlabs/ProtoMotions `.motion`'
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if not is_torch_zip(probe.path):

@@ -118,9 +118,8 @@ def record_log(log: Path, out: Path, options: ImportOptions, precision: int = 6,
 
 
 class Qpos(Format):
-    source = 'MuJoCo recordings (`motionref record`)'
-    name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".npz"
-    write_one = staticmethod(write)
+    name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, 'MuJoCo recordings (`motionref record`)'
+    write_extension, write_one = ".npz", staticmethod(write)
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if probe.suffix == ".npz":

@@ -280,8 +280,7 @@ class SonicPickle(Format):
     """The upstream pickle. Its motion folders are written as the upstream converter writes
     them (`upstream_files`), byte for byte, not through `Motion`."""
 
-    source = 'SONIC / GR00T `convert_motions.py` input'
-    name, extensions, description = NAME, PICKLE_EXTENSIONS, DESCRIPTION
+    name, extensions, description, source = NAME, PICKLE_EXTENSIONS, DESCRIPTION, 'SONIC / GR00T `convert_motions.py` input'
     title = "upstream joblib pickle"
     many_motions = True
     bundle = True

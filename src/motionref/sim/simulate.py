@@ -163,8 +163,8 @@ def trace_motion(trace: SimTrace, source: Motion, info: dict | None = None) -> M
         g1.mujoco_to_isaaclab(a["q"]),
         fps=FPS,
         bodies=recorded_bodies(source),
-        info=info,
     )
+    motion.info = dict(info or {})
     motion.joint_vel = np.ascontiguousarray(g1.mujoco_to_isaaclab(a["dq"]))
     return motion
 

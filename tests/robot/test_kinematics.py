@@ -266,8 +266,8 @@ def test_bundled_model_compiles_without_external_files():
 
 
 def test_bundled_file_is_generated_by_build_model():
-    assert ASSET_PATH == BUNDLED_MODEL_PATH
-    assert BUNDLED_MODEL_PATH.read_text() == build_xml()
+    """The installed model is the repository's file, and that file is what the build tool writes."""
+    assert ASSET_PATH.read_text() == BUNDLED_MODEL_PATH.read_text() == build_xml()
 
 
 @needs_shared

@@ -144,11 +144,21 @@ def serve_viewer():
         viewer.stop()
 
 
+GUARD_SCALE = float(os.environ.get("MOTIONREF_WEB_TIMEOUT_SCALE", "8"))
+"""Every wait below is for a condition; its timeout only guards against a hang. On a busy machine
+(both cores taken by other jobs) a page load takes many times longer, so the guards are generous."""
+
+
+def guard(seconds: float) -> float:
+    """A wait's guard in milliseconds (playwright's unit): ``seconds`` on a quiet machine, scaled."""
+    return seconds * 1000 * GUARD_SCALE
+
+
 def open_page(browser, viewer):
     page = browser.new_page()
     page.goto(viewer.url)
-    page.wait_for_selector("canvas", timeout=30_000)
-    page.wait_for_selector("text=/frame \\d+ \\/ \\d+/", timeout=30_000)
+    page.wait_for_selector("canvas", timeout=guard(30))
+    page.wait_for_selector("text=/frame \\d+ \\/ \\d+/", timeout=guard(30))
     return page
 
 
@@ -160,7 +170,7 @@ def counter(page) -> tuple[str, int, int]:
     return text.split(" · ")[0].strip(), int(match.group(1)), int(match.group(2))
 
 
-def wait_for_counter(page, predicate, timeout: float = 10.0) -> tuple[str, int, int]:
+def wait_for_counter(page, predicate, timeout: float = 10.0 * GUARD_SCALE) -> tuple[str, int, int]:
     deadline = time.monotonic() + timeout
     while True:
         value = counter(page)
@@ -214,7 +224,7 @@ def test_page_plays_lists_every_motion_and_never_writes(browser, serve_viewer, s
     rows = page.locator(".motionref-row")
     assert sorted(rows.evaluate_all("rows => rows.map(r => r.dataset.name)")) == sorted(
         p.name for p in small_dataset.iterdir())
-    page.wait_for_selector(".motionref-row[data-name=bad_nan][data-status=invalid]", timeout=10_000)
+    page.wait_for_selector(".motionref-row[data-name=bad_nan][data-status=invalid]", timeout=guard(10))
     errors = page.locator(".motionref-error").all_inner_texts()
     assert any("joint_pos.csv, line 4, column 1" in e and "nan" in e for e in errors), errors
     assert any("no joint_pos.csv" in e for e in errors), errors
@@ -240,7 +250,7 @@ def test_page_plays_lists_every_motion_and_never_writes(browser, serve_viewer, s
     paused = viewer.state.frame
     _, shown, _ = wait_for_counter(page, lambda c: c[1] == paused)
     assert shown == paused
-    page.wait_for_selector("text=/· paused/", timeout=10_000)
+    page.wait_for_selector("text=/· paused/", timeout=guard(10))
     page.wait_for_timeout(500)
     assert viewer.state.frame == paused and counter(page)[1] == paused
     # play resumes from the paused frame (no restart); pause again
@@ -252,7 +262,7 @@ def test_page_plays_lists_every_motion_and_never_writes(browser, serve_viewer, s
 
     # an invalid motion is listed with its error, and cannot be played
     page.locator(".motionref-row[data-name=bad_nan]").click()
-    page.wait_for_selector("text=bad_nan · invalid, cannot be played", timeout=10_000)
+    page.wait_for_selector("text=bad_nan · invalid, cannot be played", timeout=guard(10))
     assert viewer.prepared is None and viewer.state.frames == 0
     page.get_by_role("button", name="Play", exact=True).click()
     time.sleep(0.3)
@@ -264,7 +274,7 @@ def test_page_plays_lists_every_motion_and_never_writes(browser, serve_viewer, s
     # search narrows the list
     search = page.locator("//label[text()='Search']/ancestor::div[contains(@class,'mantine-Flex-root')][1]//input")
     search.fill("walk_")
-    page.wait_for_function("document.querySelectorAll('.motionref-row').length === 3", timeout=10_000)
+    page.wait_for_function("document.querySelectorAll('.motionref-row').length === 3", timeout=guard(10))
     page.close()
     assert tree_digest(small_dataset) == before  # serving wrote nothing
 
@@ -286,18 +296,18 @@ def test_keys_slider_and_joint_limit_links(browser, serve_viewer, small_dataset,
     page.keyboard.press(",")
     assert wait_for_counter(page, lambda c: c[1] == 1)[1] == 1
     page.keyboard.press("]")
-    page.wait_for_selector("text=/1\\.25x/", timeout=5_000)
+    page.wait_for_selector("text=/1\\.25x/", timeout=guard(5))
     page.keyboard.press("[")
     page.keyboard.press("[")
-    page.wait_for_selector("text=/0\\.75x/", timeout=5_000)
+    page.wait_for_selector("text=/0\\.75x/", timeout=guard(5))
     page.keyboard.press("=")  # next motion, as in the desktop viewer
     assert wait_for_counter(page, lambda c: c[0] == "walk_c")[0] == "walk_c"
     page.keyboard.press("-")
     assert wait_for_counter(page, lambda c: c[0] == "walk_b_limits")[0] == "walk_b_limits"
     page.keyboard.press("Space")
-    page.wait_for_selector("text=/frame \\d+ .* playing/", timeout=5_000)
+    page.wait_for_selector("text=/frame \\d+ .* playing/", timeout=guard(5))
     page.keyboard.press("Space")
-    page.wait_for_selector("text=/frame \\d+ .* paused/", timeout=5_000)
+    page.wait_for_selector("text=/frame \\d+ .* paused/", timeout=guard(5))
     page.keyboard.press("r")
     assert wait_for_counter(page, lambda c: c[1] == 0)[1] == 0
     viewer.seek(77)
@@ -316,7 +326,7 @@ def test_check_findings_timeline_jumps_to_the_first_frame(browser, serve_viewer,
 
     viewer = serve_viewer(small_dataset, check=checker)
     page = open_page(browser, viewer)
-    page.wait_for_selector(".motionref-span", timeout=15_000)
+    page.wait_for_selector(".motionref-span", timeout=guard(15))
     spans = page.locator(".motionref-span")
     assert spans.count() == 2  # the finding without frames is listed, not on the timeline
     assert page.get_by_role("button", name=re.compile(r"#3 no frames · fps_mismatch")).is_disabled()
@@ -325,7 +335,7 @@ def test_check_findings_timeline_jumps_to_the_first_frame(browser, serve_viewer,
     assert wait_for_counter(page, lambda c: c[1] == 180)[1] == 180
     page.get_by_role("button", name="#1 frames 40-60 · joint_limit").click()
     assert wait_for_counter(page, lambda c: c[1] == 40)[1] == 40
-    page.wait_for_selector(".motionref-row[data-name=walk_a] >> text=1 error, 2 warnings", timeout=5_000)
+    page.wait_for_selector(".motionref-row[data-name=walk_a] >> text=1 error, 2 warnings", timeout=guard(5))
     page.close()
 
 
@@ -334,7 +344,7 @@ def test_compare_shows_a_second_robot(browser, serve_viewer, small_dataset, tmp_
     write_motion(other / "walk_a", motion_files(walking("walk_a", 200, elbow_over=True)))
     viewer = serve_viewer(small_dataset, compare=other)
     page = open_page(browser, viewer)
-    page.wait_for_selector("text=Compare: other/walk_a, 200 frames (orange)", timeout=10_000)
+    page.wait_for_selector("text=Compare: other/walk_a, 200 frames (orange)", timeout=guard(10))
     assert viewer.compare_prepared is not None
     assert all(frame.visible for frame in viewer.scene.compare_robot.frames)
     viewer.seek(230)  # past the compare motion's end: it holds its last frame
@@ -349,7 +359,7 @@ def test_compare_shows_a_second_robot(browser, serve_viewer, small_dataset, tmp_
     np.testing.assert_allclose(camera.look_at[:2], viewer.prepared.body_pos[120, 0, :2], atol=1e-3)
     screenshot(page, tmp_path, "web_compare.png")
     page.locator(".motionref-row[data-name=walk_c]").click()
-    page.wait_for_selector("text=Compare: no walk_c in other", timeout=10_000)
+    page.wait_for_selector("text=Compare: no walk_c in other", timeout=guard(10))
     assert viewer.compare_prepared is None
     page.close()
 
@@ -367,7 +377,7 @@ def test_user_mesh_model(browser, serve_viewer, small_dataset, tmp_path):
     page.close()
 
 
-def click_and_wait_for_text(page, selector: str, text: str, timeout: float = 10.0) -> None:
+def click_and_wait_for_text(page, selector: str, text: str, timeout: float = 10.0 * GUARD_SCALE) -> None:
     """Click ``selector`` and wait until ``text`` is in the page (a mutation observer in the page)."""
     page.evaluate(
         """([selector, text, timeout]) => new Promise((resolve, reject) => {
@@ -392,7 +402,7 @@ def test_thousand_motions_are_listed_and_switch(browser, serve_viewer, big_datas
     viewer = serve_viewer(big_dataset)
     page = browser.new_page()
     page.goto(viewer.url)
-    page.wait_for_function("document.querySelectorAll('.motionref-row').length === 1000", timeout=60_000, polling=50)
+    page.wait_for_function("document.querySelectorAll('.motionref-row').length === 1000", timeout=guard(60), polling=50)
     names = page.locator(".motionref-row").evaluate_all("rows => rows.map(r => r.dataset.name)")
     assert names == [f"motion_{i:04d}" for i in range(1000)]
     page.locator(f"[id=\"{viewer._dropdown_uuid}\"]").click()  # the dropdown holds every motion too
@@ -403,7 +413,7 @@ def test_thousand_motions_are_listed_and_switch(browser, serve_viewer, big_datas
     def switch(i: int) -> None:
         name = f"motion_{i:04d}"
         text = f"{name} · invalid, cannot be played" if i in (17, 503) else f"{name} · frame 0 / 39"
-        click_and_wait_for_text(page, f".motionref-row[data-name={name}]", text, timeout=30.0)
+        click_and_wait_for_text(page, f".motionref-row[data-name={name}]", text, timeout=30.0 * GUARD_SCALE)
         assert viewer.current == name
         assert viewer.last_switch_seconds is not None  # the server recorded the switch
 
@@ -413,7 +423,7 @@ def test_thousand_motions_are_listed_and_switch(browser, serve_viewer, big_datas
     while viewer.catalog.counts()["pending"] and time.monotonic() < deadline:
         time.sleep(0.2)
     assert viewer.catalog.counts() == {"pending": 0, "ok": 998, "invalid": 2}
-    page.wait_for_function("document.querySelectorAll('.motionref-row.pending').length === 0", timeout=30_000)
+    page.wait_for_function("document.querySelectorAll('.motionref-row.pending').length === 0", timeout=guard(30))
     assert page.locator(".motionref-row.invalid").evaluate_all("rs => rs.map(r => r.dataset.name)") == [
         "motion_0017", "motion_0503"]
     for i in (500, 999, 503, 3):

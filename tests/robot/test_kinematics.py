@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -289,7 +290,8 @@ def test_tree_of_the_bundled_model():
     assert tree.parent[0] == -1 and all(0 <= tree.parent[b] < b for b in range(1, 30))
     assert tree.parent[g1.body_index("torso_link")] == g1.body_index("waist_roll_link")
     np.testing.assert_array_equal(tree.joint_index_isaaclab, np.arange(-1, 29))
-    np.testing.assert_allclose(np.linalg.norm(tree.rest_quat, axis=1), 1.0, atol=1e-15)
+    # the rest quaternions as the MJCF writes them (6 digits), like the stack: near, not at, unit length
+    np.testing.assert_allclose(np.linalg.norm(tree.rest_quat, axis=1), 1.0, atol=5e-6)
     np.testing.assert_allclose(tree.offset_pos[g1.body_index("torso_link")], [0, 0, 0.019])
 
 
@@ -327,11 +329,11 @@ def test_fk_fixture_matches_the_stack():
     body_pos, body_quat = forward_kinematics(
         motion.root_pos, motion.root_quat, motion.joint_pos, motion.body_indexes
     )
-    np.testing.assert_allclose(body_pos, expected["body_pos"], atol=2e-6, rtol=0)
-    assert_quat_close(body_quat, expected["body_quat"], atol=2e-6)
+    np.testing.assert_allclose(body_pos, expected["body_pos"], atol=1e-8, rtol=0)
+    assert_quat_close(body_quat, expected["body_quat"], atol=1e-8)
     lin, ang = body_velocities(body_pos, body_quat, "filtered")
-    np.testing.assert_allclose(lin, expected["body_lin_vel"], atol=1e-5, rtol=0)
-    np.testing.assert_allclose(ang, expected["body_ang_vel"], atol=1e-5, rtol=0)
+    np.testing.assert_allclose(lin, expected["body_lin_vel"], atol=1e-8, rtol=0)
+    np.testing.assert_allclose(ang, expected["body_ang_vel"], atol=1e-8, rtol=0)
 
 
 @needs_shared
@@ -343,9 +345,9 @@ def test_recompute_bodies_on_the_fixture():
     np.testing.assert_array_equal(result.joint_vel, motion.joint_vel)
     np.testing.assert_array_equal(result.root_pos, motion.root_pos)
     np.testing.assert_array_equal(result.root_quat, motion.root_quat)
-    np.testing.assert_allclose(result.body_pos, expected["body_pos"], atol=2e-6, rtol=0)
-    np.testing.assert_allclose(result.body_lin_vel, expected["body_lin_vel"], atol=1e-5, rtol=0)
-    np.testing.assert_allclose(result.body_ang_vel, expected["body_ang_vel"], atol=1e-5, rtol=0)
+    np.testing.assert_allclose(result.body_pos, expected["body_pos"], atol=1e-8, rtol=0)
+    np.testing.assert_allclose(result.body_lin_vel, expected["body_lin_vel"], atol=1e-8, rtol=0)
+    np.testing.assert_allclose(result.body_ang_vel, expected["body_ang_vel"], atol=1e-8, rtol=0)
     assert motion.body_pos[:, 1:].max() == 0.0  # the input is untouched
     kept = recompute_bodies(motion, velocities="keep")
     np.testing.assert_array_equal(kept.body_lin_vel, motion.body_lin_vel)
@@ -361,13 +363,19 @@ def test_fk_matches_mujoco_on_1000_random_configurations(source):
     if source == "sonic" and not SONIC_XML.is_file():
         pytest.skip("../shared is not available")
     model = load_model() if source == "bundled" else load_model(SONIC_XML)
+    # MuJoCo normalises the rest quaternions: a tree of MuJoCo's compiled numbers (not the stack's
+    # written ones, see test_stack_fk.py) is MuJoCo's FK
     tree = KinematicTree.from_model(model)
+    mujoco_tree = dataclasses.replace(tree, rest_quat=model.body_quat[tree.model_body_ids], stack_rest=False)
     assert tree.body_names == g1.BODY_NAMES
     root_pos, root_quat, joint_pos = random_configurations(1000, seed=7)
-    body_pos, body_quat = forward_kinematics(root_pos, root_quat, joint_pos, list(range(30)), tree)
+    body_pos, body_quat = forward_kinematics(root_pos, root_quat, joint_pos, list(range(30)), mujoco_tree)
     mj_pos, mj_quat = mujoco_poses(model, tree, root_pos, root_quat, joint_pos)
     np.testing.assert_allclose(body_pos, mj_pos, atol=1e-9, rtol=0)
     assert_quat_close(body_quat, mj_quat, atol=1e-9)
+    # the stack's (written) rest quaternions: within 5e-6 of MuJoCo, not within 1e-7
+    stack_pos, stack_quat = forward_kinematics(root_pos, root_quat, joint_pos, list(range(30)), tree)
+    assert 1e-7 < np.abs(stack_pos - mj_pos).max() < 5e-6
 
 
 @needs_shared
@@ -375,11 +383,15 @@ def test_user_model_with_meshes_loads_them_and_fk_matches():
     model = load_model(REV_1_0_XML)  # its meshes are present: kept
     assert model.nmesh > 0
     tree = KinematicTree.from_model(model)
+    assert tree.stack_rest
+    mujoco_tree = dataclasses.replace(tree, rest_quat=model.body_quat[tree.model_body_ids], stack_rest=False)
     root_pos, root_quat, joint_pos = random_configurations(50, seed=3)
-    body_pos, body_quat = forward_kinematics(root_pos, root_quat, joint_pos, None, tree)
+    body_pos, body_quat = forward_kinematics(root_pos, root_quat, joint_pos, None, mujoco_tree)
     mj_pos, mj_quat = mujoco_poses(model, tree, root_pos, root_quat, joint_pos)
     np.testing.assert_allclose(body_pos, mj_pos, atol=1e-9, rtol=0)
     assert_quat_close(body_quat, mj_quat, atol=1e-9)
+    stack_pos, _ = forward_kinematics(root_pos, root_quat, joint_pos, None, tree)
+    np.testing.assert_allclose(stack_pos, mj_pos, atol=5e-6, rtol=0)
 
 
 def test_fk_folds_fixed_bodies_between_joints():

@@ -5,7 +5,9 @@ order; bodies by IsaacLab body index (0 = pelvis). Everything is vectorized over
 
 - `forward_kinematics`: world poses of bodies from the root pose and joint angles, the stack's
   recursion ``pos = parent_pos + rotate(parent_rot, offset)``,
-  ``rot = parent_rot * rest_rot * axis_angle(axis, angle)`` (equal to MuJoCo's ``mj_kinematics``).
+  ``rot = parent_rot * axis_angle(rotate(rest_rot, axis), angle) * rest_rot`` with the rest
+  rotations as the MJCF writes them (unnormalised, like the stack; with unit rest rotations this
+  is MuJoCo's ``mj_kinematics``).
 - `body_velocities`, `joint_velocities`: the stack's ``ComputeGlobalVelocities``: one-frame
   differences at the edges and central differences inside (lin), one-frame quaternion
   differences (ang), then a Gaussian of sigma 2 frames (radius 8, edges clamped).
@@ -54,9 +56,10 @@ class KinematicsError(InputError):
 # f (slots, 14, n), components first so that every elementwise operation runs over n contiguous
 # frames. Slots are the bodies sorted by depth and parent, so each tree level and each parent's
 # children are contiguous slices (for the G1 tree the slot order is the IsaacLab body order).
-# Per child c of parent p (joint angle a, ch = cos(a/2), sh = sin(a/2)):
-#   quat[c] = quat[p] * rest[c] * (ch, sh axis[c]) = ch (quat[p] * A_c) + sh (quat[p] * B_c)
-#     with A_c = rest[c], B_c = rest[c] * (0, axis[c]): a matrix product with quat[p], then a blend;
+# Per child c of parent p (joint angle a, ch = cos(a/2), sh = sin(a/2)), the stack's RobotFK:
+#   quat[c] = quat[p] * (ch, sh n_c) * rest[c] = ch (quat[p] * A_c) + sh (quat[p] * B_c)
+#     with n_c = normalize(rotate(rest[c], axis[c])), A_c = rest[c], B_c = (0, n_c) * rest[c]
+#     (rest as the MJCF writes it, not normalised): a matrix product with quat[p], then a blend;
 #   pos[c] = pos[p] + rotate(quat[p], offset[c]); the stack's rotate is quadratic in quat[p], so
 #     pos[c] = W_c @ f[p] with f[p] = [10 monomials q_i q_j of quat[p], 1, pos[p]] (rows 11..13
 #     of f hold the positions).
@@ -105,6 +108,14 @@ def _position_weights(offset: np.ndarray) -> np.ndarray:
     weights[:, 10] = const
     weights[:, 11:14] = np.eye(3)
     return weights
+
+
+def _world_axis(tree: KinematicTree, body: int) -> np.ndarray:
+    """The stack's hinge axis of ``body`` in its parent's frame:
+    ``normalize_vector(quat_rotate(rest_quat, axis))`` (float eps 1e-9), as ``RobotFK`` builds
+    ``quat_from_angle_axis(angle, quat_rotate(rest, axis))`` (the rest quaternion as written)."""
+    axis = _stack_rotate(tree.rest_quat[body], tree.joint_axis[body])
+    return axis / max(float(np.sqrt(np.sum(axis * axis))), _AXIS_EPS)
 
 
 @dataclass(frozen=True)
@@ -165,7 +176,7 @@ def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
                 slots.append(c)
                 rest = tree.rest_quat[c]
                 quat_rows.append(_right_mul_matrix(rest).T)
-                quat_rows.append(_right_mul_matrix(quat.mul(rest, np.r_[0.0, tree.joint_axis[c]])).T)
+                quat_rows.append(_right_mul_matrix(quat.mul(np.r_[0.0, _world_axis(tree, c)], rest)).T)
                 pos_rows.append(_position_weights(tree.offset_pos[c]))
             families.append(
                 _Family(int(slot_of_body[p]), family_first, len(slots),

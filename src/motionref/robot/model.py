@@ -8,6 +8,7 @@ compiled model holding the 29 G1 joints into plain arrays, indexed by IsaacLab b
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -25,6 +26,40 @@ BUNDLED_MODEL_PATH = Path(__file__).resolve().parent / "assets" / "g1_29dof.xml"
 
 class ModelError(InputError):
     """A model cannot be loaded or lacks what motionref needs (the 29 G1 hinge joints)."""
+
+
+# ---- rest rotations as the MJCF writes them ------------------------------------------------------
+# MuJoCo normalises every body quaternion when it compiles a model; the deployment stack's FK reads
+# the ``quat`` attributes of the MJCF as written (6 digits: off unit length by up to ~1e-6) and uses
+# them unnormalised. `load_model` keeps the written values of each model it compiles here, so that
+# `KinematicTree.from_model` can give the stack's numbers for any model loaded through it.
+_WRITTEN_QUATS: weakref.WeakKeyDictionary[mujoco.MjModel, np.ndarray] = weakref.WeakKeyDictionary()
+
+
+def _remember_written_quats(model: mujoco.MjModel, spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """Record ``model``'s body quaternions as ``spec`` (the parsed MJCF) writes them.
+
+    Only bodies oriented by a plain ``quat`` attribute (not euler / axisangle / xyaxes / zaxis,
+    not inside a ``frame``) take the written value; the others keep MuJoCo's compiled one.
+    """
+    written = np.array(model.body_quat, dtype=np.float64)
+    for body in spec.bodies:
+        if not body.name or body.frame is not None:
+            continue
+        if body.alt.type != mujoco.mjtOrientation.mjORIENTATION_QUAT:
+            continue
+        body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body.name)
+        if body_id > 0:
+            written[body_id] = np.asarray(body.quat, dtype=np.float64)
+    written.setflags(write=False)
+    _WRITTEN_QUATS[model] = written
+    return model
+
+
+def written_body_quats(model: mujoco.MjModel) -> np.ndarray | None:
+    """(nbody, 4) body quaternions of ``model`` as its MJCF writes them (not normalised), or None
+    for a model not compiled by `load_model`."""
+    return _WRITTEN_QUATS.get(model)
 
 
 # ---- loading -----------------------------------------------------------------------------------
@@ -92,9 +127,10 @@ def load_model(path: str | Path | None = None) -> mujoco.MjModel:
     not compile, or lacks one of the 29 G1 joints.
     """
     if path is None:
-        model = mujoco.MjModel.from_xml_path(str(BUNDLED_MODEL_PATH))
+        spec = mujoco.MjSpec.from_file(str(BUNDLED_MODEL_PATH))
+        model = spec.compile()
         check_joints(model)
-        return model
+        return _remember_written_quats(model, spec)
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"model file not found: {path}")
@@ -115,7 +151,7 @@ def load_model(path: str | Path | None = None) -> mujoco.MjModel:
         except Exception as second:
             raise ModelError(f"cannot load model {path} (mesh geoms removed): {second}") from second
     check_joints(model)
-    return model
+    return _remember_written_quats(model, spec)
 
 
 # ---- kinematic tree ------------------------------------------------------------------------------
@@ -124,20 +160,30 @@ class KinematicTree:
     """The G1 kinematic tree as plain arrays, indexed by IsaacLab body index (0 = root, 30 bodies).
 
     Body b > 0 turns about its hinge by the angle in IsaacLab joint column
-    ``joint_index_isaaclab[b]`` (= b - 1). Its world pose, as the deployment stack and MuJoCo
-    compute it::
+    ``joint_index_isaaclab[b]`` (= b - 1). Its world pose, as the deployment stack's ``RobotFK``
+    computes it::
 
         pos[b]  = pos[parent] + rotate(quat[parent], offset_pos[b])
-        quat[b] = quat[parent] * rest_quat[b] * axis_angle(joint_axis[b], angle)
+        quat[b] = quat[parent] * axis_angle(normalize(rotate(rest_quat[b], joint_axis[b])), angle)
+                  * rest_quat[b]
+
+    with the stack's ``quat_rotate`` (``v (2w^2 - 1) + 2w (u x v) + 2u (u . v)``). For unit rest
+    quaternions this is MuJoCo's ``quat[parent] * rest_quat[b] * axis_angle(joint_axis[b], angle)``.
+    ``rest_quat`` holds the MJCF's ``quat`` attributes as written, unnormalised, like the stack
+    (for a model compiled by `load_model`; for another compiled model, MuJoCo's normalised ones:
+    ``stack_rest`` tells which), so world quaternions drift off unit length as the stack's do.
 
     Attributes:
         body_names: link names (the model's).
         parent: (30,) parent body index, -1 for the root.
         offset_pos: (30, 3) body origin in the parent body frame (m); root: zeros.
-        rest_quat: (30, 4) body orientation in the parent frame at zero angle (w, x, y, z).
+        rest_quat: (30, 4) body orientation in the parent frame at zero angle (w, x, y, z), as
+            the MJCF writes it (see above).
         joint_axis: (30, 3) unit hinge axis in the body frame; root: zeros.
         joint_index_isaaclab: (30,) IsaacLab joint column moving each body, -1 for the root.
         model_body_ids: (30,) body ids in the MuJoCo model the tree came from.
+        stack_rest: True when ``rest_quat`` is as written in the MJCF (the stack's numbers),
+            False when it is MuJoCo's normalised one (a model not compiled by `load_model`).
     """
 
     body_names: tuple[str, ...]
@@ -147,6 +193,7 @@ class KinematicTree:
     joint_axis: np.ndarray
     joint_index_isaaclab: np.ndarray
     model_body_ids: np.ndarray
+    stack_rest: bool = False
 
     @property
     def num_bodies(self) -> int:
@@ -156,8 +203,9 @@ class KinematicTree:
     def from_model(cls, model: mujoco.MjModel) -> KinematicTree:
         """Extract the tree from a compiled model holding the 29 G1 hinge joints.
 
-        Bodies without joints between two G1 bodies are folded into the child's offset and rest
-        rotation. Raises `ModelError` for a missing joint, a hinge with a non-zero anchor (the
+        Rest rotations are the MJCF's as written when ``model`` came from `load_model` (see
+        `written_body_quats`), else MuJoCo's normalised ones. Bodies without joints between two G1
+        bodies are folded into the child's offset and rest rotation. Raises `ModelError` for a missing joint, a hinge with a non-zero anchor (the
         stack's FK ignores anchors), several joints on one G1 body, or a moving body between the
         root and a G1 body.
         """
@@ -179,6 +227,8 @@ class KinematicTree:
                     "the deployment stack's FK assumes hinges at the body origin"
                 )
 
+        written = written_body_quats(model)
+        body_quat = model.body_quat if written is None else written
         root_id = _root_body(model, body_ids_joint)
         body_ids = [root_id, *body_ids_joint]
         index_of = {b: i for i, b in enumerate(body_ids)}
@@ -190,7 +240,7 @@ class KinematicTree:
         for i in range(1, n):
             body = body_ids[i]
             pos = model.body_pos[body].copy()
-            rot = model.body_quat[body].copy()
+            rot = body_quat[body].copy()
             ancestor = int(model.body_parentid[body])
             # Fold bodies without joints (fixed frames) into the offset.
             while ancestor not in index_of:
@@ -205,13 +255,13 @@ class KinematicTree:
                         "its G1 parent has its own joint; not a G1 29-DoF tree"
                     )
                 a_pos = model.body_pos[ancestor]
-                a_rot = model.body_quat[ancestor]
+                a_rot = body_quat[ancestor]
                 pos = a_pos + quat.rotate(a_rot, pos)
                 rot = quat.mul(a_rot, rot)
                 ancestor = int(model.body_parentid[ancestor])
             parent[i] = index_of[ancestor]
             offset_pos[i] = pos
-            rest_quat[i] = quat.normalize(rot)
+            rest_quat[i] = rot
             axis = model.jnt_axis[joint_ids[i - 1]]
             joint_axis[i] = axis / np.linalg.norm(axis)
 
@@ -221,7 +271,7 @@ class KinematicTree:
         for array in (*arrays, ids):
             array.setflags(write=False)
         names = tuple(model.body(b).name for b in body_ids)
-        return cls(names, parent, offset_pos, rest_quat, joint_axis, joint_index, ids)
+        return cls(names, parent, offset_pos, rest_quat, joint_axis, joint_index, ids, written is not None)
 
     def topological_order(self) -> list[int]:
         """Body indexes with every parent before its children (root first)."""

@@ -1,0 +1,217 @@
+"""FK and velocities exact to the deployment stack's `RobotFK` / `ComputeGlobalVelocities`.
+
+The reference here is an independent, frame-by-frame transcription of the stack's C++ (its
+``quat_mul``, ``quat_rotate``, ``quat_from_angle_axis`` and recursion, reading the MJCF text with
+its rest quaternions as written), run on random motions; plus the stack's own output on the
+held-out FK fixture.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from motionref import quat
+from motionref.robot import g1
+from motionref.robot.kinematics import body_velocities, forward_kinematics, recompute_bodies
+from motionref.robot.model import BUNDLED_MODEL_PATH, KinematicTree, default_tree, load_model
+from tests.robot.test_kinematics import (
+    SONIC_XML,
+    assert_quat_close,
+    mujoco_poses,
+    random_configurations,
+    read_fixture_motion,
+    stack_velocities_reference,
+)
+
+TOLERANCE = 1e-8
+"""The issue's bound on any difference to the stack's output (m, rad/s, m/s, quaternion units)."""
+
+_FLOAT_EPS = float(np.float32(1e-9))  # normalize_vector's default eps, a float 1e-9 in the C++
+
+
+# ---- a transcription of the stack's math_utils.hpp / fk.cpp -----------------------------------
+def stack_quat_mul(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    ww = (z1 + x1) * (x2 + y2)
+    yy = (w1 - y1) * (w2 + z2)
+    zz = (w1 + y1) * (w2 - z2)
+    xx = ww + yy + zz
+    qq = (xx + (z1 - x1) * (x2 - y2)) / 2
+    return (
+        qq - ww + (z1 - y1) * (y2 - z2),
+        qq - xx + (x1 + w1) * (x2 + w2),
+        qq - yy + (w1 - x1) * (y2 + z2),
+        qq - zz + (z1 + y1) * (w2 - x2),
+    )
+
+
+def stack_quat_rotate(q, v):
+    w, x, y, z = q
+    scale = 2 * w * w - 1
+    cross = (y * v[2] - z * v[1], z * v[0] - x * v[2], x * v[1] - y * v[0])
+    dot = x * v[0] + y * v[1] + z * v[2]
+    u = (x, y, z)
+    return tuple(v[i] * scale + cross[i] * w * 2 + u[i] * dot * 2 for i in range(3))
+
+
+def stack_quat_from_angle_axis(angle, axis):
+    s, c = math.sin(angle / 2.0), math.cos(angle / 2.0)
+    norm = max(math.sqrt(sum(a * a for a in axis)), _FLOAT_EPS)
+    q = (c, axis[0] / norm * s, axis[1] / norm * s, axis[2] / norm * s)
+    norm = max(math.sqrt(sum(a * a for a in q)), _FLOAT_EPS)
+    return tuple(a / norm for a in q)
+
+
+class StackFK:
+    """``RobotFK``: the MJCF's bodies depth first, pos / quat / joint axis parsed as written."""
+
+    def __init__(self, xml_path: Path) -> None:
+        root = ET.parse(xml_path).getroot()
+        self.pos, self.rest, self.axis, self.children = [], [], [], []
+
+        def add(node) -> int:
+            index = len(self.pos)
+            self.children.append([])
+            joint = node.find(".//joint")
+            self.axis.append(tuple(float(x) for x in joint.get("axis", "0 0 0").split()))
+            self.pos.append(tuple(float(x) for x in node.get("pos", "0 0 0").split()))
+            self.rest.append(tuple(float(x) for x in node.get("quat", "1 0 0 0").split()))
+            for child in node.findall("body"):
+                self.children[index].append(add(child))
+            return index
+
+        add(root.find("worldbody").find("body"))
+
+    def frame(self, root_pos, root_quat, joints_il):
+        pos = [None] * len(self.pos)
+        rot = [None] * len(self.pos)
+        pos[0], rot[0] = tuple(root_pos), tuple(root_quat)
+
+        def children(parent: int) -> None:
+            for c in self.children[parent]:
+                offset = stack_quat_rotate(rot[parent], self.pos[c])
+                pos[c] = tuple(offset[i] + pos[parent][i] for i in range(3))
+                angle = joints_il[g1.ISAACLAB_TO_MUJOCO[c - 1]]
+                child_rot = stack_quat_from_angle_axis(angle, stack_quat_rotate(self.rest[c], self.axis[c]))
+                rot[c] = stack_quat_mul(rot[parent], stack_quat_mul(child_rot, self.rest[c]))
+                children(c)
+
+        children(0)
+        return pos, rot
+
+    def motion(self, root_pos, root_quat, joints_il, bodies):
+        """``ComputeFK``: (T, B, 3), (T, B, 4) for IsaacLab body indexes ``bodies``."""
+        mj = [0 if b == 0 else int(g1.MUJOCO_TO_ISAACLAB[b - 1]) + 1 for b in bodies]
+        out_pos = np.empty((len(root_pos), len(bodies), 3))
+        out_rot = np.empty((len(root_pos), len(bodies), 4))
+        for t in range(len(root_pos)):
+            pos, rot = self.frame(root_pos[t], root_quat[t], joints_il[t])
+            out_pos[t] = [pos[i] for i in mj]
+            out_rot[t] = [rot[i] for i in mj]
+        return out_pos, out_rot
+
+
+def random_motion(rng: np.random.Generator, frames: int):
+    """A smooth random motion: root walk and turn, joints swinging within their limits."""
+    t = np.arange(frames) / 50.0
+    root_pos = np.cumsum(rng.normal(0, 0.01, (frames, 3)), axis=0) + [0, 0, 0.8]
+    rates = rng.normal(0, 1.0, 3)
+    root_quat = quat.mul(quat.from_rotvec(t[:, None] * rates), quat.normalize(rng.normal(size=4)))
+    root_quat = np.round(root_quat, 6)  # like CSV values: slightly off unit length
+    lower, upper = g1.JOINT_LIMITS_ISAACLAB[:, 0], g1.JOINT_LIMITS_ISAACLAB[:, 1]
+    mid, half = (lower + upper) / 2, (upper - lower) / 2
+    phase, omega = rng.uniform(0, 6.3, 29), rng.uniform(0.5, 6.0, 29)
+    joints = mid + 0.9 * half * np.sin(omega * t[:, None] + phase)
+    return root_pos, root_quat, joints
+
+
+# ---- the tree -----------------------------------------------------------------------------------
+def test_tree_keeps_the_written_rest_quaternions():
+    tree = default_tree()
+    assert tree.stack_rest
+    stack = StackFK(BUNDLED_MODEL_PATH)
+    mj_of = [0] + [int(g1.MUJOCO_TO_ISAACLAB[b - 1]) + 1 for b in range(1, 30)]
+    np.testing.assert_array_equal(tree.rest_quat, np.array(stack.rest)[mj_of])
+    norms = np.linalg.norm(tree.rest_quat, axis=1)
+    assert np.abs(norms - 1).max() > 1e-7  # as written: 6 digits, not unit length
+    # a model compiled without load_model has only MuJoCo's normalised quaternions
+    plain = KinematicTree.from_model(mujoco.MjModel.from_xml_path(str(BUNDLED_MODEL_PATH)))
+    assert not plain.stack_rest
+    np.testing.assert_allclose(np.linalg.norm(plain.rest_quat, axis=1), 1.0, atol=1e-15)
+    np.testing.assert_allclose(plain.rest_quat, quat.normalize(tree.rest_quat), atol=1e-15)
+
+
+# ---- FK and velocities against the stack --------------------------------------------------------
+@pytest.mark.parametrize("source", ["bundled", "sonic"])
+def test_fk_and_velocities_equal_the_stack_on_100_random_motions(source):
+    xml = BUNDLED_MODEL_PATH if source == "bundled" else SONIC_XML
+    if not xml.is_file():
+        pytest.skip("../shared is not available")
+    tree = KinematicTree.from_model(load_model(None if source == "bundled" else xml))
+    stack = StackFK(xml)
+    rng = np.random.default_rng(25)
+    worst = np.zeros(4)
+    for _ in range(100):
+        frames = int(rng.integers(2, 30))
+        root_pos, root_quat, joints = random_motion(rng, frames)
+        bodies = g1.TRACKING_BODIES if rng.random() < 0.5 else list(range(30))
+        pos, rot = forward_kinematics(root_pos, root_quat, joints, bodies, tree)
+        ref_pos, ref_rot = stack.motion(root_pos, root_quat, joints, bodies)
+        lin, ang = body_velocities(pos, rot, "filtered")
+        ref_lin, ref_ang = stack_velocities_reference(ref_pos, ref_rot, True)
+        diffs = [pos - ref_pos, rot - ref_rot, lin - ref_lin, ang - ref_ang]
+        worst = np.maximum(worst, [np.abs(d).max() for d in diffs])
+    assert worst.max() < 1e-12, worst  # the same arithmetic up to rounding
+    assert worst.max() < TOLERANCE
+
+
+@pytest.mark.skipif(not SONIC_XML.is_file(), reason="../shared is not available")
+def test_fk_fixture_exact():
+    motion, expected = read_fixture_motion()
+    body_pos, body_quat = forward_kinematics(motion.root_pos, motion.root_quat, motion.joint_pos, motion.body_indexes)
+    np.testing.assert_allclose(body_pos, expected["body_pos"], atol=TOLERANCE, rtol=0)
+    assert_quat_close(body_quat, expected["body_quat"], atol=TOLERANCE)
+    lin, ang = body_velocities(body_pos, body_quat, "filtered")
+    np.testing.assert_allclose(lin, expected["body_lin_vel"], atol=TOLERANCE, rtol=0)
+    np.testing.assert_allclose(ang, expected["body_ang_vel"], atol=TOLERANCE, rtol=0)
+    result = recompute_bodies(motion)
+    np.testing.assert_allclose(result.body_pos, expected["body_pos"], atol=TOLERANCE, rtol=0)
+    np.testing.assert_allclose(result.body_ang_vel, expected["body_ang_vel"], atol=TOLERANCE, rtol=0)
+
+
+def test_written_and_normalised_rest_rotations_differ_as_documented():
+    """Normalised (MuJoCo's) rest rotations are MuJoCo's FK; written ones move bodies ~1e-6 m."""
+    model = mujoco.MjModel.from_xml_path(str(BUNDLED_MODEL_PATH))
+    plain = KinematicTree.from_model(model)
+    root_pos, root_quat, joints = random_configurations(200, seed=3)
+    mj_pos, mj_quat = mujoco_poses(model, plain, root_pos, root_quat, joints)
+    pos, rot = forward_kinematics(root_pos, root_quat, joints, None, plain)
+    np.testing.assert_allclose(pos, mj_pos, atol=1e-9, rtol=0)
+    assert_quat_close(rot, mj_quat, atol=1e-9)
+    stack_pos, _ = forward_kinematics(root_pos, root_quat, joints, None, default_tree())
+    gap = np.abs(stack_pos - mj_pos).max()
+    assert 1e-7 < gap < 5e-6
+
+
+def test_tree_from_a_user_model_file_keeps_its_written_quaternions(tmp_path):
+    root = ET.fromstring(BUNDLED_MODEL_PATH.read_text())
+    knee = next(b for b in root.iter("body") if b.get("name") == "left_knee_link")
+    knee.set("quat", "0.99 0.01 0.12 -0.02")  # far off unit length
+    path = tmp_path / "g1.xml"
+    path.write_text(ET.tostring(root, encoding="unicode"))
+    tree = KinematicTree.from_model(load_model(path))
+    assert tree.stack_rest
+    np.testing.assert_array_equal(tree.rest_quat[g1.body_index("left_knee_link")], [0.99, 0.01, 0.12, -0.02])
+    rng = np.random.default_rng(8)
+    root_pos, root_quat, joints = random_motion(rng, 20)
+    pos, rot = forward_kinematics(root_pos, root_quat, joints, None, tree)
+    ref_pos, ref_rot = StackFK(path).motion(root_pos, root_quat, joints, list(range(30)))
+    np.testing.assert_allclose(pos, ref_pos, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(rot, ref_rot, atol=1e-12, rtol=0)

@@ -18,7 +18,13 @@ import pytest
 
 from motionref import quat
 from motionref.robot import g1
-from motionref.robot.kinematics import body_velocities, forward_kinematics, recompute_bodies
+from motionref.robot.kinematics import (
+    KinematicsError,
+    body_velocities,
+    forward_kinematics,
+    forward_kinematics_many,
+    recompute_bodies,
+)
 from motionref.robot.model import BUNDLED_MODEL_PATH, KinematicTree, default_tree, load_model
 from tests.robot.test_kinematics import (
     SONIC_XML,
@@ -215,3 +221,22 @@ def test_tree_from_a_user_model_file_keeps_its_written_quaternions(tmp_path):
     ref_pos, ref_rot = StackFK(path).motion(root_pos, root_quat, joints, list(range(30)))
     np.testing.assert_allclose(pos, ref_pos, atol=1e-12, rtol=0)
     np.testing.assert_allclose(rot, ref_rot, atol=1e-12, rtol=0)
+
+
+def test_forward_kinematics_many_equals_one_motion_at_a_time():
+    rng = np.random.default_rng(4)
+    motions = [random_motion(rng, frames) for frames in (1, 7, 2600, 30, 2)]  # one crosses a block
+    for bodies in (None, g1.TRACKING_BODIES, [29, 0]):
+        results = forward_kinematics_many(motions, bodies)
+        assert len(results) == len(motions)
+        for motion, (pos, rot) in zip(motions, results, strict=True):
+            ref_pos, ref_rot = forward_kinematics(*motion, bodies)
+            # BLAS rounds a block of other width differently: equal to the last bits
+            np.testing.assert_allclose(pos, ref_pos, atol=1e-14, rtol=0)
+            np.testing.assert_allclose(rot, ref_rot, atol=1e-14, rtol=0)
+    assert forward_kinematics_many([]) == []
+    root_pos, root_quat, joints = motions[1]
+    with pytest.raises(KinematicsError, match="motion 1: root_quat"):
+        forward_kinematics_many([motions[0], (root_pos, root_quat[:3], joints)])
+    with pytest.raises(KinematicsError, match="motion 0: joint_pos_isaaclab"):
+        forward_kinematics_many([(root_pos, root_quat, joints[:, :23])])

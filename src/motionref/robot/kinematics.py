@@ -7,7 +7,7 @@ order; bodies by IsaacLab body index (0 = pelvis). Everything is vectorized over
   recursion ``pos = parent_pos + rotate(parent_rot, offset)``,
   ``rot = parent_rot * axis_angle(rotate(rest_rot, axis), angle) * rest_rot`` with the rest
   rotations as the MJCF writes them (unnormalised, like the stack; with unit rest rotations this
-  is MuJoCo's ``mj_kinematics``).
+  is MuJoCo's ``mj_kinematics``). `forward_kinematics_many`: the same for many motions in one pass.
 - `body_velocities`, `joint_velocities`: the stack's ``ComputeGlobalVelocities``: one-frame
   differences at the edges and central differences inside (lin), one-frame quaternion
   differences (ang), then a Gaussian of sigma 2 frames (radius 8, edges clamped).
@@ -17,7 +17,7 @@ order; bodies by IsaacLab body index (0 = pelvis). Everything is vectorized over
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Literal
@@ -52,17 +52,17 @@ class KinematicsError(InputError):
 
 
 # ---- forward kinematics ------------------------------------------------------------------------
-# Layout: per block of n frames, body orientations q (slots, 4, n) and position features
-# f (slots, 14, n), components first so that every elementwise operation runs over n contiguous
-# frames. Slots are the bodies sorted by depth and parent, so each tree level and each parent's
+# Layout: per block of n frames, body orientations q (slots, 4, n), positions p (slots, 3, n) and
+# position features f (slots, 11, n), components first so that every elementwise operation runs
+# over n contiguous frames and the outputs leave by 2-D transposes of (slots * 4, n) / (slots * 3,
+# n). Slots are the bodies sorted by depth and parent, so each tree level and each parent's
 # children are contiguous slices (for the G1 tree the slot order is the IsaacLab body order).
 # Per child c of parent p (joint angle a, ch = cos(a/2), sh = sin(a/2)), the stack's RobotFK:
 #   quat[c] = quat[p] * (ch, sh n_c) * rest[c] = ch (quat[p] * A_c) + sh (quat[p] * B_c)
 #     with n_c = normalize(rotate(rest[c], axis[c])), A_c = rest[c], B_c = (0, n_c) * rest[c]
 #     (rest as the MJCF writes it, not normalised): a matrix product with quat[p], then a blend;
 #   pos[c] = pos[p] + rotate(quat[p], offset[c]); the stack's rotate is quadratic in quat[p], so
-#     pos[c] = W_c @ f[p] with f[p] = [10 monomials q_i q_j of quat[p], 1, pos[p]] (rows 11..13
-#     of f hold the positions).
+#     pos[c] = pos[p] + W_c @ f[p] with f[p] = [10 monomials q_i q_j of quat[p], 1].
 _QUAD_I = np.array([0, 0, 0, 0, 1, 1, 1, 2, 2, 3])
 _QUAD_J = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])
 """The 10 quadratic monomials q_i q_j (i <= j) of a quaternion: ww wx wy wz xx xy xz yy yz zz."""
@@ -70,8 +70,8 @@ _QUAD_J = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])
 _TRANSPOSE_FRAMES = 250
 """Frames per sub-block of the final transposition to (frames, bodies, xyz)."""
 
-_FEATURES = 14
-"""Rows of a parent's position features: 10 monomials, a constant 1, the 3 position components."""
+_FEATURES = 11
+"""Rows of a parent's position features: 10 monomials and a constant 1."""
 
 
 def _right_mul_matrix(a: np.ndarray) -> np.ndarray:
@@ -95,7 +95,7 @@ def _stack_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _position_weights(offset: np.ndarray) -> np.ndarray:
-    """(3, 14) W with ``pos[p] + _stack_rotate(q, offset) == W @ features(q, pos[p])``."""
+    """(3, 11) W with ``_stack_rotate(q, offset) == W @ features(q)``."""
     const = _stack_rotate(np.zeros(4), offset)
     eye = np.eye(4)
     square = {i: _stack_rotate(eye[i], offset) - const for i in range(4)}
@@ -106,7 +106,6 @@ def _position_weights(offset: np.ndarray) -> np.ndarray:
         else:
             weights[:, row] = _stack_rotate(eye[i] + eye[j], offset) - const - square[i] - square[j]
     weights[:, 10] = const
-    weights[:, 11:14] = np.eye(3)
     return weights
 
 
@@ -126,7 +125,7 @@ class _Family:
     first: int
     stop: int
     quat_weights: np.ndarray  # (8k, 4): rows 8j..8j+3 -> quat[p] * A_j, 8j+4..8j+7 -> quat[p] * B_j
-    pos_weights: np.ndarray  # (k, 3, 14)
+    pos_weights: np.ndarray  # (k, 3, 11)
 
 
 @dataclass(frozen=True)
@@ -215,6 +214,56 @@ def _write_monomials(features: np.ndarray, q: np.ndarray) -> None:
     np.multiply(q[:, 3:4], q[:, 3:4], out=features[:, 9:10])
 
 
+class _FKBuffers:
+    """Work arrays of one FK block of ``frames`` frames (every array C-contiguous)."""
+
+    def __init__(self, slots: int, frames: int) -> None:
+        self.frames = frames
+        self.quat = np.empty((slots, 4, frames))
+        self.pos = np.empty((slots, 3, frames))
+        self.features = np.empty((slots, _FEATURES, frames))
+        self.features[:, 10] = 1.0
+        self.blend = np.empty((slots * 8, frames))  # slot s: rows 8s..8s+3 quat[p] A, 8s+4.. quat[p] B
+        self.half_cos = np.empty((max(slots - 1, 1), frames))
+        self.half_sin = np.empty((max(slots - 1, 1), frames))
+
+
+def _fk_block(
+    plan: _FKPlan, buffers: _FKBuffers, root_pos: np.ndarray, root_quat: np.ndarray, angles: np.ndarray
+) -> None:
+    """World poses of the plan's slots for one block: buffers.quat / buffers.pos (slots, k, n)."""
+    q, p, f, y = buffers.quat, buffers.pos, buffers.features, buffers.blend
+    n = buffers.frames
+    q[0] = root_quat.T
+    p[0] = root_pos.T
+    if not plan.levels:
+        return
+    hc, hs = buffers.half_cos[: angles.shape[0]], buffers.half_sin[: angles.shape[0]]
+    # cos / sin of half the angles from t = tan(angle / 4) (numpy's tan is much faster):
+    # cos = (1 - t^2) / (1 + t^2) = 2 / (1 + t^2) - 1, sin = 2t / (1 + t^2)
+    np.multiply(angles, 0.25, out=hs)
+    np.tan(hs, out=hs)
+    np.multiply(hs, hs, out=hc)
+    hc += 1.0
+    np.divide(2.0, hc, out=hc)
+    hs *= hc
+    hc -= 1.0
+    _write_monomials(f[0:1], q[0:1])
+    for level in plan.levels:
+        a, b = level.first, level.stop
+        for family in level.families:
+            c0, c1 = family.first, family.stop
+            np.matmul(family.quat_weights, q[family.parent], out=y[8 * c0 : 8 * c1])
+            np.matmul(family.pos_weights, f[family.parent], out=p[c0:c1])
+            p[c0:c1] += p[family.parent]
+        yb = y[8 * a : 8 * b].reshape(b - a, 8, n)
+        np.multiply(yb[:, 0:4], hc[a - 1 : b - 1, None], out=q[a:b])
+        yb[:, 4:8] *= hs[a - 1 : b - 1, None]
+        q[a:b] += yb[:, 4:8]
+        if level.has_children:
+            _write_monomials(f[a:b], q[a:b])
+
+
 def forward_kinematics(
     root_pos: np.ndarray,
     root_quat: np.ndarray,
@@ -266,55 +315,60 @@ def forward_kinematics(
     if frames == 0:
         return out_pos, out_quat
     chunk = min(_CHUNK_FRAMES, frames)
-    slots = plan.num_slots
-    q_world = np.empty((slots, 4, chunk))
-    # features of every slot: 10 monomials of its quaternion, 1, its position (rows 11..13)
-    features = np.empty((slots, _FEATURES, chunk))
-    features[:, 10] = 1.0
-    blend = np.empty((slots * 8, chunk))  # slot s: rows 8s..8s+3 quat[p] A, 8s+4..8s+7 quat[p] B
-    half_cos = np.empty((slots - 1, chunk))
-    half_sin = np.empty((slots - 1, chunk))
     if np.array_equal(plan.joint_columns, np.arange(num_joints)):
         angles = joint_pos_isaaclab.T  # the whole G1 tree: slot order is IsaacLab order
     else:
         angles = joint_pos_isaaclab[:, plan.joint_columns].T  # (slots - 1, T)
+    buffers = _FKBuffers(plan.num_slots, chunk)
+    flat_pos = out_pos.reshape(frames, -1)
+    flat_quat = out_quat.reshape(frames, -1)
     for start in range(0, frames, chunk):
         stop = min(start + chunk, frames)
-        n = stop - start
-        q, f, y = q_world[..., :n], features[..., :n], blend[:, :n]
-        hc, hs = half_cos[:, :n], half_sin[:, :n]
-        # cos / sin of half the angles from t = tan(angle / 4) (numpy's tan is much faster):
-        # cos = (1 - t^2) / (1 + t^2) = 2 / (1 + t^2) - 1, sin = 2t / (1 + t^2)
-        np.multiply(angles[:, start:stop], 0.25, out=hs)
-        np.tan(hs, out=hs)
-        np.multiply(hs, hs, out=hc)
-        hc += 1.0
-        np.divide(2.0, hc, out=hc)
-        hs *= hc
-        hc -= 1.0
-        q[0] = root_quat[start:stop].T
-        f[0, 11:14] = root_pos[start:stop].T
-        if plan.levels:
-            _write_monomials(f[0:1], q[0:1])
-        for level in plan.levels:
-            a, b = level.first, level.stop
-            for family in level.families:
-                c0, c1 = family.first, family.stop
-                np.matmul(family.quat_weights, q[family.parent], out=y[8 * c0 : 8 * c1])
-                np.matmul(family.pos_weights, f[family.parent], out=f[c0:c1, 11:14])
-            yb = y[8 * a : 8 * b].reshape(b - a, 8, n)
-            np.multiply(yb[:, 0:4], hc[a - 1 : b - 1, None], out=q[a:b])
-            yb[:, 4:8] *= hs[a - 1 : b - 1, None]
-            q[a:b] += yb[:, 4:8]
-            if level.has_children:
-                _write_monomials(f[a:b], q[a:b])
-        # transpose to (frames, bodies, xyz) in sub-blocks that stay in cache
-        for s0 in range(0, n, _TRANSPOSE_FRAMES):
-            s1 = min(s0 + _TRANSPOSE_FRAMES, n)
-            frames_out = slice(start + s0, start + s1)
-            out_pos[frames_out] = f[out_index, 11:14, s0:s1].transpose(2, 0, 1)
-            out_quat[frames_out] = q[out_index, :, s0:s1].transpose(2, 0, 1)
+        if stop - start != buffers.frames:
+            buffers = _FKBuffers(plan.num_slots, stop - start)
+        _fk_block(plan, buffers, root_pos[start:stop], root_quat[start:stop], angles[:, start:stop])
+        q, p = buffers.quat, buffers.pos
+        q_rows = q[out_index].reshape(-1, q.shape[-1])  # a view for a slice of slots
+        p_rows = p[out_index].reshape(-1, p.shape[-1])
+        # 2-D transposes to (frames, bodies * xyz), in sub-blocks that stay in cache
+        for s0 in range(0, stop - start, _TRANSPOSE_FRAMES):
+            s1 = min(s0 + _TRANSPOSE_FRAMES, stop - start)
+            flat_pos[start + s0 : start + s1] = p_rows[:, s0:s1].T
+            flat_quat[start + s0 : start + s1] = q_rows[:, s0:s1].T
     return out_pos, out_quat
+
+
+def forward_kinematics_many(
+    motions: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    bodies: list[int] | None = None,
+    tree: KinematicTree | None = None,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """`forward_kinematics` of many motions in one pass over the kinematic tree.
+
+    ``motions`` holds ``(root_pos (T, 3), root_quat (T, 4), joint_pos_isaaclab (T, 29))`` per
+    motion (frame counts may differ). The frames of all motions are concatenated and computed
+    together (blocks of frames run across motion boundaries: FK is per frame), so a dataset of
+    short motions costs no per-motion overhead. Returns ``(body_pos, body_quat)`` per motion, each
+    a view into one array for all frames; the numbers are `forward_kinematics`'s on each motion to
+    the last bits (BLAS may round a block of another width differently, ~1e-16).
+    """
+    if not motions:
+        return []
+    counts = []
+    for index, motion in enumerate(motions):
+        if len(motion) != 3:
+            raise KinematicsError(f"motion {index}: expected (root_pos, root_quat, joint_pos_isaaclab)")
+        counts.append(int(np.shape(motion[0])[0]) if np.ndim(motion[0]) == 2 else -1)
+        for name, array, width in zip(("root_pos", "root_quat", "joint_pos_isaaclab"), motion, (3, 4, None), strict=True):
+            shape = np.shape(array)
+            if len(shape) != 2 or shape[0] != counts[-1] or (width is not None and shape[1] != width):
+                raise KinematicsError(f"motion {index}: {name} has shape {shape}; frames must agree")
+    root_pos = np.concatenate([np.asarray(m[0], dtype=np.float64) for m in motions])
+    root_quat = np.concatenate([np.asarray(m[1], dtype=np.float64) for m in motions])
+    joints = np.concatenate([np.asarray(m[2], dtype=np.float64) for m in motions])
+    body_pos, body_quat = forward_kinematics(root_pos, root_quat, joints, bodies, tree)
+    bounds = np.cumsum(counts)[:-1]
+    return list(zip(np.split(body_pos, bounds), np.split(body_quat, bounds), strict=True))
 
 
 # ---- velocities --------------------------------------------------------------------------------

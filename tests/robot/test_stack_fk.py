@@ -238,5 +238,5 @@ def test_forward_kinematics_many_equals_one_motion_at_a_time():
     root_pos, root_quat, joints = motions[1]
     with pytest.raises(KinematicsError, match="motion 1: root_quat"):
         forward_kinematics_many([motions[0], (root_pos, root_quat[:3], joints)])
-    with pytest.raises(KinematicsError, match="motion 0: joint_pos_isaaclab"):
+    with pytest.raises(KinematicsError, match="joint_pos_isaaclab must be"):
         forward_kinematics_many([(root_pos, root_quat, joints[:, :23])])

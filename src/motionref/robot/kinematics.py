@@ -207,11 +207,12 @@ def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
 
 
 def _write_monomials(features: np.ndarray, q: np.ndarray) -> None:
-    """features[:, 0:10] (k, 10, n) <- monomials ww wx wy wz xx xy xz yy yz zz of q (k, 4, n)."""
-    np.multiply(q[:, 0:1], q[:, 0:4], out=features[:, 0:4])
-    np.multiply(q[:, 1:2], q[:, 1:4], out=features[:, 4:7])
-    np.multiply(q[:, 2:3], q[:, 2:4], out=features[:, 7:9])
-    np.multiply(q[:, 3:4], q[:, 3:4], out=features[:, 9:10])
+    """features[:, 0:10] (k, 10, n) <- monomials ww wx wy wz xx xy xz yy yz zz of q (k, 4, n).
+
+    One product per monomial over (k, n): no broadcast axis, so numpy's inner loop runs over the
+    n contiguous frames."""
+    for row, (i, j) in enumerate(zip(_QUAD_I.tolist(), _QUAD_J.tolist(), strict=True)):
+        np.multiply(q[:, i], q[:, j], out=features[:, row])
 
 
 class _FKBuffers:

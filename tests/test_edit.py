@@ -54,12 +54,13 @@ def validate_clean(motion: motionref.Motion, folder) -> None:
 
 
 def assert_fk_consistent(motion: motionref.Motion) -> None:
-    """Body poses equal MuJoCo's kinematics of the motion's root pose and joints."""
+    """Body poses equal MuJoCo's kinematics of the motion's root pose and joints, to the
+    difference the stack's rest quaternions make (as written: MuJoCo normalises them; <= 2.4e-6 m)."""
     frames = np.linspace(0, motion.frames - 1, 25).astype(int)
     pos, rot, _ = mujoco_poses(motion, frames)
     index = motion.body_indexes
-    np.testing.assert_allclose(motion.body_pos[frames], pos[:, index], atol=1e-9)
-    assert same_rotation_error(motion.body_quat[frames], rot[:, index]) < 1e-12
+    np.testing.assert_allclose(motion.body_pos[frames], pos[:, index], atol=5e-6)
+    assert same_rotation_error(quat.normalize(motion.body_quat[frames]), rot[:, index]) < 1e-11
 
 
 # ---- mirror --------------------------------------------------------------------------------------

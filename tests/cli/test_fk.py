@@ -19,14 +19,13 @@ def test_fk_command_matches_the_stack(tmp_path):
     assert result.exit_code == 0, result.output
     (motion,) = motionref.load_dataset(tmp_path / "out")
     assert motion.body_indexes == [0, 4, 10, 18, 5, 11, 19, 9, 16, 22, 28, 17, 23, 29]
-    np.testing.assert_allclose(motion.body_pos, expected["body_pos"], atol=2e-6, rtol=0)
-    # quaternions up to sign
-    dots = np.abs(np.sum(motion.body_quat * expected["body_quat"], axis=-1))
-    np.testing.assert_allclose(dots, 1.0, atol=2e-6)
+    # the stack's FK exactly (its rest quaternions as written): 1e-8, the 9 decimals written
+    np.testing.assert_allclose(motion.body_pos, expected["body_pos"], atol=1e-8, rtol=0)
+    # quaternions up to sign (not unit length: the stack's products of 6-digit rest quaternions)
     sign = np.sign(np.sum(motion.body_quat * expected["body_quat"], axis=-1, keepdims=True))
-    np.testing.assert_allclose(motion.body_quat * sign, expected["body_quat"], atol=2e-6, rtol=0)
-    np.testing.assert_allclose(motion.body_lin_vel, expected["body_lin_vel"], atol=1e-5, rtol=0)
-    np.testing.assert_allclose(motion.body_ang_vel, expected["body_ang_vel"], atol=1e-5, rtol=0)
+    np.testing.assert_allclose(motion.body_quat * sign, expected["body_quat"], atol=1e-8, rtol=0)
+    np.testing.assert_allclose(motion.body_lin_vel, expected["body_lin_vel"], atol=1e-8, rtol=0)
+    np.testing.assert_allclose(motion.body_ang_vel, expected["body_ang_vel"], atol=1e-8, rtol=0)
     (report,) = motionref.validate(tmp_path / "out")
     assert report.ok, report.to_json()
 

@@ -178,6 +178,8 @@ def deploy_command(
     seconds: Annotated[float | None, typer.Option("--seconds", help="With --sim: stop after this many seconds of control (after the 3 s ramp).")] = None,
     autoplay: Annotated[bool, typer.Option("--autoplay", help="Press T when control starts and N, T whenever a motion completes.")] = False,
     realtime: Realtime = True,
+    encoder_mode: Annotated[str, typer.Option("--encoder-mode", help="Mode each motion starts in: stack (0, the stack's choice), auto (2 for motions with SMPL data), g1, teleop, smpl or a mode id; a failing mode falls back to the others in file order.")] = "stack",
+    compliance: Annotated[tuple[float, float, float], typer.Option("--compliance", help="vr_3point_compliance: left, right, head (clamped to 0..0.5).")] = (0.5, 0.5, 0.0),
 ) -> None:
     """Run your tracking policy (ONNX) on a dataset as the deployment stack feeds it: sim2sim with
     --sim, or on recorded robot states with --replay-states. Keys: T play, N/P next/previous,
@@ -193,18 +195,29 @@ def deploy_command(
         decoder=policy, obs_config=obs_config, encoder=encoder, replay_states=replay_states, sim=sim,
         harness=harness_or_default(harness, with_policy=True), model_path=model, viewer=viewer,
         zmq_out=zmq_out, record=record, record_dir=record_dir, log=log, seconds=seconds,
-        autoplay=autoplay, realtime=realtime,
+        autoplay=autoplay, realtime=realtime, encoder_mode=encoder_mode, compliance=compliance,
     )
     _run_and_exit(lambda: deploy(dataset, options, reporter=ConsoleReporter()))
+
+
+def observations_command() -> None:
+    """Print every observation term the SONIC deploy stack registers, with its dimension
+    (token_state: the encoder's dimension, 64 in the release)."""
+    from motionref.runtime.policy_config import known_terms, parse_term
+
+    for name in known_terms():
+        out.print(text(f"{name}\t{parse_term(name, 64).dimension}"))
 
 
 EXAMPLES = {
     "play": "Examples:  motionref play motionref_demo  ·  motionref play motionref_demo --sim --viewer",
     "deploy": "Examples:  motionref deploy my_dataset --policy decoder.onnx --encoder encoder.onnx --obs-config obs.yaml --sim",
     "demo": "Examples:  motionref demo  ·  motionref demo /tmp/demo --force",
+    "observations": "Examples:  motionref observations  ·  motionref observations | grep smpl",
 }
 
 
 def register(app: typer.Typer) -> None:
-    for name, command in (("play", play), ("deploy", deploy_command), ("demo", demo)):
+    for name, command in (("play", play), ("deploy", deploy_command), ("demo", demo),
+                          ("observations", observations_command)):
         app.command(name, rich_help_panel=PANEL, epilog=EXAMPLES[name])(command)

@@ -25,7 +25,6 @@ Use `parse_observation` for one name and `ObservationComputer` for a set of term
 
 from __future__ import annotations
 
-import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -47,33 +46,43 @@ WRIST_COLUMNS = (23, 24, 25, 26, 27, 28)
 
 NUM_JOINTS = 29
 
-QUANTITIES = ("joint_positions", "joint_velocities", "root_z_position", "anchor_orientation")
-ANCHOR_MODES = ("plain", "heading", "refheading")
+SMPL_JOINTS = 24
+"""Joints per row of ``smpl_joint.csv`` the stack's terms assume (72 values a frame)."""
 
-# The names the stack registers: (quantity, variant) -> windows (N, K); (1, 1) is the plain name.
-_WINDOWS_JOINT = ((1, 1), (3, 1), (5, 5), (10, 1), (10, 5))
-_WINDOWS_ANCHOR = ((1, 1), (3, 1), (10, 1), (10, 5))
-_WINDOWS_ROOT_Z = ((1, 1), (3, 1), (10, 1), (10, 5))
-_WINDOWS_LOWERBODY = ((10, 1), (10, 5))
-_WINDOWS_WRISTS = ((2, 1), (4, 1), (10, 1))
-_REGISTRY: dict[tuple[str, str | None], tuple[tuple[int, int], ...]] = {
-    ("joint_positions", None): _WINDOWS_JOINT,
-    ("joint_velocities", None): _WINDOWS_JOINT,
-    ("joint_positions", "lowerbody"): _WINDOWS_LOWERBODY,
-    ("joint_velocities", "lowerbody"): _WINDOWS_LOWERBODY,
-    ("joint_positions", "wrists"): _WINDOWS_WRISTS,
-    ("joint_velocities", "wrists"): _WINDOWS_WRISTS,
-    ("root_z_position", None): _WINDOWS_ROOT_Z,
-    ("anchor_orientation", None): _WINDOWS_ANCHOR,
-    ("anchor_orientation", "heading"): _WINDOWS_ANCHOR,
-    ("anchor_orientation", "refheading"): _WINDOWS_ANCHOR,
-}
+SMPL_POSES = 21
+"""Axis-angle triplets per row of ``smpl_pose.csv`` (SMPL joints 1..21, 63 values a frame)."""
 
-_NAME_RE = re.compile(
-    r"^motion_(?P<quantity>joint_positions|joint_velocities|root_z_position|anchor_orientation)"
-    r"(?:_(?P<variant>lowerbody|wrists|heading|refheading))?"
-    r"(?:_(?P<frames>\d+)frame_step(?P<step>\d+))?$"
+SMPL_LOWER_JOINTS = (0, 1, 2, 4, 5, 7, 8, 10, 11)
+"""``smpl_joints_lower_*``: pelvis, L/R hip, L/R knee, L/R ankle, L/R foot."""
+
+SMPL_ELBOW_WRIST_POSES = (17, 18, 19, 20)
+"""``smpl_elbow_wrist_poses_*``: pose entries of SMPL joints 18..21 (L/R elbow, L/R wrist)."""
+
+VR3_BODIES = (28, 29, 9)
+"""IsaacLab body indexes of the 3 VR points: left / right wrist-yaw link, torso (head)."""
+
+VR3_OFFSETS = ((0.18, -0.025, 0.0), (0.18, 0.025, 0.0), (0.0, 0.0, 0.35))
+"""Offsets (m, in each body's frame) from the 3 VR bodies to the tracked points."""
+
+VR5_BODIES = (28, 29, 0, 18, 19)
+"""IsaacLab body indexes of the 5 VR points: left / right wrist, pelvis, left / right ankle roll
+(no offsets)."""
+
+VR3_DEFAULT_POSITION = (0.0903, 0.1615, -0.2411, 0.1280, -0.1522, -0.2461, 0.0241, -0.0081, 0.4028)
+VR3_DEFAULT_ORIENTATION = (0.7295, 0.3145, 0.5533, -0.2506, 0.7320, -0.2639, 0.5395, 0.3217,
+                           0.9991, 0.011, 0.0402, -0.0002)
+VR5_DEFAULT_POSITION = (0.0903, 0.1615, -0.2411, 0.1280, -0.1522, -0.2461) + (0.0,) * 9
+VR5_DEFAULT_ORIENTATION = VR3_DEFAULT_ORIENTATION + (1.0, 0.0, 0.0, 0.0) * 2
+"""The stack's VR values when neither VR input nor the motion's bodies provide them."""
+
+DEFAULT_COMPLIANCE = (0.5, 0.5, 0.0)
+"""``vr_3point_compliance`` [left arm, right arm, head] when no option sets it."""
+
+QUANTITIES = (
+    "joint_positions", "joint_velocities", "root_z_position", "anchor_orientation", "smpl_joints",
+    "smpl_pose", "heading_diff", "vr_position", "vr_orientation", "vr_compliance",
 )
+ANCHOR_MODES = ("plain", "heading", "refheading")
 
 
 class UnknownObservationError(UsageError):
@@ -86,13 +95,13 @@ class ObservationDataError(InputError):
 
 @dataclass(frozen=True)
 class ObservationSpec:
-    """One observation term, parsed from its name.
+    """One observation term, as the stack registers it.
 
     Attributes:
         name: the registered name.
-        quantity: ``joint_positions``, ``joint_velocities``, ``root_z_position`` or
-            ``anchor_orientation``.
-        columns: IsaacLab joint columns for the joint terms (all 29, lowerbody or wrists); empty
+        quantity: one of `QUANTITIES`.
+        columns: IsaacLab joint columns for the joint terms (all 29, lowerbody or wrists); SMPL
+            joint / pose entries for the SMPL terms; the VR point bodies for VR terms; empty
             for the other quantities.
         anchor_mode: ``plain``, ``heading`` or ``refheading`` for anchor terms, else None.
         frames: N, the number of window frames.
@@ -108,11 +117,16 @@ class ObservationSpec:
 
     @property
     def per_frame(self) -> int:
-        """Values per window frame (29, 12, 6 joints; 1 for root z; 6 for anchor terms)."""
-        if self.quantity == "root_z_position":
+        """Values per window frame."""
+        q = self.quantity
+        if q == "root_z_position":
             return 1
-        if self.quantity == "anchor_orientation":
+        if q in ("anchor_orientation", "heading_diff"):
             return 6
+        if q in ("smpl_joints", "smpl_pose", "vr_position", "vr_compliance"):
+            return 3 * len(self.columns) if q != "vr_compliance" else 3
+        if q == "vr_orientation":
+            return 4 * len(self.columns)
         return len(self.columns)
 
     @property
@@ -126,22 +140,54 @@ class ObservationSpec:
         return np.arange(self.frames, dtype=np.int64) * self.step
 
 
-def _format_name(quantity: str, variant: str | None, frames: int, step: int) -> str:
-    name = f"motion_{quantity}"
-    if variant is not None:
-        name += f"_{variant}"
-    if (frames, step) != (1, 1):
-        name += f"_{frames}frame_step{step}"
-    return name
+def _window_suffix(frames: int, step: int) -> str:
+    return "" if (frames, step) == (1, 1) else f"_{frames}frame_step{step}"
+
+
+def _build_registry() -> dict[str, ObservationSpec]:
+    specs: list[ObservationSpec] = []
+
+    def add(prefix: str, quantity: str, columns: tuple[int, ...], windows: tuple, anchor: str | None = None) -> None:
+        for n, k in windows:
+            specs.append(ObservationSpec(prefix + _window_suffix(n, k), quantity, columns, anchor, n, k))
+
+    all_joints = tuple(range(NUM_JOINTS))
+    for q in ("joint_positions", "joint_velocities"):
+        add(f"motion_{q}", q, all_joints, ((1, 1), (3, 1), (5, 5), (10, 1), (10, 5)))
+        add(f"motion_{q}_lowerbody", q, LOWERBODY_COLUMNS, ((10, 1), (10, 5)))
+    add("motion_joint_positions_wrists", "joint_positions", WRIST_COLUMNS, ((2, 1), (4, 1), (10, 1)))
+    add("motion_joint_velocities_wrists", "joint_velocities", WRIST_COLUMNS, ((10, 1),))
+    add("motion_root_z_position", "root_z_position", (), ((1, 1), (3, 1), (10, 1), (10, 5)))
+    for mode in ANCHOR_MODES:
+        infix = "" if mode == "plain" else f"_{mode}"
+        add(f"motion_anchor_orientation{infix}", "anchor_orientation", (), ((1, 1), (10, 1), (10, 5)), mode)
+    smpl_all = tuple(range(SMPL_JOINTS))
+    add("smpl_joints", "smpl_joints", smpl_all, ((1, 1), (2, 1), (4, 1), (5, 5), (10, 1), (10, 5)))
+    add("smpl_joints_lower", "smpl_joints", SMPL_LOWER_JOINTS, ((10, 1),))
+    add("smpl_pose", "smpl_pose", tuple(range(SMPL_POSES)), ((1, 1), (5, 5), (10, 1), (10, 5)))
+    add("smpl_elbow_wrist_poses", "smpl_pose", SMPL_ELBOW_WRIST_POSES, ((10, 1),))
+    add("smpl_root_z", "root_z_position", (), ((10, 1),))
+    add("smpl_anchor_orientation", "anchor_orientation", (), ((2, 1), (4, 1), (10, 1)), "plain")
+    add("smpl_anchor_orientation_heading", "anchor_orientation", (), ((2, 1), (10, 1)), "heading")
+    add("smpl_anchor_orientation_refheading", "anchor_orientation", (), ((2, 1), (10, 1)), "refheading")
+    add("heading_diff_robot_ref", "heading_diff", (), ((1, 1),))
+    add("vr_3point_local_target", "vr_position", VR3_BODIES, ((1, 1),))
+    add("vr_3point_local_target_compliant", "vr_position", VR3_BODIES, ((1, 1),))
+    add("vr_3point_local_orn_target", "vr_orientation", VR3_BODIES, ((1, 1),))
+    add("vr_3point_compliance", "vr_compliance", (), ((1, 1),))
+    add("vr_5point_local_target", "vr_position", VR5_BODIES, ((1, 1),))
+    add("vr_5point_local_orn_target", "vr_orientation", VR5_BODIES, ((1, 1),))
+    return {s.name: s for s in specs}
+
+
+_REGISTRY: dict[str, ObservationSpec] = _build_registry()
 
 
 @lru_cache(maxsize=1)
 def registered_observations() -> tuple[str, ...]:
-    """Every observation name the stack registers, sorted."""
-    names = [
-        _format_name(q, v, n, k) for (q, v), windows in _REGISTRY.items() for (n, k) in windows
-    ]
-    return tuple(sorted(names))
+    """Every reference-motion / input observation name the stack registers, sorted (the robot
+    state, encoder mode and token terms are in `motionref.runtime.policy_config`)."""
+    return tuple(sorted(_REGISTRY))
 
 
 def _unknown(name: str) -> UnknownObservationError:
@@ -149,43 +195,16 @@ def _unknown(name: str) -> UnknownObservationError:
     return UnknownObservationError(f"unknown observation {name!r}; the known names are:\n  {known}")
 
 
-_PARSED: dict[str, ObservationSpec] = {}
-
-
 def parse_observation(name: str) -> ObservationSpec:
-    """Parse a registered observation name.
+    """The spec of a registered observation name.
 
-    Raises `UnknownObservationError` (a ValueError) listing the registered names when ``name``
-    is not one of them.
+    Raises `UnknownObservationError` listing the registered names when ``name`` is not one of
+    them.
     """
-    spec = _PARSED.get(name) if isinstance(name, str) else None
+    spec = _REGISTRY.get(name) if isinstance(name, str) else None
     if spec is None:
-        spec = _PARSED[name] = _parse(name)
+        raise _unknown(name)
     return spec
-
-
-def _parse(name: str) -> ObservationSpec:
-    match = _NAME_RE.match(name) if isinstance(name, str) else None
-    if match is None:
-        raise _unknown(name)
-    quantity = match["quantity"]
-    variant = match["variant"]
-    if match["frames"] is None:
-        frames, step = 1, 1
-    else:
-        frames, step = int(match["frames"]), int(match["step"])
-    if (frames, step) not in _REGISTRY.get((quantity, variant), ()) or (
-        name != _format_name(quantity, variant, frames, step)
-    ):
-        raise _unknown(name)
-    if quantity in ("joint_positions", "joint_velocities"):
-        columns = {None: tuple(range(NUM_JOINTS)), "lowerbody": LOWERBODY_COLUMNS, "wrists": WRIST_COLUMNS}[
-            variant
-        ]
-    else:
-        columns = ()
-    anchor_mode = (variant or "plain") if quantity == "anchor_orientation" else None
-    return ObservationSpec(name, quantity, columns, anchor_mode, frames, step)
 
 
 def observation_dimension(name: str) -> int:
@@ -208,8 +227,10 @@ class _MotionArrays:
         self.motion = motion
         self.num_frames = motion.frames
         self._joint: dict[tuple[str, tuple[int, ...]], np.ndarray] = {}
+        self._smpl: dict[tuple[str, tuple[int, ...]], np.ndarray] = {}
         self._root_z: np.ndarray | None = None
         self._root_mats: np.ndarray | None = None
+        self._slots: dict[tuple[int, ...], tuple[int, ...] | None] = {}
 
     def joints(self, quantity: str, columns: tuple[int, ...], term: str) -> np.ndarray:
         key = (quantity, columns)
@@ -228,6 +249,29 @@ class _MotionArrays:
                 )
             arr = np.ascontiguousarray(data[:, list(columns)])
             self._joint[key] = arr
+        return arr
+
+    def smpl(self, quantity: str, columns: tuple[int, ...], term: str) -> np.ndarray:
+        """(T, len(columns) * 3) rows of ``smpl_joint.csv`` / ``smpl_pose.csv``, copied unchanged."""
+        key = (quantity, columns)
+        arr = self._smpl.get(key)
+        if arr is None:
+            joints = quantity == "smpl_joints"
+            data = self.motion.smpl_joint if joints else self.motion.smpl_pose
+            what, file, count = (
+                ("SMPL joints", "smpl_joint.csv", SMPL_JOINTS) if joints else ("SMPL poses", "smpl_pose.csv", SMPL_POSES)
+            )
+            if data is None or data.shape[1] == 0:
+                raise ObservationDataError(
+                    f"observation {term!r}: no {what} (motion {self.motion.name!r} has no {file})"
+                )
+            if data.shape[1] != count:
+                raise ObservationDataError(
+                    f"observation {term!r} needs {count} entries a row in {file}, but motion "
+                    f"{self.motion.name!r} has {data.shape[1]}"
+                )
+            arr = np.ascontiguousarray(data[:, list(columns)].reshape(data.shape[0], -1))
+            self._smpl[key] = arr
         return arr
 
     def root_z(self, term: str) -> np.ndarray:
@@ -251,9 +295,22 @@ class _MotionArrays:
     def _check_quat(self, term: str) -> None:
         if self.motion.root_quat is None:
             raise ObservationDataError(
-                f"observation {term!r} needs body_quat.csv (root at group 0), but motion "
-                f"{self.motion.name!r} has none"
+                f"observation {term!r}: no body_quat.csv (motion {self.motion.name!r} has none)"
             )
+
+    def body_slots(self, bodies: tuple[int, ...]) -> tuple[int, ...] | None:
+        """Column groups of ``bodies`` (first match in the metadata indexes), or None when the
+        metadata lacks one of them or the body arrays do not reach it (the stack's defaults)."""
+        if bodies not in self._slots:
+            m = self.motion
+            idx = m.body_indexes
+            slots: tuple[int, ...] | None = None
+            if idx is not None and all(b in idx for b in bodies):
+                slots = tuple(idx.index(b) for b in bodies)
+                if m.body_pos is None or m.body_quat is None or max(slots) >= min(m.num_bodies, m.num_body_quats):
+                    slots = None
+            self._slots[bodies] = slots
+        return self._slots[bodies]
 
 
 def _anchor_values(
@@ -273,18 +330,64 @@ def _anchor_values(
         elif mode == "heading":
             left = fq.heading_quat(state.base_quat)
         else:
-            cur = min(state.frame, state.num_frames - 1)
-            root = arrays.motion.root_quat[cur]
-            ref = fq.mul(apply, (float(root[0]), float(root[1]), float(root[2]), float(root[3])))
-            left = fq.heading_quat(ref)
+            left = fq.heading_quat(_current_ref(arrays, state))
         a = fq.to_matrix(fq.mul(fq.conj(left), apply))
         left_mats[mode] = a
     m = a @ mats[idx]  # (N, 3, 3)
     return m[:, :, :2].reshape(-1)
 
 
+def _current_ref(arrays: _MotionArrays, state: TickState) -> fq.Quat:
+    """``apply * root_quat[min(frame, T-1)]``: the reference root in the robot's world."""
+    cur = min(state.frame, state.num_frames - 1)
+    root = arrays.motion.root_quat[cur]
+    assert state.apply_quat is not None
+    return fq.mul(state.apply_quat, (float(root[0]), float(root[1]), float(root[2]), float(root[3])))
+
+
+def _heading_diff(spec: ObservationSpec, arrays: _MotionArrays, state: TickState) -> np.ndarray:
+    arrays._check_quat(spec.name)
+    if state.apply_quat is None:  # pragma: no cover - set whenever body_quat exists
+        raise ObservationDataError(f"no heading alignment for motion {arrays.motion.name!r}")
+    q = fq.mul(fq.conj(fq.heading_quat(state.base_quat)), fq.heading_quat(_current_ref(arrays, state)))
+    return fq.to_matrix(fq.normalize(q))[:, :2].reshape(-1)
+
+
+def _vr_values(spec: ObservationSpec, arrays: _MotionArrays, state: TickState) -> np.ndarray:
+    """VR points from the motion's bodies at ``frame % T`` in the pelvis frame (full rotation),
+    or the stack's defaults when the metadata lacks the bodies."""
+    bodies = spec.columns
+    slots = arrays.body_slots(bodies)
+    three = len(bodies) == 3
+    if slots is None:
+        if spec.quantity == "vr_position":
+            return np.array(VR3_DEFAULT_POSITION if three else VR5_DEFAULT_POSITION)
+        return np.array(VR3_DEFAULT_ORIENTATION if three else VR5_DEFAULT_ORIENTATION)
+    m = arrays.motion
+    f = state.frame % m.frames
+    q0 = tuple(float(v) for v in m.body_quat[f, 0])
+    inv0 = fq.conj(q0)  # type: ignore[arg-type]
+    out: list[float] = []
+    if spec.quantity == "vr_position":
+        p0 = m.body_pos[f, 0]
+        for i, s in enumerate(slots):
+            qs = tuple(float(v) for v in m.body_quat[f, s])
+            offset = VR3_OFFSETS[i] if three else (0.0, 0.0, 0.0)
+            p = np.asarray(m.body_pos[f, s]) + np.asarray(fq.rotate(qs, offset))  # type: ignore[arg-type]
+            out.extend(fq.rotate(inv0, p - p0))
+    else:
+        for s in slots:
+            qs = tuple(float(v) for v in m.body_quat[f, s])
+            out.extend(fq.mul(inv0, qs))  # type: ignore[arg-type]
+    return np.array(out)
+
+
 def compute_term(
-    spec: ObservationSpec, arrays: _MotionArrays, state: TickState, left_mats: dict | None = None
+    spec: ObservationSpec,
+    arrays: _MotionArrays,
+    state: TickState,
+    left_mats: dict | None = None,
+    compliance: tuple[float, float, float] = DEFAULT_COMPLIANCE,
 ) -> np.ndarray:
     """The (dimension,) value of one term at one tick (float64)."""
     if state.playing:
@@ -301,6 +404,14 @@ def compute_term(
         return data[idx].reshape(-1)
     if q == "root_z_position":
         return arrays.root_z(spec.name)[idx]
+    if q in ("smpl_joints", "smpl_pose"):
+        return arrays.smpl(q, spec.columns, spec.name)[idx].reshape(-1)
+    if q == "heading_diff":
+        return _heading_diff(spec, arrays, state)
+    if q in ("vr_position", "vr_orientation"):
+        return _vr_values(spec, arrays, state)
+    if q == "vr_compliance":
+        return np.array([min(max(float(c), 0.0), 0.5) for c in compliance])
     return _anchor_values(spec, arrays, state, idx, {} if left_mats is None else left_mats)
 
 
@@ -310,19 +421,26 @@ class ObservationComputer:
     Args:
         motions: the dataset the `TickState` motion indexes refer to.
         names: observation names (each must be registered; see `registered_observations`).
+        compliance: ``vr_3point_compliance`` [left, right, head], each clamped to [0, 0.5].
 
     Raises `UnknownObservationError` for an unknown name. Missing motion data (e.g. no
     ``body_quat`` for an anchor term) raises `ObservationDataError` naming the motion when that
     motion is first observed (use `check` to verify every motion up front).
     """
 
-    def __init__(self, motions: Sequence[Motion], names: Iterable[str]) -> None:
+    def __init__(
+        self,
+        motions: Sequence[Motion],
+        names: Iterable[str],
+        compliance: tuple[float, float, float] = DEFAULT_COMPLIANCE,
+    ) -> None:
         self.names: tuple[str, ...] = tuple(names)
         if len(set(self.names)) != len(self.names):
             dup = sorted({n for n in self.names if self.names.count(n) > 1})
             raise ValueError(f"observation names repeated: {dup}")
         self.specs: tuple[ObservationSpec, ...] = tuple(parse_observation(n) for n in self.names)
         self._arrays = [_MotionArrays(m) for m in motions]
+        self.compliance = tuple(float(c) for c in compliance)
 
     @property
     def dimensions(self) -> dict[str, int]:
@@ -334,22 +452,30 @@ class ObservationComputer:
         """Sum of the term dimensions (the concatenated vector length)."""
         return sum(s.dimension for s in self.specs)
 
+    def check_motion(self, index: int) -> None:
+        """Raise `ObservationDataError` now if motion ``index`` lacks data a term needs."""
+        arrays = self._arrays[index]
+        for spec in self.specs:
+            q = spec.quantity
+            if q in ("joint_positions", "joint_velocities"):
+                arrays.joints(q, spec.columns, spec.name)
+            elif q == "root_z_position":
+                arrays.root_z(spec.name)
+            elif q in ("smpl_joints", "smpl_pose"):
+                arrays.smpl(q, spec.columns, spec.name)
+            elif q in ("anchor_orientation", "heading_diff"):
+                arrays.root_matrices(spec.name)
+
     def check(self) -> None:
         """Raise `ObservationDataError` now if any motion lacks data a term needs."""
-        for arrays in self._arrays:
-            for spec in self.specs:
-                if spec.quantity in ("joint_positions", "joint_velocities"):
-                    arrays.joints(spec.quantity, spec.columns, spec.name)
-                elif spec.quantity == "root_z_position":
-                    arrays.root_z(spec.name)
-                else:
-                    arrays.root_matrices(spec.name)
+        for i in range(len(self._arrays)):
+            self.check_motion(i)
 
     def compute(self, state: TickState) -> dict[str, np.ndarray]:
         """Every term's (dimension,) float64 value for the tick ``state``, by name."""
         arrays = self._arrays[state.motion_index]
         left_mats: dict = {}
-        return {s.name: compute_term(s, arrays, state, left_mats) for s in self.specs}
+        return {s.name: compute_term(s, arrays, state, left_mats, self.compliance) for s in self.specs}  # type: ignore[arg-type]
 
     def compute_vector(self, state: TickState) -> np.ndarray:
         """All terms concatenated in ``names`` order, (total_dimension,)."""

@@ -30,13 +30,18 @@ from typing import Protocol
 
 import numpy as np
 
-from motionref.errors import InputError
+from motionref.errors import InputError, UsageError
 from motionref.motion import Motion
 from motionref.robot import g1
-from motionref.runtime.observations import ObservationComputer, ObservationDataError
+from motionref.runtime.observations import (
+    DEFAULT_COMPLIANCE,
+    ObservationComputer,
+    ObservationDataError,
+)
 from motionref.runtime.player import TickState
 from motionref.runtime.policy_config import (
     EncoderConfig,
+    EncoderMode,
     ObservationConfig,
     TermSpec,
     describe_terms,
@@ -63,6 +68,42 @@ def actions_to_targets(action: np.ndarray) -> np.ndarray:
     if action.size != g1.NUM_JOINTS:
         raise ValueError(f"an action has {g1.NUM_JOINTS} values, got {action.size}")
     return _DEFAULT_MJ + action[_IL2MJ] * _SCALE_MJ
+
+
+ENCODER_MODE_NAMES = ("stack", "auto", "g1", "teleop", "smpl")
+"""``--encoder-mode`` choices besides a mode id: ``stack`` (every motion starts in mode 0),
+``auto`` (a motion with complete SMPL data starts in mode 2, others in 0), or a mode's name."""
+
+_NAMED_MODES = {"g1": 0, "teleop": 1, "smpl": 2}
+
+
+def has_smpl_data(motion: Motion) -> bool:
+    """Whether the motion has the SMPL rows the stack's terms read (24 joints, 21 poses)."""
+    j, p = motion.smpl_joint, motion.smpl_pose
+    return j is not None and p is not None and j.shape[1:] == (24, 3) and p.shape[1:] == (21, 3)
+
+
+def start_mode(cfg: EncoderConfig, motion: Motion, choice: str = "stack") -> int:
+    """The encoder mode id a motion starts in for ``--encoder-mode choice``.
+
+    ``stack``: 0; ``auto``: 2 for a motion with complete SMPL data, else 0; a name: the
+    configured mode of that name (``g1`` / ``teleop`` / ``smpl`` fall back to ids 0 / 1 / 2);
+    a number: that id. Raises `UsageError` for anything else.
+    """
+    if choice == "stack":
+        return 0
+    if choice == "auto":
+        return 2 if has_smpl_data(motion) else 0
+    for mode in cfg.modes:
+        if mode.name == choice:
+            return mode.mode_id
+    if choice in _NAMED_MODES:
+        return _NAMED_MODES[choice]
+    try:
+        return int(choice)
+    except ValueError:
+        names = ", ".join(dict.fromkeys([*ENCODER_MODE_NAMES, *(m.name for m in cfg.modes)]))
+        raise UsageError(f"--encoder-mode must be one of {names} or a mode id, got {choice!r}") from None
 
 
 class PolicyModel(Protocol):
@@ -178,6 +219,9 @@ class TrackingPolicy:
             `PolicyModel`.
         encoder: the encoder ``.onnx`` (input ``obs_dict``, output ``encoded_tokens``) or model;
             needed when ``token_state`` is enabled.
+        encoder_mode: the mode each motion starts in (`start_mode`): ``stack`` (default, mode 0),
+            ``auto``, a mode name or id; a failing mode falls back as the stack does.
+        compliance: ``vr_3point_compliance`` [left, right, head] (clamped to [0, 0.5]).
 
     Raises `PolicyModelError` when a model is missing or its input size differs from the config's
     total (the message lists each term and its dimension) and
@@ -190,7 +234,11 @@ class TrackingPolicy:
         config: ObservationConfig | str | os.PathLike[str],
         decoder: str | os.PathLike[str] | PolicyModel,
         encoder: str | os.PathLike[str] | PolicyModel | None = None,
+        encoder_mode: str = "stack",
+        compliance: tuple[float, float, float] = DEFAULT_COMPLIANCE,
     ) -> None:
+        self.encoder_mode = encoder_mode
+        self.compliance = compliance
         self.config = config if isinstance(config, ObservationConfig) else load_observation_config(config)
         self.motions = list(motions)
         enc_cfg = self.config.encoder
@@ -214,9 +262,8 @@ class TrackingPolicy:
         self.history = StateHistory(self.config.history_frames)
         self.last_action = np.zeros(g1.NUM_JOINTS)
         motion_terms = [t.name for t in self.config.observations if t.kind == "motion"]
-        self._decoder_motion = ObservationComputer(self.motions, motion_terms)
+        self._decoder_motion = ObservationComputer(self.motions, motion_terms, compliance)
         self._decoder_motion.check()
-        self._mode_computers: list[ObservationComputer] = []
         self._motion_mode: list[int] = []
         self._slots: dict[str, slice] = {}
         if enc_cfg is not None:
@@ -227,12 +274,28 @@ class TrackingPolicy:
         for term in cfg.observations:
             self._slots[term.name] = slice(offset, offset + term.dimension)
             offset += term.dimension
-        kinds = {t.name: t.kind for t in cfg.observations}
-        for mode in cfg.modes:
-            names = [n for n in mode.required if kinds[n] == "motion"]
-            self._mode_computers.append(ObservationComputer(self.motions, names))
-        self._motion_mode = [cfg.initial_mode()] * len(self.motions)
         self._enc_specs = {t.name: t for t in cfg.observations}
+        self._mode_ids = tuple(m.mode_id for m in cfg.modes)
+        self._modes_by_id: dict[int, EncoderMode] = {}
+        for mode in cfg.modes:
+            self._modes_by_id.setdefault(mode.mode_id, mode)
+        self._computers: dict[int, ObservationComputer] = {}
+        self._start_modes = [start_mode(cfg, m, self.encoder_mode) for m in self.motions]
+        self._motion_mode = list(self._start_modes)
+
+    def _computer(self, mode_id: int) -> tuple[EncoderMode, ObservationComputer]:
+        """The mode with this id (an unknown id fills every encoder term) and its computer."""
+        cfg = self.config.encoder
+        assert cfg is not None
+        mode = self._modes_by_id.get(mode_id)
+        if mode is None:
+            mode = EncoderMode(f"mode_{mode_id}", mode_id, tuple(t.name for t in cfg.observations))
+        computer = self._computers.get(mode_id)
+        if computer is None:
+            kinds = {t.name: t.kind for t in cfg.observations}
+            names = [n for n in mode.required if kinds[n] == "motion"]
+            computer = self._computers[mode_id] = ObservationComputer(self.motions, names, self.compliance)
+        return mode, computer
 
     # ---- per tick ----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -240,55 +303,56 @@ class TrackingPolicy:
         self.history = StateHistory(self.config.history_frames)
         self.last_action = np.zeros(g1.NUM_JOINTS)
         if self.config.encoder is not None:
-            self._motion_mode = [self.config.encoder.initial_mode()] * len(self.motions)
+            self._motion_mode = list(self._start_modes)
 
     def encoder_mode_of(self, motion_index: int) -> int:
-        """The encoder mode id the motion currently uses (-1 without an encoder)."""
+        """The encoder mode id the motion currently has (-1 without an encoder)."""
         if self.config.encoder is None:
             return -1
-        return self.config.encoder.modes[self._motion_mode[motion_index]].mode_id
+        return self._motion_mode[motion_index]
 
     def _robot_term(self, term: TermSpec) -> np.ndarray:
         if term.kind == "history":
             return self.history.history(term.base, term.frames)  # type: ignore[arg-type]
         return self.history.current(term.base)  # type: ignore[arg-type]
 
-    def _mode_values(self, mode_index: int, state: TickState) -> dict[str, np.ndarray]:
+    def _mode_values(self, mode_id: int, state: TickState) -> dict[str, np.ndarray]:
         """The encoder terms one mode fills; raises ObservationDataError when one fails."""
-        cfg = self.config.encoder
-        assert cfg is not None
-        mode = cfg.modes[mode_index]
-        values = self._mode_computers[mode_index].compute(state)
+        mode, computer = self._computer(mode_id)
+        values = computer.compute(state)
         for name in mode.required:
             spec = self._enc_specs[name]
             if spec.kind == "encoder_mode":
                 v = np.zeros(spec.dimension)
-                v[0] = mode.mode_id
+                v[0] = mode_id
                 values[name] = v
             elif spec.kind in ("robot", "history"):
                 values[name] = self._robot_term(spec)
         return values
 
     def _encoder_input(self, state: TickState) -> tuple[np.ndarray, int]:
+        """The stack's tick: the motion's mode first (if >= 0), then the other configured ids in
+        file order; each try stores its id on the motion; the first that works feeds the encoder."""
         cfg = self.config.encoder
         assert cfg is not None
         index = state.motion_index
         current = self._motion_mode[index]
-        order = [current] + [i for i in range(len(cfg.modes)) if i != current]
+        order = ([current] if current >= 0 else []) + [i for i in self._mode_ids if i != current]
         failures: list[str] = []
-        for mode_index in order:
+        for mode_id in dict.fromkeys(order):
+            self._motion_mode[index] = mode_id
             try:
-                values = self._mode_values(mode_index, state)
+                values = self._mode_values(mode_id, state)
             except ObservationDataError as exc:
-                failures.append(f"mode {cfg.modes[mode_index].name!r}: {exc}")
+                failures.append(f"mode {self._computer(mode_id)[0].name!r} ({mode_id}): {exc}")
                 continue
-            self._motion_mode[index] = mode_index
             vector = np.zeros(cfg.input_dimension)
             for name, value in values.items():
                 vector[self._slots[name]] = value
-            return vector, cfg.modes[mode_index].mode_id
+            return vector, mode_id
         raise PolicyInputError(
-            f"no encoder mode works for motion {state.motion_name!r}:\n  " + "\n  ".join(failures)
+            f"Failed to gather observations for motion {state.motion_name!r} in any encoder mode "
+            "(the stack stops control):\n  " + "\n  ".join(failures)
         )
 
     def step(self, state: TickState, robot: RobotState) -> PolicyStep:
@@ -315,7 +379,7 @@ class TrackingPolicy:
                 parts.append(motion_values[term.name])
             elif term.kind == "encoder_mode":
                 v = np.zeros(term.dimension)
-                v[0] = max(mode_id, 0)
+                v[0] = max(mode_id, 0)  # no encoder: the motion's mode stays 0 for the decoder
                 parts.append(v)
             else:
                 parts.append(self._robot_term(term))

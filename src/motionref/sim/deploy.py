@@ -32,7 +32,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +69,7 @@ SAFETY_JOINT_SPEED = 35.0
 RAMP_SECONDS = 3.0
 """Duration (s) of the ramp from the measured pose to the default pose before control starts."""
 
-LOG_KEYS = ("encoder_input", "policy_input", "action", "q_target", "motion_index", "frame", "playing")
+LOG_KEYS = ("encoder_input", "policy_input", "action", "q_target", "motion_index", "frame", "playing", "encoder_mode")
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,9 @@ class DeployOptions:
         autoplay: press T when control starts and N, T whenever a motion completes.
         realtime: ask for ``SCHED_FIFO`` scheduling during a real-time run (Linux, needs the
             privilege; skipped without it).
+        encoder_mode: ``stack`` (every motion starts in mode 0), ``auto`` (motions with SMPL data
+            in mode 2), a mode name (``g1``, ``teleop``, ``smpl``) or id; failing modes fall back.
+        compliance: ``vr_3point_compliance`` [left, right, head] (default 0.5, 0.5, 0).
     """
 
     decoder: PathArg
@@ -113,6 +116,8 @@ class DeployOptions:
     seconds: float | None = None
     autoplay: bool = False
     realtime: bool = False
+    encoder_mode: str = "stack"
+    compliance: tuple[float, float, float] = (0.5, 0.5, 0.0)
 
 
 # ---- log ---------------------------------------------------------------------------------------
@@ -134,10 +139,12 @@ class DeployLog:
         r["motion_index"].append(state.motion_index)
         r["frame"].append(state.frame)
         r["playing"].append(state.playing)
+        r["encoder_mode"].append(step.encoder_mode)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """``encoder_input`` / ``policy_input`` (ticks, n) float32, ``action`` / ``q_target``
-        (ticks, 29) float64, ``motion_index`` / ``frame`` int64, ``playing`` bool."""
+        (ticks, 29) float64, ``motion_index`` / ``frame`` / ``encoder_mode`` (the mode id that
+        fed the encoder, -1 without one) int64, ``playing`` bool."""
         r = self._rows
         n = len(self)
         enc = r["encoder_input"][0].size if n else 0
@@ -150,6 +157,7 @@ class DeployLog:
             "motion_index": np.asarray(r["motion_index"], dtype=np.int64),
             "frame": np.asarray(r["frame"], dtype=np.int64),
             "playing": np.asarray(r["playing"], dtype=bool),
+            "encoder_mode": np.asarray(r["encoder_mode"], dtype=np.int64),
         }
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -175,6 +183,8 @@ class MotionTracking:
     error_sum: float = 0.0
     max_root_drift_m: float | None = None
     falls: int | None = None
+    mode_ticks: dict[int, int] = field(default_factory=dict)
+    """Control ticks per encoder mode id (empty without an encoder)."""
 
     @property
     def mean_joint_error_rad(self) -> float:
@@ -191,11 +201,16 @@ class TrackingSummary:
         self._down = False
         self.safety_stop: str | None = None
 
-    def update(self, state: TickState, robot: RobotState, base_pos: np.ndarray | None, reinit: bool) -> None:
-        """One control tick: ``robot`` read at the tick, ``base_pos`` the pelvis (m, world)."""
+    def update(
+        self, state: TickState, robot: RobotState, base_pos: np.ndarray | None, reinit: bool, mode: int = -1
+    ) -> None:
+        """One control tick: ``robot`` read at the tick, ``base_pos`` the pelvis (m, world),
+        ``mode`` the encoder mode id that fed the encoder (-1: none)."""
         motion = self.motions[state.motion_index]
         entry = self.per_motion[state.motion_index]
         entry.ticks += 1
+        if mode >= 0 or entry.mode_ticks:
+            entry.mode_ticks[mode] = entry.mode_ticks.get(mode, 0) + 1
         entry.playing_ticks += int(state.playing)
         if motion.joint_pos is not None:
             ref = motion.joint_pos[state.frame]
@@ -226,9 +241,12 @@ class TrackingSummary:
                 continue
             drift = "n/a" if e.max_root_drift_m is None else f"{e.max_root_drift_m:.3f} m"
             falls = "n/a" if e.falls is None else str(e.falls)
+            modes = ""
+            if e.mode_ticks:
+                modes = ", encoder mode " + " ".join(f"{m}x{n}" for m, n in sorted(e.mode_ticks.items()))
             out.append(
                 f"  {e.name}: {e.ticks} ticks ({e.playing_ticks} playing), mean joint error "
-                f"{e.mean_joint_error_rad:.4f} rad, max root drift {drift}, falls {falls}"
+                f"{e.mean_joint_error_rad:.4f} rad, max root drift {drift}, falls {falls}{modes}"
             )
         if self.safety_stop:
             out.append(f"  safety stop: {self.safety_stop}")
@@ -281,7 +299,7 @@ class DeployRuntime(PlayerLoop):
         step = self.policy.step(state, robot)
         if self.log is not None:
             self.log.append(state, step)
-        self.summary.update(state, robot, base_pos, reinit)
+        self.summary.update(state, robot, base_pos, reinit, step.encoder_mode)
         if state.completed:
             self.completed_motions += 1
             if self.autoplay:
@@ -452,7 +470,7 @@ def deploy(
         raise UsageError(f"--seconds must be positive, got {o.seconds}")
     rows = read_states(o.replay_states) if o.replay_states is not None else None
     all_motions = load_motions(dataset_path, motions)
-    policy = TrackingPolicy(all_motions, o.obs_config, o.decoder, o.encoder)
+    policy = TrackingPolicy(all_motions, o.obs_config, o.decoder, o.encoder, o.encoder_mode, o.compliance)
 
     deploy_log = DeployLog() if o.log is not None else None
     recorder = SimRecorder(o.record_dir, info={"policy": str(o.decoder), "harness": o.harness}) if o.record else None

@@ -20,7 +20,12 @@ from motionref.cli import app
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.runtime.policy import PolicyInputError, TrackingPolicy
-from motionref.runtime.policy_config import PolicyConfigError, known_terms, load_observation_config, parse_term
+from motionref.runtime.policy_config import (
+    PolicyConfigError,
+    known_terms,
+    load_observation_config,
+    parse_term,
+)
 from motionref.runtime.robot_state import RobotState
 from motionref.runtime.states_csv import STATES_HEADER, StateRow
 from motionref.sim.deploy import DeployLog, DeployRuntime, run_replay

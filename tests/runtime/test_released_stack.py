@@ -19,6 +19,8 @@ from typer.testing import CliRunner
 from motionref.cli import app
 from motionref.motion import Motion
 from motionref.robot import g1
+from motionref.runtime.observations import ObservationComputer, ObservationDataError, compute_term
+from motionref.runtime.player import Player
 from motionref.runtime.policy import PolicyInputError, TrackingPolicy
 from motionref.runtime.policy_config import (
     PolicyConfigError,
@@ -145,6 +147,7 @@ class Stack:
         self.mode = list(start_modes)
         self.hist: list[tuple] = []
         self.last = np.zeros(29)
+        self.compliance = (0.5, 0.5, 0.0)
 
     def keys(self, keys):
         for k in keys:
@@ -197,18 +200,39 @@ class Stack:
                 left = yaw_rot(wxyz(apply * R(mo.body_quat[min(self.frame, t - 1), 0])))
             return np.concatenate([six(left.inv() * apply * R(mo.body_quat[fi, 0])) for fi in f])
         if name.startswith("smpl_joints"):
-            if mo.smpl_joint is None:
-                raise LookupError("no SMPL joints")
-            return mo.smpl_joint[f].reshape(-1)
-        if name == "vr_3point_local_target" or name == "vr_3point_local_orn_target":
+            if mo.smpl_joint is None or mo.smpl_joint.shape[1] != 24:
+                raise LookupError("no SMPL joints")  # motionref refuses rows the stack would misread
+            cols = [0, 1, 2, 4, 5, 7, 8, 10, 11] if "lower" in name else list(range(24))
+            return mo.smpl_joint[f][:, cols].reshape(-1)
+        if name.startswith("smpl_pose") or name.startswith("smpl_elbow"):
+            if mo.smpl_pose is None:
+                raise LookupError("no SMPL poses")
+            cols = [17, 18, 19, 20] if "elbow" in name else list(range(21))
+            return mo.smpl_pose[f][:, cols].reshape(-1)
+        if name == "heading_diff_robot_ref":
+            if mo.body_quat is None:
+                raise LookupError("no body_quat")
+            apply = yaw_rot(self.init_base) * yaw_rot(self.init_ref).inv()
+            if self.delta != 0:
+                apply = Rotation.from_euler("z", self.delta) * apply
+            ref = yaw_rot(wxyz(apply * R(mo.body_quat[min(self.frame, t - 1), 0])))
+            return six(yaw_rot(base).inv() * ref)
+        if name == "vr_3point_compliance":
+            return np.clip(np.array(self.compliance, dtype=float), 0, 0.5)
+        if name.startswith("vr_"):
+            five = name.startswith("vr_5")
+            want = (28, 29, 0, 18, 19) if five else (28, 29, 9)
+            offsets = [(0, 0, 0)] * 5 if five else [(0.18, -0.025, 0), (0.18, 0.025, 0), (0, 0, 0.35)]
             idx = mo.body_indexes or []
-            if not all(b in idx for b in (28, 29, 9)):
+            if not all(b in idx for b in want):
+                if five:
+                    return np.array(VR3_DEFAULT[:6] + [0] * 9 if "orn" not in name else VR3_ORN_DEFAULT + [1, 0, 0, 0] * 2)
                 return np.array(VR3_DEFAULT if "orn" not in name else VR3_ORN_DEFAULT)
             fr = self.frame % t
-            s = [idx.index(b) for b in (28, 29, 9)]
+            s = [idx.index(b) for b in want]
             q0, p0 = R(mo.body_quat[fr, 0]), mo.body_pos[fr, 0]
             out = []
-            for i, off in zip(s, [(0.18, -0.025, 0), (0.18, 0.025, 0), (0, 0, 0.35)], strict=True):
+            for i, off in zip(s, offsets, strict=True):
                 qi = R(mo.body_quat[fr, i])
                 if "orn" in name:
                     out.append(hamilton(mo.body_quat[fr, 0] * [1, -1, -1, -1], mo.body_quat[fr, i]))
@@ -239,10 +263,7 @@ class Stack:
             "last_actions": self.last.copy(),
             "gravity_dir": R(base).inv().apply([0, 0, -1.0]),
         })
-        if self.reinit:
-            self.init_base, self.delta, self.init_ref, self.reinit = base, 0.0, mo.body_quat[self.frame, 0], False
-        if self.frame == 0:
-            self.init_ref = mo.body_quat[0, 0]
+        self.heading(base)
         enc = self.cfg.encoder
         dims = [(t.name, t.dimension) for t in enc.observations]
         ids = [md.mode_id for md in enc.modes]
@@ -273,11 +294,22 @@ class Stack:
         self.last = action
         target = np.array(g1.DEFAULT_JOINT_POS_MUJOCO) + action[g1.ISAACLAB_TO_MUJOCO] * np.array(g1.ACTION_SCALE_MUJOCO)
         out = (enc_in, pol_in, action, target, self.mode[self.index])
+        self.advance()
+        return out
+
+    def heading(self, base):
+        mo = self.m[self.index]
+        if self.reinit:
+            self.init_base, self.delta, self.reinit = base, 0.0, False
+            self.init_ref = None if mo.body_quat is None else mo.body_quat[self.frame, 0]
+        if self.frame == 0 and mo.body_quat is not None:
+            self.init_ref = mo.body_quat[0, 0]
+
+    def advance(self):
         if self.playing:
             self.frame += 1
-            if self.frame >= mo.frames:
+            if self.frame >= self.m[self.index].frames:
                 self.playing, self.frame, self.reinit = False, 0, True
-        return out
 
 
 class Linear:
@@ -312,13 +344,14 @@ SESSION = {0: "T", 8: "Q", 14: "E", 20: "R", 22: "T", 40: "N", 41: "T", 50: "I",
            95: "P", 96: "T", 110: "N", 111: "N", 112: "T", 130: "R", 131: "T"}
 
 
+@pytest.mark.parametrize("config", [RELEASE, LOW_LATENCY, V1_1], ids=["release", "low_latency", "v1_1"])
 @pytest.mark.parametrize(("choice", "start", "expect_modes"), [
     ("stack", [0, 0, 0], {0}), ("smpl", [2, 2, 2], {0, 2}), ("teleop", [1, 1, 1], {1})])
-def test_replay_matches_the_reference_tick_for_tick(choice, start, expect_modes):
+def test_replay_matches_the_reference_tick_for_tick(config, choice, start, expect_modes):
     motions = dataset()
-    cfg = load_observation_config(RELEASE)
+    cfg = load_observation_config(config)
     rng = np.random.default_rng(11)
-    w_enc = rng.normal(scale=0.02, size=(64, 1762))
+    w_enc = rng.normal(scale=0.02, size=(64, cfg.encoder.input_dimension))
     w_dec = rng.normal(scale=0.02, size=(29, 994))
     policy = TrackingPolicy(motions, cfg, Linear("decoder", w_dec), Linear("encoder", w_enc), encoder_mode=choice)
     log = DeployLog()
@@ -342,7 +375,9 @@ def test_replay_matches_the_reference_tick_for_tick(choice, start, expect_modes)
     assert seen == expect_modes
     assert set(got["motion_index"]) == {0, 1, 2}
     if choice == "teleop":  # the root-only motion gets the defaults, the 14-body one its bodies
-        vr = slice(4 + 580 + 11 + 66 + 240, 4 + 580 + 11 + 66 + 240 + 9)
+        names = [t.name for t in cfg.encoder.observations]
+        start_vr = sum(t.dimension for t in cfg.encoder.observations[:names.index("vr_3point_local_target")])
+        vr = slice(start_vr, start_vr + 9)
         on_root = got["motion_index"] == 2
         np.testing.assert_allclose(got["encoder_input"][on_root][:, vr], np.tile(VR3_DEFAULT, (on_root.sum(), 1)), atol=1e-6)
         assert not np.allclose(got["encoder_input"][got["motion_index"] == 1][:, vr], VR3_DEFAULT, atol=1e-3)
@@ -372,3 +407,41 @@ def test_smpl_rows_with_other_counts_fail_the_smpl_mode():
     runtime = DeployRuntime([m], policy, log=DeployLog())
     runtime.control_tick("", RobotState.of([1, 0, 0, 0], np.zeros(3), np.zeros(29), np.zeros(29)))
     assert runtime.log.arrays()["encoder_mode"][0] == 0  # fell back to g1
+
+
+def test_every_motion_term_matches_the_reference_over_a_session():
+    motions = dataset()
+    motions.append(motions[2].copy(name="d_no_quat", body_quat=None, smpl_joint=np.zeros((20, 22, 3))))
+    names = [n for n in known_terms() if parse_term(n, 64).kind == "motion"]
+    assert len(names) == 58
+    computer = ObservationComputer(motions, names, compliance=(0.7, 0.2, -1.0))
+    player = Player(motions)
+    ref = Stack(motions, None, [0] * len(motions))
+    ref.compliance = (0.7, 0.2, -1.0)
+    quats = rand_quats(170, 5)
+    session = dict(SESSION) | {145: "N", 146: "T"}
+    checked = failed = 0
+    for i in range(170):
+        keys = session.get(i, "")
+        player.press(keys)
+        ref.keys(keys)
+        state = player.tick(quats[i])
+        ref.heading(quats[i])
+        assert (state.motion_index, state.frame, state.playing) == (ref.index, ref.frame, ref.playing)
+        for spec in computer.specs:
+            try:
+                expected = ref.term(spec.name, quats[i])
+            except LookupError:
+                expected = None
+            arrays = computer._arrays[state.motion_index]
+            if expected is None:
+                with pytest.raises(ObservationDataError):
+                    compute_term(spec, arrays, state, None, computer.compliance)
+                failed += 1
+                continue
+            got = compute_term(spec, arrays, state, None, computer.compliance)
+            assert got.shape == (spec.dimension,), spec.name
+            np.testing.assert_allclose(got, expected, atol=1e-9, err_msg=f"{spec.name} tick {i}")
+            checked += 1
+        ref.advance()
+    assert checked > 5000 and failed > 100

@@ -254,7 +254,6 @@ class Stack:
 
     def tick(self, keys, state, encoder, decoder):
         self.keys(keys)
-        mo = self.m[self.index]
         base = state.imu_quat
         self.hist.append({
             "base_angular_velocity": np.asarray(state.gyro),
@@ -445,3 +444,15 @@ def test_every_motion_term_matches_the_reference_over_a_session():
             checked += 1
         ref.advance()
     assert checked > 5000 and failed > 100
+
+
+def test_key_z_toggles_the_motions_mode():
+    motions = dataset()
+    cfg = load_observation_config(RELEASE)
+    policy = TrackingPolicy(motions, cfg, Linear("decoder", np.zeros((29, 994))), Linear("encoder", np.zeros((64, 1762))))
+    log = DeployLog()
+    runtime = DeployRuntime(motions, policy, log=log)
+    state = RobotState.of([1, 0, 0, 0], np.zeros(3), np.zeros(29), np.zeros(29))
+    for keys in ("", "Z", "", "z"):
+        runtime.control_tick(keys, state)
+    assert list(log.arrays()["encoder_mode"]) == [0, 1, 1, 0]

@@ -311,6 +311,11 @@ class TrackingPolicy:
             return -1
         return self._motion_mode[motion_index]
 
+    def toggle_mode(self, motion_index: int) -> None:
+        """The stack's key Z: the motion's encoder mode 0 becomes 1, any other becomes 0."""
+        if self.config.encoder is not None:
+            self._motion_mode[motion_index] = 1 if self._motion_mode[motion_index] == 0 else 0
+
     def _robot_term(self, term: TermSpec) -> np.ndarray:
         if term.kind == "history":
             return self.history.history(term.base, term.frames)  # type: ignore[arg-type]

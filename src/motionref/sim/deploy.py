@@ -54,7 +54,7 @@ from motionref.runtime.play import (
     run_outputs,
 )
 from motionref.runtime.player import TickState
-from motionref.runtime.policy import PolicyStep, TrackingPolicy
+from motionref.runtime.policy import PolicyInputError, PolicyStep, TrackingPolicy
 from motionref.runtime.robot_state import RobotState
 from motionref.runtime.states_csv import StateRow, read_states
 from motionref.sim.play import BAND_KEY
@@ -292,6 +292,10 @@ class DeployRuntime(PlayerLoop):
         player = self.player
         keys = self._pending + keys
         self._pending = ""
+        if "Z" in keys.upper():  # the stack's key Z: the current motion's encoder mode 0 -> 1, else -> 0
+            for _ in range(keys.upper().count("Z")):
+                self.policy.toggle_mode(player.motion_index)
+            keys = keys.replace("Z", "").replace("z", "")
         if not self.press(keys, robot.imu_quat):
             return None
         reinit = self.last_reinit = player.reinit_heading
@@ -477,14 +481,20 @@ def deploy(
     driver: SimDeploy | None = None
     interrupted = False
     t0 = time.perf_counter()
+    failure: PolicyInputError | None = None
+    ticks = 0
     with run_outputs(o.zmq_out, recorder) as outputs:
         runtime = DeployRuntime(all_motions, policy, log=deploy_log, publisher=outputs.publisher, recorder=recorder,
                                 autoplay=o.autoplay)
-        if rows is not None:
-            ticks = run_replay(runtime, rows)
-        else:
-            interrupted, driver = _run_sim(runtime, o, say)
-            ticks = driver.control_ticks
+        try:
+            if rows is not None:
+                ticks = run_replay(runtime, rows)
+            else:
+                interrupted, driver = _run_sim(runtime, o, say)
+                ticks = driver.control_ticks
+        except PolicyInputError as exc:  # every encoder mode failed: the stack stops control
+            failure = exc
+            ticks = len(deploy_log) if deploy_log is not None else runtime.player.ticks
     elapsed = time.perf_counter() - t0
     say.message(f"{ticks} control ticks in {elapsed:.2f} s")
     for line in runtime.summary.lines():
@@ -493,6 +503,8 @@ def deploy(
         deploy_log.save(o.log)
         say.message(f"log written to {o.log}")
     report_recorded(say, outputs.saved)
+    if failure is not None:
+        raise failure
     return DeployResult(
         control_ticks=ticks,
         elapsed_s=elapsed,

@@ -234,6 +234,13 @@ def _verdict(scan: FolderScan, indexes: list[int]) -> ReaderVerdict:
         is_smpl = filename.startswith("smpl_")
         if (not is_smpl and has_robot) or (is_smpl and has_smpl):
             warnings.append(Finding(code="missing_file", file=filename, message=f"{filename} is missing", severity="warning"))
+    for filename, count, expected, what in (("smpl_joint.csv", smpl_counts["smpl_joint.csv"], 24, "joints"),
+                                            ("smpl_pose.csv", smpl_counts["smpl_pose.csv"], 21, "poses")):
+        if count and count != expected:
+            warnings.append(Finding(
+                code="smpl_count", file=filename, severity="warning",
+                message=f"{filename} has {count} SMPL {what} a row; the stack's SMPL terms read {expected} "
+                        f"({3 * expected} values a frame) with the file's stride, so they misalign silently"))
     return ReaderVerdict(
         True,
         frames=frames,

@@ -16,7 +16,8 @@ from motionref.validate.compat import dataset_verdicts, reader_verdict
 @dataclass(frozen=True)
 class MotionInfo:
     """One motion as the reader loads it: ``frames`` and ``duration_s`` (at 50 Hz; None when the
-    reader skips it), joint / body / body-quaternion counts, body part indexes, file names."""
+    reader skips it), joint / body / body-quaternion / SMPL counts, body part indexes, file names,
+    and the released encoder modes (`encoder_modes`) the motion can run in."""
 
     name: str
     compatible: bool
@@ -27,6 +28,9 @@ class MotionInfo:
     body_quaternions: int
     body_part_indexes: list[int]
     files: list[str]
+    smpl_joints: int = 0
+    smpl_poses: int = 0
+    encoder_modes: tuple[str, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -52,5 +56,17 @@ def dataset_info(path: str | os.PathLike[str]) -> list[MotionInfo]:
             body_quaternions=v.body_quaternions,
             body_part_indexes=v.body_part_indexes if v.compatible else [],
             files=sorted(p.name for p in folder.iterdir() if p.is_file()),
+            smpl_joints=v.smpl_joints,
+            smpl_poses=v.smpl_poses,
+            encoder_modes=encoder_modes(v.joints, v.body_quaternions, v.smpl_joints) if v.compatible else (),
         ))
     return rows
+
+
+def encoder_modes(joints: int, body_quaternions: int, smpl_joints: int) -> tuple[str, ...]:
+    """The released configs' encoder modes a motion can run in (OBSERVATIONS_EXTRA.md section 3):
+    ``g1`` and ``teleop`` need the 29 joints and ``body_quat.csv`` (VR points fall back to the
+    motion's bodies or defaults); ``smpl`` also needs ``smpl_joint.csv`` with 24 joints a row."""
+    if joints < 29 or body_quaternions < 1:
+        return ()
+    return ("g1", "teleop", "smpl") if smpl_joints == 24 else ("g1", "teleop")

@@ -420,6 +420,7 @@ def check_motion(
         return findings + [Finding(code="empty_motion", severity="error",
                                    message="the motion has no frames (no data rows)", value=0.0, limit=1.0)]
     max_n = limits.max_findings_per_code
+    findings += smpl_count_findings(motion)
     if data.joint_pos is not None:
         findings += _joint_limit_findings(data.joint_pos, limits)
         findings += _jump_findings(data.joint_pos, limits)
@@ -445,6 +446,20 @@ def check_motion(
         root_pos, root_quat = root if root is not None else (None, None)
         findings += checker.findings(data.joint_pos, root_pos, root_quat, max_n)
     return findings
+
+
+def smpl_count_findings(motion: Motion) -> list[Finding]:
+    """A ``smpl_count`` warning per SMPL file whose rows hold other than 24 joints / 21 poses: the
+    stack's SMPL terms read 72 / 63 values a frame with the file's stride and misalign silently."""
+    out = []
+    for array, file, expected, what in ((motion.smpl_joint, "smpl_joint.csv", 24, "joints"),
+                                        (motion.smpl_pose, "smpl_pose.csv", 21, "poses")):
+        if array is not None and array.ndim == 3 and array.shape[1] not in (0, expected):
+            out.append(Finding(
+                code="smpl_count", file=file, severity="warning",
+                message=f"{file} has {array.shape[1]} SMPL {what} a row; the stack's SMPL terms read "
+                        f"{expected} ({3 * expected} values a frame), so they misalign silently"))
+    return out
 
 
 # ---- folders -----------------------------------------------------------------------------------

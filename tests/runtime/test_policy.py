@@ -287,7 +287,8 @@ def test_replayed_states_reproduce_the_fixture(tmp_path):
     assert result.exit_code == 0, result.output
     assert "tracking summary" in result.output
     got, expected = np.load(out), np.load(POLICY / "expected.npz")
-    assert set(got.files) == set(expected.files)
+    assert set(got.files) == set(expected.files) | {"encoder_mode"}  # issue 21: the per-tick mode
+    np.testing.assert_array_equal(got["encoder_mode"], 0)  # the fixture's config has mode g1 only
     for key in ("motion_index", "frame", "playing"):
         np.testing.assert_array_equal(got[key], expected[key])
     for key in ("encoder_input", "policy_input", "action", "q_target"):

@@ -200,6 +200,33 @@ def deploy_command(
     _run_and_exit(lambda: deploy(dataset, options, reporter=ConsoleReporter()))
 
 
+def stream_command(
+    source: Annotated[Path, typer.Argument(help="A dataset folder or one motion folder.")],
+    address: Annotated[str, typer.Option("--address", help="Bind address of the PUB socket the deploy program's SUB connects to.")] = "tcp://*:5556",
+    protocol: Annotated[int, typer.Option("--protocol", help="1: joint_pos/joint_vel, 2: smpl_joints/smpl_pose, 3: both (always frame_index, body_quat).")] = 1,
+    chunk: Annotated[int, typer.Option("--chunk", help="Frames per message (the last N up to the current frame).")] = 5,
+    realtime: Annotated[bool, typer.Option("--realtime/--no-realtime", help="Pace at 50 Hz by the clock, or send as fast as possible.")] = True,
+    wait: Annotated[bool, typer.Option("--wait-for-subscriber", help="Hold the first message until a subscriber has connected.")] = False,
+    loop: Annotated[bool, typer.Option("--loop", help="Start again after the last motion (Ctrl-C stops).")] = False,
+) -> None:
+    """Publish motions in the SONIC stack's ZMQ pose stream (topic pose, 1280-byte JSON header,
+    raw little-endian arrays), 50 Hz, as the deploy program's --input-type zmq reads it."""
+    from motionref.io import load_dataset, load_motion
+    from motionref.io.folder import is_motion_folder
+    from motionref.runtime.pose_stream import StreamOptions, stream_motions
+
+    require_dir(source)
+    options = StreamOptions(address=address, protocol=protocol, chunk=chunk, realtime=realtime,
+                            wait_for_subscriber=wait, loop=loop)
+    try:
+        motions = [load_motion(source)] if is_motion_folder(source) else load_dataset(source)
+        result = stream_motions(motions, options)
+    except RUN_ERRORS as exc:
+        fail(str(exc))
+    plain.print(text(f"{result.messages} messages of {result.motions} motion(s) published on {address}"))
+    raise typer.Exit(EXIT_INTERRUPTED if result.interrupted else EXIT_OK)
+
+
 def observations_command() -> None:
     """Print every observation term the SONIC deploy stack registers, with its dimension
     (token_state: the encoder's dimension, 64 in the release)."""
@@ -213,11 +240,12 @@ EXAMPLES = {
     "play": "Examples:  motionref play motionref_demo  ·  motionref play motionref_demo --sim --viewer",
     "deploy": "Examples:  motionref deploy my_dataset --policy decoder.onnx --encoder encoder.onnx --obs-config obs.yaml --sim",
     "demo": "Examples:  motionref demo  ·  motionref demo /tmp/demo --force",
+    "stream": "Examples:  motionref stream my_dataset  ·  motionref stream my_dataset --protocol 3 --address tcp://*:5556",
     "observations": "Examples:  motionref observations  ·  motionref observations | grep smpl",
 }
 
 
 def register(app: typer.Typer) -> None:
     for name, command in (("play", play), ("deploy", deploy_command), ("demo", demo),
-                          ("observations", observations_command)):
+                          ("stream", stream_command), ("observations", observations_command)):
         app.command(name, rich_help_panel=PANEL, epilog=EXAMPLES[name])(command)

@@ -35,6 +35,7 @@ from motionref.datasets import (
     existing_row,
     finish_dataset,
     is_complete,
+    output_lock,
     remove_stale_temporaries,
     run_motions,
 )
@@ -225,10 +226,16 @@ class _Sink(FolderSink):
 
     def save(self, name: str, files: dict[str, bytes], *, frames: int, joints: int, bodies: int,
              key: str = "") -> None:
-        if not self._claim(name, key) or not self._writable(name):
+        if not self._claim(name, key):
             return
+        claims = self.settings.claims
+        retry = claims is not None and claims.permitted(name)  # an attempt whose worker died wrote it
+        if not retry and not self._writable(name):
+            return
+        if claims is not None:
+            claims.permit(name)
         write_files_atomically(self.settings.output / name, files,
-                               force=self.settings.force or self.settings.resume)
+                               force=self.settings.force or self.settings.resume or retry)
         self.result.rows.append(Row(name, self.source, frames, "converted", "", joints, bodies, key))
 
     def fail(self, name: str, why: str, key: str = "") -> None:
@@ -436,15 +443,14 @@ def convert(
         if existing:
             raise MotionIOError(f"{out}: {len(existing)} motion folder(s) already exist ({', '.join(existing[:3])}); "
                                 "use --force to overwrite or --resume to keep them")
-    created = not out.exists()
     settings = Settings(out, options, batch.force, batch.resume)
-    results = run_inputs(tasks, settings, batch, on_done)
-    if single and results[0].error is not None:
-        if created and out.is_dir() and not any(not p.name.startswith(".") for p in out.iterdir()):
-            shutil.rmtree(out, ignore_errors=True)  # nothing was written: leave no empty dataset behind
-        raise SourceError(results[0].error)
-    rows = collect_rows(results)
-    finish_dataset(out, rows)
+    with output_lock(out):  # one writer per output; an output left empty is removed
+        results = run_inputs(tasks, settings, batch, on_done)
+        if single and results[0].error is not None:
+            raise SourceError(results[0].error)
+        rows = collect_rows(results)
+        if any(r.status == "converted" for r in rows) or any(not p.name.startswith(".") for p in out.iterdir()):
+            finish_dataset(out, rows)  # a run where every input failed leaves no empty dataset
     return ConvertResult(out, tasks, results, rows, single=single)
 
 

@@ -11,21 +11,29 @@ the dataset files are written once at the end, sorted by name.
 from __future__ import annotations
 
 import csv
+import fcntl
 import hashlib
 import io
 import os
 import re
 import shutil
 import uuid
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
 from motionref.errors import MotionIOError, UsageError
 from motionref.executor import EXECUTORS, Outcome, PoolOptions, run_batch
-from motionref.io.folder import discover_motions, is_motion_folder, write_file_atomically
-from motionref.io.layout import METADATA_FILE, SUMMARY_FILE
+from motionref.io.folder import (
+    atomic_path,
+    current_umask,
+    discover_motions,
+    is_motion_folder,
+    write_file_atomically,
+)
+from motionref.io.layout import INFO_FILE, METADATA_FILE, SUMMARY_FILE
 from motionref.io.metadata import format_summary
 from motionref.motion import FPS
 
@@ -114,26 +122,26 @@ def is_complete(folder: Path) -> bool:
 
 
 def remove_stale_temporaries(output: Path) -> list[Path]:
-    """Delete the temporary folders an interrupted run left in ``output`` (hidden ``.x.tmp-*`` /
-    ``.x.old-*`` of the atomic writer); returns them."""
+    """Delete the temporaries an interrupted run (or a dead worker) left in ``output``: hidden
+    ``.x.tmp-*`` / ``.x.old-*`` folders and files of the atomic writers; returns them. Only
+    call it while holding the output's lock (`output_lock`): then no other run is writing."""
     removed: list[Path] = []
     if not output.is_dir():
         return removed
     for entry in output.iterdir():
-        if entry.is_dir() and entry.name.startswith(".") and (".tmp-" in entry.name or ".old-" in entry.name):
-            shutil.rmtree(entry, ignore_errors=True)
+        if entry.name.startswith(".") and (".tmp-" in entry.name or ".old-" in entry.name):
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry, ignore_errors=True)
+            else:
+                entry.unlink(missing_ok=True)
             removed.append(entry)
     return removed
 
 
 def replace_into(path: Path, write: Callable[[Path], Any]) -> None:
     """Write the file ``path`` atomically: ``write(temporary)`` in the same folder, then one rename."""
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
-    try:
+    with atomic_path(path) as tmp:
         write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 # ---- what a job did to one motion --------------------------------------------------------------------
@@ -183,6 +191,9 @@ class Row:
     bodies: int = 0
     key: str = ""
     """The motion's key in its many-motion input file (the manifest's ``key`` column)."""
+    kept: bool = False
+    """Complete from an earlier run and kept by ``--resume`` (not in the manifest: a resumed run
+    lists it ``converted``, as one uninterrupted run does)."""
 
     @property
     def duration(self) -> float | None:
@@ -204,14 +215,27 @@ def existing_row(folder: Path, source: str) -> Row:
     match = re.search(r"Total timesteps: (\d+)", text)
     if match:
         frames = int(match.group(1))
-    return Row(folder.name, source, frames, "existing", "", joints[1] if len(joints) > 1 else 0,
-               bodies[1] if len(bodies) > 1 else 0)
+    return Row(folder.name, source, frames, "converted", "", joints[1] if len(joints) > 1 else 0,
+               bodies[1] if len(bodies) > 1 else 0, key=_source_key(folder), kept=True)
+
+
+_KEY = re.compile(r"^source_key:\n  Value: (.*)$", re.MULTILINE)
+
+
+def _source_key(folder: Path) -> str:
+    """The many-motion key a motion was converted from (``source_key`` in its info.txt)."""
+    try:
+        text = (folder / INFO_FILE).read_text(encoding="utf-8", errors="surrogateescape")
+    except OSError:
+        return ""
+    match = _KEY.search(text)
+    return match.group(1) if match else ""
 
 
 def existing_result(folder: Path) -> MotionResult:
     """The `MotionResult` of a complete motion folder kept by ``--resume``."""
     row = existing_row(folder, folder.name)
-    return MotionResult(row.name, int(row.frames or 0), row.joints, row.bodies, "existing")
+    return MotionResult(row.name, int(row.frames or 0), row.joints, row.bodies, "existing")  # kept
 
 
 def format_manifest(rows: list[Row]) -> bytes:
@@ -252,23 +276,107 @@ class Claims:
     def folder(self) -> Path:
         return self.output / f".claims.tmp-{self.run_id}"
 
+    def _marker(self, name: str) -> Path:
+        return self.folder / hashlib.sha1(name.encode("utf-8", "surrogateescape")).hexdigest()
+
     def claim(self, name: str, owner: str) -> str | None:
-        """None when ``name`` is now ``owner``'s; else the first owner."""
+        """None when ``name`` is now ``owner``'s (or already was: a retry of the same input after
+        its worker died); else the first owner."""
         if not self.run_id:
             return None
-        marker = self.folder / hashlib.sha1(name.encode("utf-8", "surrogateescape")).hexdigest()
+        marker = self._marker(name)
         try:
             fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
             try:
-                return marker.read_text(encoding="utf-8", errors="replace")
+                first = marker.read_text(encoding="utf-8", errors="surrogateescape")
             except OSError:
                 return "another input"
+            return None if first == owner else first
         with os.fdopen(fd, "w", encoding="utf-8", errors="surrogateescape") as fh:
             fh.write(owner)
         return None
 
+    def permit(self, name: str) -> None:
+        """Record that this run may write ``name`` (its folder was new, or ``--force`` /
+        ``--resume``): a retry after a worker died replaces what the dead attempt wrote."""
+        if self.run_id:
+            self._marker(name).with_suffix(".ok").touch()
 
-__all__ = ["MANIFEST_FILE", "MANIFEST_HEADER", "BatchOptions", "Claims", "MotionResult", "Outcome", "Row",
+    def permitted(self, name: str) -> bool:
+        """Whether an earlier attempt of this run was allowed to write ``name``."""
+        return bool(self.run_id) and self._marker(name).with_suffix(".ok").exists()
+
+
+# ---- one writer per output -------------------------------------------------------------------------
+LOCK_FILE = ".motionref.lock"
+
+
+class OutputLocked(MotionIOError):
+    """Another live run writes into the same output folder."""
+
+
+@contextmanager
+def output_lock(output: Path) -> Iterator[None]:
+    """Hold ``output/.motionref.lock`` (holding this process's PID) while a run writes into
+    ``output``: a second run on the same folder raises `OutputLocked` naming the holder's PID;
+    a lock whose holder is gone (its PID dead, or its lock released by the kernel) is taken over.
+    Creates ``output``; removes it again when the run leaves it empty."""
+    output = Path(output)
+    created = not output.exists()
+    output.mkdir(parents=True, exist_ok=True)
+    path = output / LOCK_FILE
+    fd = _take_lock(path)
+    try:
+        remove_stale_temporaries(output)
+        yield
+    finally:
+        remove_stale_temporaries(output)  # what workers that died left
+        path.unlink(missing_ok=True)
+        os.close(fd)
+        if created:
+            try:
+                output.rmdir()  # only when empty: a failed run leaves no empty output
+            except OSError:
+                pass
+
+
+def _take_lock(path: Path) -> int:
+    for _ in range(100):  # another run releasing its lock while we look: look again
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666 & ~current_umask())
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
+            os.close(fd)
+            if holder.isdigit() and not _pid_alive(int(holder)):
+                path.unlink(missing_ok=True)  # its holder is gone (a lock held by an orphan): take it over
+                continue
+            raise OutputLocked(f"{path.parent}: another motionref run (PID {holder or '?'}) is writing into it "
+                               f"(lock file {path}); wait for it or remove the lock if that process is gone") from None
+        try:
+            same = os.stat(path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:  # the file we locked was removed by its last holder
+            os.close(fd)
+            continue
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        return fd
+    raise OutputLocked(f"{path}: cannot take the lock")
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+__all__ = ["LOCK_FILE", "MANIFEST_FILE", "MANIFEST_HEADER", "BatchOptions", "Claims", "OutputLocked", "MotionResult", "Outcome", "Row",
            "existing_result", "existing_row", "finish_dataset", "format_manifest", "is_complete", "motion_folders",
-           "refuse_existing", "remove_stale_temporaries", "replace_into", "run_motions", "write_summary"]
+           "output_lock", "refuse_existing", "remove_stale_temporaries", "replace_into", "run_motions", "write_summary"]

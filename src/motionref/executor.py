@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 from motionref.errors import UsageError
+from motionref.io.guard import parent_alive, watch_parent
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -72,11 +74,21 @@ def _run_chunk(fn: Callable[[Any], Any], chunk: list[tuple[int, str, Any]]) -> l
     """Run one chunk in a worker (or in this process); never raises for an item's failure."""
     done: list[tuple[int, Outcome[Any]]] = []
     for index, name, item in chunk:
+        if not parent_alive():  # the batch's process is gone: nobody wants the rest
+            os._exit(1)
         try:
             done.append((index, Outcome(name, value=fn(item))))
         except Exception as exc:  # one bad item never stops the others
             done.append((index, Outcome(name, error=error_message(exc))))
     return done
+
+
+def _run_ray_chunk(fn: Callable[[Any], Any], chunk: list[tuple[int, str, Any]],
+                   driver: int | None) -> list[tuple[int, Outcome[Any]]]:
+    """`_run_chunk` in a Ray worker; on a local Ray the worker dies with the ``driver`` process."""
+    if driver is not None:
+        watch_parent(driver)
+    return _run_chunk(fn, chunk)
 
 
 def chunk_items(count: int, workers: int, chunk_size: int | None = None) -> list[range]:
@@ -155,7 +167,8 @@ def _run_processes(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]],
         context.set_forkserver_preload(sorted({"motionref", getattr(target, "__module__", "motionref")}))
     chunks = [list(c) for c in chunk_items(len(tagged), min(jobs, len(tagged)), chunk_size)]
     lost: list[int] = []
-    with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context) as pool:
+    with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context,
+                             initializer=watch_parent, initargs=(os.getpid(),)) as pool:
         futures = {pool.submit(_run_chunk, fn, [tagged[i] for i in chunk]): chunk for chunk in chunks}
         try:
             for future in as_completed(futures):
@@ -177,7 +190,8 @@ def _retry_alone(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]], r
     item whose worker dies is the one that killed it (an error outcome); the others are done."""
     failures_in_a_row = 0
     while remaining:
-        with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+        with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=watch_parent,
+                                 initargs=(os.getpid(),)) as pool:
             futures = [pool.submit(_run_chunk, fn, [tagged[i]]) for i in remaining]
             for position, future in enumerate(futures):
                 try:
@@ -216,10 +230,12 @@ def _run_ray(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]], jobs:
             raise ExecutorError(f"cannot start Ray ({type(exc).__name__}: {exc})") from exc
         started = True
     try:
-        remote = ray.remote(num_cpus=1)(_run_chunk)
+        remote = ray.remote(num_cpus=1)(_run_ray_chunk)
         cpus = max(1, int(ray.cluster_resources().get("CPU", jobs)))
         fn_ref = ray.put(fn)
-        chunk_of = {remote.remote(fn_ref, [tagged[i] for i in chunk]): chunk
+        # a local Ray: its workers watch this process (on a cluster the driver's death ends the job)
+        driver = None if address else os.getpid()
+        chunk_of = {remote.remote(fn_ref, [tagged[i] for i in chunk], driver): chunk
                     for chunk in chunk_items(len(tagged), cpus, chunk_size)}
         pending = list(chunk_of)
         while pending:

@@ -24,8 +24,8 @@ from motionref.datasets import (
     existing_result,
     is_complete,
     motion_folders,
+    output_lock,
     refuse_existing,
-    remove_stale_temporaries,
     replace_into,
     run_motions,
     write_summary,
@@ -79,12 +79,12 @@ def fk_dataset(in_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str], 
     `MotionIOError`) to replace existing motion folders unless ``force`` or ``resume``."""
     in_dir, out_dir = Path(in_dir), Path(out_dir)
     folders = motion_folders(in_dir)
-    refuse_existing([out_dir / f.name for f in folders], batch, what=str(out_dir))
-    if batch.resume:
-        remove_stale_temporaries(out_dir)
-    work = partial(fk_folder, out_dir=out_dir, options=options, resume=batch.resume, force=batch.force)
-    outcomes = run_motions(work, folders, [f.name for f in folders], batch, progress)
-    write_summary(out_dir, [o.value for o in outcomes])
+    with output_lock(out_dir):
+        refuse_existing([out_dir / f.name for f in folders], batch, what=str(out_dir))
+        # checked under the lock: what exists now is this run's own (a retry after a worker died replaces it)
+        work = partial(fk_folder, out_dir=out_dir, options=options, resume=batch.resume, force=True)
+        outcomes = run_motions(work, folders, [f.name for f in folders], batch, progress)
+        write_summary(out_dir, [o.value for o in outcomes])
     return outcomes
 
 
@@ -127,12 +127,19 @@ def export_dataset(source: str | os.PathLike[str], output: str | os.PathLike[str
     """
     source, output = Path(source), Path(output)
     folders, targets, one_file = export_targets(source, output, to)
-    refuse_existing(targets, batch, resumable=not one_file)
+    if one_file:
+        refuse_existing(targets, batch, resumable=False)
+        return _export_one_file(folders, output, to, batch, progress)
+    with output_lock(output):
+        refuse_existing(targets, batch)
+        return run_motions(partial(_on_pair, job=export_file, to=to, resume=batch.resume),
+                           list(zip(folders, targets, strict=True)), [f.name for f in folders], batch, progress)
+
+
+def _export_one_file(folders: list[Path], output: Path, to: str, batch: BatchOptions,
+                     progress: Progress) -> list[Outcome[MotionResult]]:
     fmt = formats.get(to)
     names = [f.name for f in folders]
-    if not one_file:
-        return run_motions(partial(_on_pair, job=export_file, to=to, resume=batch.resume),
-                           list(zip(folders, targets, strict=True)), names, batch, progress)
     if not fmt.bundle:
         return run_motions(partial(export_file, target=output, to=to), folders, names, BatchOptions(), progress)
     loaded = run_motions(load_motion, folders, names, batch, progress)
@@ -172,25 +179,27 @@ def render_dataset(source: Path, out_dir: Path, suffix: str = ".mp4", options: R
     source, out_dir = Path(source), Path(out_dir)
     folders = motion_folders(source)
     targets = [out_dir / f"{f.name}{suffix}" for f in folders]
-    refuse_existing(targets, batch)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    work = partial(_on_pair, job=render_folder, options=options, check=check, resume=batch.resume)
-    # forkserver: a worker must not inherit this process's OpenGL state
-    return run_motions(work, list(zip(folders, targets, strict=True)), [f.name for f in folders], batch, progress,
-                       start_method="forkserver")
+    with output_lock(out_dir):
+        refuse_existing(targets, batch)
+        work = partial(_on_pair, job=render_folder, options=options, check=check, resume=batch.resume)
+        # forkserver: a worker must not inherit this process's OpenGL state
+        return run_motions(work, list(zip(folders, targets, strict=True)), [f.name for f in folders], batch,
+                           progress, start_method="forkserver")
 
 
 # ---- edit (a dataset) ------------------------------------------------------------------------------
 def edit_folder(name: str, sources: tuple[Path, ...], out_dir: Path, op: Callable[[list[Motion]], Motion],
-                precision: int = 6, force: bool = False) -> MotionResult:
+                precision: int = 6, force: bool = False, resume: bool = False) -> MotionResult:
     """Edit the motion ``name`` of every dataset in ``sources`` (in play order) into
-    ``out_dir/name``."""
+    ``out_dir/name`` (``resume``: a complete one is kept)."""
+    if resume and is_complete(out_dir / name):
+        return existing_result(out_dir / name)
     missing = [str(src) for src in sources[1:] if not (src / name).is_dir()]
     if missing:
         raise UsageError(f"no motion {name!r} in {', '.join(missing)}")
     result = op([load_motion(src / name) for src in sources])
     result.name = name
-    save_motion(result, out_dir / name, precision, force=force)
+    save_motion(result, out_dir / name, precision, force=force or resume)
     return _written(result)
 
 
@@ -201,11 +210,13 @@ def edit_dataset(sources: Sequence[Path], out_dir: Path, op: Callable[[list[Moti
     the dataset ``out_dir``; ``motion_summary.txt`` lists the edited motions."""
     sources, out_dir = [Path(s) for s in sources], Path(out_dir)
     names = [f.name for f in discover_motions(sources[0])]
-    refuse_existing([out_dir / n for n in names], batch, resumable=False, what=str(out_dir))
-    work = partial(edit_folder, sources=tuple(sources), out_dir=out_dir, op=op, precision=precision,
-                   force=batch.force)
-    outcomes = run_motions(work, names, names, batch, progress)
-    write_summary(out_dir, [o.value for o in outcomes])
+    with output_lock(out_dir):
+        refuse_existing([out_dir / n for n in names], batch, what=str(out_dir))
+        # checked under the lock: what exists now is this run's own (a retry after a worker died replaces it)
+        work = partial(edit_folder, sources=tuple(sources), out_dir=out_dir, op=op, precision=precision,
+                       force=True, resume=batch.resume)
+        outcomes = run_motions(work, names, names, batch, progress)
+        write_summary(out_dir, [o.value for o in outcomes])
     return outcomes
 
 

@@ -146,8 +146,8 @@ def _print_results(result: ConvertResult) -> None:
         _print(f"[red]failed[/] {text(f'{r.source} [{r.name}]')}: {text(r.note.splitlines()[0] if r.note else '')}")
     if len(failed) > MAX_LISTED:
         _print(f"[red]failed[/] ... and {len(failed) - MAX_LISTED} more (see manifest.csv)")
-    converted = sum(r.status == "converted" for r in rows)
-    existing = sum(r.status == "existing" for r in rows)
+    existing = sum(r.kept for r in rows)
+    converted = sum(r.status == "converted" for r in rows) - existing
     frames = sum(r.frames or 0 for r in rows if r.status != "failed")
     summary = f"wrote {converted} motion(s) to {text(out)}"
     if existing:

@@ -29,7 +29,7 @@ from motionref.cli.console import (
     say,
     text,
 )
-from motionref.cli.options import Executor, Force, Jobs, Precision, RayAddress
+from motionref.cli.options import Executor, Force, Jobs, Precision, RayAddress, Resume
 from motionref.datasets import BatchOptions
 from motionref.edit import EditOp, edit_motion_folders
 from motionref.io.folder import discover_motions
@@ -99,11 +99,13 @@ def generate_command(
 
 # ---- edit plumbing -------------------------------------------------------------------------------
 def _run_edit(op: EditOp, label: str, sources: list[Path], out_dir: Path, dataset: bool, force: bool,
-              precision: int, batch: tuple[int, str, str | None]) -> None:
+              precision: int, batch: tuple[int, str, str | None, bool]) -> None:
     """One library call: the motion folders ``sources`` edited into ``out_dir``, or with
-    ``dataset`` every motion of the datasets (``batch``: jobs, executor, Ray address)."""
+    ``dataset`` every motion of the datasets (``batch``: jobs, executor, Ray address, resume)."""
     for src in sources:
         require_dir(src)
+    if batch[3] and not dataset:
+        fail("--resume keeps the finished motions of a dataset: it needs --dataset")
     if not dataset:
         result = run_user(lambda: edit_motion_folders(op, sources, out_dir, precision, force))
         err.print(f"{text(label)}: wrote {text(out_dir)} ({result.frames} frames, {result.duration:.2f} s)")
@@ -126,7 +128,7 @@ def trim_command(
     start_s: Annotated[float | None, typer.Option("--start-s", help="Start time (s) instead of --start.")] = None,
     end_s: Annotated[float | None, typer.Option("--end-s", help="End time (s, included) instead of --end.")] = None,
     dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
-    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None, resume: Resume = False,
 ) -> None:
     """Keep frames START..END (both included), or the frames in START_S..END_S seconds."""
     if (start is not None or end is not None) and (start_s is not None or end_s is not None):
@@ -137,7 +139,7 @@ def trim_command(
         op = EditOp("trim_seconds", start_seconds=start_s, end_seconds=end_s)
     else:
         op = EditOp("trim", start_frame=start, end_frame=end)
-    _run_edit(op, "trim", [src], out_dir, dataset, force, precision, (jobs, executor, ray_address))
+    _run_edit(op, "trim", [src], out_dir, dataset, force, precision, (jobs, executor, ray_address, resume))
 
 
 @edit_app.command("concat", epilog="Example:  motionref edit concat walk turn walk_turn --blend 0.2")
@@ -145,7 +147,7 @@ def concat_command(
     paths: Annotated[list[Path], typer.Argument(help="SRC SRC2 [SRC3 ...] OUT: the motions in play order, then the output.")],
     blend: Annotated[float, typer.Option("--blend", min=0.0, help="Cross-fade at each seam (s).")] = 0.0,
     dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
-    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None, resume: Resume = False,
 ) -> None:
     """Play SRC, SRC2, SRC3... in a row, each re-based to continue where the previous ends; write OUT."""
     if len(paths) < 3:
@@ -154,7 +156,7 @@ def concat_command(
     if out_dir != paths[-1]:
         say(f"[yellow]deprecated:[/] the order SRC OUT SRC2 ...; write {text(' '.join(map(str, [*sources, out_dir])))}")
     _run_edit(EditOp("concat", blend_seconds=blend), "concat", sources, out_dir, dataset, force, precision,
-              (jobs, executor, ray_address))
+              (jobs, executor, ray_address, resume))
 
 
 def concat_arguments(paths: list[Path]) -> tuple[list[Path], Path]:
@@ -168,9 +170,9 @@ def concat_arguments(paths: list[Path]) -> tuple[list[Path], Path]:
 @edit_app.command("mirror", epilog="Example:  motionref edit mirror wave wave_left")
 def mirror_command(src: SrcArg, out_dir: OutArg,
                    dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
-                   jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None) -> None:
+                   jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None, resume: Resume = False) -> None:
     """Swap left and right (reflection in the XZ plane)."""
-    _run_edit(EditOp("mirror"), "mirror", [src], out_dir, dataset, force, precision, (jobs, executor, ray_address))
+    _run_edit(EditOp("mirror"), "mirror", [src], out_dir, dataset, force, precision, (jobs, executor, ray_address, resume))
 
 
 @edit_app.command("ground", epilog="Example:  motionref edit ground jump jump_grounded")
@@ -179,20 +181,20 @@ def ground_command(
     out_dir: OutArg,
     per_frame: Annotated[bool, typer.Option("--per-frame", help="Put the lowest foot point on the floor in every frame.")] = False,
     dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
-    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None, resume: Resume = False,
 ) -> None:
     """Shift the root height so the lowest foot contact point touches z = 0."""
     _run_edit(EditOp("ground", per_frame=per_frame), "ground", [src], out_dir, dataset, force, precision,
-              (jobs, executor, ray_address))
+              (jobs, executor, ray_address, resume))
 
 
 @edit_app.command("recenter", epilog="Example:  motionref edit recenter walk walk_origin")
 def recenter_command(src: SrcArg, out_dir: OutArg,
                      dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
-                     jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None) -> None:
+                     jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None, resume: Resume = False) -> None:
     """Move the motion rigidly: first root at x = y = 0, heading 0."""
     _run_edit(EditOp("recenter"), "recenter", [src], out_dir, dataset, force, precision,
-              (jobs, executor, ray_address))
+              (jobs, executor, ray_address, resume))
 
 
 @edit_app.command("speed", epilog="Example:  motionref edit speed walk walk_fast --factor 1.5")
@@ -201,11 +203,11 @@ def speed_command(
     out_dir: OutArg,
     factor: Annotated[float, typer.Option("--factor", help="Playback speed: 2 = twice as fast, 0.5 = twice as long.")] = 1.0,
     dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
-    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None, resume: Resume = False,
 ) -> None:
     """Re-time the motion by resampling (same 50 Hz, more or fewer frames)."""
     _run_edit(EditOp("speed", factor=factor), "speed", [src], out_dir, dataset, force, precision,
-              (jobs, executor, ray_address))
+              (jobs, executor, ray_address, resume))
 
 
 @edit_app.command("pad", epilog="Example:  motionref edit pad squat squat_padded --before 1 --after 0.5")
@@ -215,11 +217,11 @@ def pad_command(
     before: Annotated[float, typer.Option("--before", min=0.0, help="Seconds blending in from the default pose.")] = 1.0,
     after: Annotated[float, typer.Option("--after", min=0.0, help="Seconds blending out to the default pose.")] = 1.0,
     dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
-    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None, resume: Resume = False,
 ) -> None:
     """Start and end in the default standing pose, blended over BEFORE / AFTER seconds."""
     _run_edit(EditOp("pad", from_default_seconds=before, to_default_seconds=after), "pad", [src], out_dir, dataset,
-              force, precision, (jobs, executor, ray_address))
+              force, precision, (jobs, executor, ray_address, resume))
 
 
 def register(app: typer.Typer) -> None:

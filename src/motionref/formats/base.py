@@ -237,7 +237,7 @@ class Format(ABC):
         return result.format
 
     def convert_file(self, path: Path, output: Path | None, options: ReadOptions, *, precision: int,
-                     force: bool) -> Any:
+                     force: bool, resume: bool = False) -> Any:
         """Convert one input file on its own, the way its own tools do (None: the generic
         convert job applies). The SONIC pickle overrides this to match the upstream converter."""
         return None

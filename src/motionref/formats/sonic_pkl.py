@@ -172,11 +172,13 @@ def convert_sonic_pickle(
     allow_unsafe: bool = False,
     rename_unsafe: bool = False,
     progress: Callable[[str], None] | None = None,
+    resume: bool = False,
 ) -> ConversionResult:
     """Convert an upstream pickle into a dataset folder; each motion folder is written atomically.
 
     Motions that lack keys or have inconsistent shapes are skipped (``result.skipped`` says why);
-    the rest are written. ``motion_summary.txt`` lists the written motions.
+    the rest are written. ``motion_summary.txt`` lists the written motions. ``resume`` keeps
+    the complete motion folders of an interrupted run (the result equals one uninterrupted run).
     """
     pkl = Path(pkl)
     if not pkl.exists():
@@ -207,7 +209,7 @@ def convert_sonic_pickle(
             if key_name not in entry:
                 result.warnings.append(f"motion {name!r} has no {key_name!r}: metadata.txt will lack it")
         plan.append((name, folder_name, entry))
-    if not force:
+    if not force and not resume:
         existing = [folder for _, folder, _ in plan if (out / folder).exists()]
         if existing:
             raise MotionIOError(
@@ -217,7 +219,9 @@ def convert_sonic_pickle(
     out.mkdir(parents=True, exist_ok=True)
     summary: list[tuple[str, int, int, int]] = []
     for name, folder_name, entry in plan:
-        write_files_atomically(out / folder_name, upstream_files(name, entry, precision), force=force)
+        target = out / folder_name
+        if not (resume and (target / "metadata.txt").is_file() and (target / "joint_pos.csv").is_file()):
+            write_files_atomically(target, upstream_files(name, entry, precision), force=force or resume)
         result.written.append(folder_name)
         summary.append((name, entry["joint_pos"].shape[0], entry["joint_pos"].shape[1], entry["body_pos_w"].shape[1]))
         if progress is not None:
@@ -330,10 +334,10 @@ class SonicPickle(Format):
         return NAME
 
     def convert_file(self, path: Path, output: Path | None, options: ReadOptions, *, precision: int,
-                     force: bool) -> ConversionResult:
+                     force: bool, resume: bool = False) -> ConversionResult:
         return convert_sonic_pickle(path, output, precision=precision, force=force,
                                     allow_unsafe=options.importer.allow_unsafe_pickle,
-                                    rename_unsafe=options.rename_unsafe)
+                                    rename_unsafe=options.rename_unsafe, resume=resume)
 
 
 FORMAT = SonicPickle()

@@ -16,6 +16,7 @@ import numpy as np
 
 from motionref.errors import MotionFormatError, MotionIOError
 from motionref.findings import Finding
+from motionref.io.guard import check_parent
 from motionref.io.layout import CSV_SPECS, INFO_FILE, METADATA_FILE, SUMMARY_FILE, CsvSpec
 from motionref.io.metadata import (
     Metadata,
@@ -227,20 +228,50 @@ def _csv_bytes(spec: CsvSpec, array: np.ndarray, precision: int) -> bytes:
     return format_table(spec.header(entries), flat, precision)
 
 
+def current_umask() -> int:
+    """This process's umask (read from /proc on Linux, so no other thread sees it change)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def replaceable(target: Path) -> bool:
+    """Whether ``--force`` may replace the folder ``target``: a motion folder (motion files, no
+    subfolder) or an empty folder; a dataset or a folder of other things is never replaced."""
+    if target.is_symlink() or not target.is_dir():
+        return False
+    entries = list(target.iterdir())
+    return not entries or (is_motion_folder(target) and not any(p.is_dir() for p in entries))
+
+
 @contextmanager
 def atomic_folder(target: Path, *, force: bool = False) -> Iterator[Path]:
     """Yield a temporary folder next to ``target``; on success it replaces ``target`` in one rename.
 
     On any exception the temporary folder is removed and ``target`` is untouched. Without
-    ``force``, an existing ``target`` raises `MotionIOError`.
+    ``force``, an existing ``target`` raises `MotionIOError`; with it, only a motion folder (or
+    an empty one) is replaced (`replaceable`). The folder honours the umask.
     """
     target = Path(target)
-    if target.exists() and not force:
-        raise MotionIOError(f"{target}: already exists (use --force / force=True to overwrite)")
+    if target.exists() or target.is_symlink():
+        if not force:
+            raise MotionIOError(f"{target}: already exists (use --force / force=True to overwrite)")
+        if not replaceable(target):
+            raise MotionIOError(f"{target}: exists and is not a motion folder (it holds other files or folders); "
+                                "not replaced, even with --force")
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name[:40]}.tmp-", dir=target.parent))
     try:
+        os.chmod(tmp, 0o777 & ~current_umask())
         yield tmp
+        check_parent(target)
         if target.exists():
             trash = target.parent / f".{target.name[:40]}.old-{uuid.uuid4().hex[:8]}"
             os.rename(target, trash)
@@ -267,16 +298,33 @@ def write_files_atomically(target: Path, files: dict[str, bytes], *, force: bool
 
 
 def write_file_atomically(path: Path, data: bytes) -> None:
-    """Write one file via a temp file in the same folder and ``os.replace``."""
+    """Write one file via a temp file in the same folder and ``os.replace`` (honours the umask)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.tmp-", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~current_umask())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        check_parent(path)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary file name next to ``path`` (same suffix, so writers pick the same
+    format); on success it replaces ``path`` in one rename, on any exception it is removed and
+    ``path`` is untouched (an interrupted video never sits at the final path)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem[:40]}.tmp-{os.getpid()}-{uuid.uuid4().hex[:6]}{path.suffix}")
+    try:
+        yield tmp
+        check_parent(path)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def save_motion(motion: Motion, folder: str | os.PathLike[str], precision: int = 6, *, force: bool = False) -> Path:

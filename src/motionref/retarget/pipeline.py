@@ -27,8 +27,8 @@ from motionref.datasets import (
     existing_row,
     finish_dataset,
     is_complete,
+    output_lock,
     refuse_existing,
-    remove_stale_temporaries,
     run_motions,
 )
 from motionref.errors import MotionIOError, SourceError
@@ -272,15 +272,19 @@ def retarget_dataset(
         raise MotionIOError(f"{input_dir}: no .bvh files found")
     sources = [f.relative_to(input_dir).as_posix() for f in files]
     names = [motion_name_for(f.relative_to(input_dir)) for f in files]
-    refuse_existing([output / n for n in names], batch, what=str(output))
     if output.exists() and not output.is_dir():
         raise MotionIOError(f"{output}: exists and is not a folder")
-    output.mkdir(parents=True, exist_ok=True)
-    if batch.resume:
-        remove_stale_temporaries(output)
-    work = partial(retarget_one, output=output, options=options, force=batch.force, resume=batch.resume)
-    items = list(zip(files, sources, names, strict=True))
-    outcomes = run_motions(work, items, names, batch, progress)
+    with output_lock(output):
+        refuse_existing([output / n for n in names], batch, what=str(output))
+        # checked under the lock: what exists now is this run's own (a retry after a worker died replaces it)
+        work = partial(retarget_one, output=output, options=options, force=True, resume=batch.resume)
+        items = list(zip(files, sources, names, strict=True))
+        outcomes = run_motions(work, items, names, batch, progress)
+        _finish_clips(output, outcomes, sources)
+    return outcomes
+
+
+def _finish_clips(output: Path, outcomes: list[Outcome[ClipRow]], sources: list[str]) -> None:
     rows = []
     for outcome, source in zip(outcomes, sources, strict=True):
         if outcome.value is not None:
@@ -291,6 +295,6 @@ def retarget_dataset(
         else:
             rows.append(Row(outcome.name, source, None, "failed", outcome.error or ""))
     rows.sort(key=lambda r: (r.name, r.source))
-    finish_dataset(output, rows)
-    return outcomes
+    if any(r.status != "failed" for r in rows):  # a run where every file failed leaves no empty dataset
+        finish_dataset(output, rows)
 

@@ -25,11 +25,12 @@ import math  # noqa: E402
 import sys  # noqa: E402
 import warnings  # noqa: E402
 from collections.abc import Callable, Iterable, Iterator, Sequence  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
+from dataclasses import dataclass, replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 from motionref.errors import MotionrefError  # noqa: E402
+from motionref.io.folder import atomic_path  # noqa: E402
 
 
 class RenderError(MotionrefError, RuntimeError):
@@ -479,6 +480,15 @@ def render_motions(
     if not out.parent.exists():
         raise RenderError(f"{out.parent}: no such directory")
     tile_w, tile_h = (width, height) if suffix != ".png" or len(motions) == 1 else (max(width // 2, 16), max(height // 2, 16))
+    with atomic_path(out) as tmp:  # a temporary next to ``out``, renamed once complete
+        result = _render_into(motions, tmp, options, (tile_w, tile_h), findings, progress)
+    return replace(result, path=out)
+
+
+def _render_into(motions: Sequence[Motion], out: Path, options: RenderOptions, tile_size: tuple[int, int],
+                 findings: dict[str, Sequence[Any]], progress: Callable[[int], None] | None) -> RenderResult:
+    suffix = out.suffix.lower()
+    tile_w, tile_h = tile_size
     with MotionRenderer(options.model, tile_w, tile_h, options.camera, options.shadows) as renderer:
         if suffix == ".png":
             if len(motions) == 1:

@@ -171,3 +171,28 @@ def test_a_dying_worker_fails_its_items_not_the_run():
     assert outcomes[5].error and "worker failed" in outcomes[5].error
     # the pool broke, but every other item was retried and done
     assert [o.value for o in outcomes if o.ok] == [i for i in range(12) if i != 5]
+
+
+def test_a_retry_recognises_its_own_claim(tmp_path):
+    from motionref.datasets import Claims
+
+    claims = Claims.new(tmp_path)
+    claims.folder.mkdir()
+    assert claims.claim("walk", "a.npz") is None
+    assert not claims.permitted("walk")
+    claims.permit("walk")
+    # the same input again (its worker died): still its own, and allowed to replace what it wrote
+    assert claims.claim("walk", "a.npz") is None and claims.permitted("walk")
+    assert claims.claim("walk", "b.npz") == "a.npz"  # another input with the same name is refused
+
+
+def test_guard_refuses_a_rename_once_the_parent_is_gone(tmp_path, monkeypatch):
+    from motionref.io import guard
+    from motionref.io.folder import write_file_atomically
+
+    dead = __import__("subprocess").Popen(["true"])
+    dead.wait()
+    monkeypatch.setattr(guard, "_watched", (dead.pid, __import__("os").getppid()))
+    with pytest.raises(guard.ParentGone):
+        write_file_atomically(tmp_path / "x.txt", b"late")
+    assert list(tmp_path.iterdir()) == []

@@ -172,8 +172,9 @@ def write_summary(output: Path, results: Iterable[MotionResult | None]) -> None:
 MANIFEST_FILE = "manifest.csv"
 MANIFEST_HEADER = ("name", "source", "frames", "duration", "status", "note", "key")
 """``manifest.csv`` columns: motion name, input file (relative to the input root), frames and
-duration (s) at 50 Hz, status (``converted``, ``existing`` = already complete, kept by
-``--resume``, ``failed``), why for a failure, and the motion's original key in a many-motion file
+duration (s) at 50 Hz, status (``converted``, also for a motion complete from an
+interrupted run and kept by ``--resume``, so that a resumed run lists what one uninterrupted run
+lists; ``failed``), why for a failure, and the motion's original key in a many-motion file
 (a pickle key such as ``/home/.../walk``; empty when the motion is named after its file). The
 ``key`` column is last so that readers of the older six columns keep working."""
 

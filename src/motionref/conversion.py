@@ -424,6 +424,13 @@ def convert(
     out = Path(output) if output is not None else default_output(input_path)
     if out.exists() and not out.is_dir():
         raise MotionIOError(f"{out}: exists and is not a folder")
+    with output_lock(out):  # one writer per output, from planning on; an output left empty is removed
+        return _convert_into(input_path, out, options, batch, on_plan, on_done)
+
+
+def _convert_into(input_path: Path, out: Path, options: ConvertOptions, batch: BatchOptions,
+                  on_plan: Callable[[ConvertPlan], None] | None,
+                  on_done: Callable[[InputResult], None] | None) -> ConvertResult:
     single = input_path.is_file()
     tasks = plan(input_path, options.source_format, out, options.rename_unsafe, options.importer)
     if not tasks:
@@ -444,13 +451,12 @@ def convert(
             raise MotionIOError(f"{out}: {len(existing)} motion folder(s) already exist ({', '.join(existing[:3])}); "
                                 "use --force to overwrite or --resume to keep them")
     settings = Settings(out, options, batch.force, batch.resume)
-    with output_lock(out):  # one writer per output; an output left empty is removed
-        results = run_inputs(tasks, settings, batch, on_done)
-        if single and results[0].error is not None:
-            raise SourceError(results[0].error)
-        rows = collect_rows(results)
-        if any(r.status == "converted" for r in rows) or any(not p.name.startswith(".") for p in out.iterdir()):
-            finish_dataset(out, rows)  # a run where every input failed leaves no empty dataset
+    results = run_inputs(tasks, settings, batch, on_done)
+    if single and results[0].error is not None:
+        raise SourceError(results[0].error)
+    rows = collect_rows(results)
+    if any(r.status == "converted" for r in rows) or any(not p.name.startswith(".") for p in out.iterdir()):
+        finish_dataset(out, rows)  # a run where every input failed leaves no empty dataset
     return ConvertResult(out, tasks, results, rows, single=single)
 
 

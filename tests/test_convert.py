@@ -202,3 +202,45 @@ def test_malicious_pickle_is_refused_before_running(tmp_path):
     assert result.exit_code == 2
     assert "system" in result.output
     assert not marker.exists()
+
+
+def test_resume_of_a_single_pickle_equals_one_run(tmp_path):
+    """--resume of the upstream pickle converts it the upstream way (no manifest gained)."""
+    pkl = shared_path("fixtures", "sonic_pkl", "small.pkl")
+    expected = shared_path("fixtures", "sonic_pkl", "expected_output")
+    out = tmp_path / "out"
+    assert runner.invoke(app, ["convert", str(pkl), str(out)]).exit_code == 0
+    victim = sorted(p for p in out.iterdir() if p.is_dir())[0]
+    shutil.rmtree(victim)  # interrupted before this motion; a temporary of the next one left
+    (out / f".{victim.name}.tmp-1234").mkdir()
+    (out / "motion_summary.txt").unlink()
+    result = runner.invoke(app, ["convert", str(pkl), str(out), "--resume"])
+    assert result.exit_code == 0, result.output
+    assert _tree(out) == _tree(expected)
+    assert not any(p.name.startswith(".") for p in out.iterdir())
+
+
+def test_jobs_split_a_many_motion_pickle(tmp_path):
+    """--jobs cuts one many-motion file into slices (one task each); the output equals serial."""
+    from motionref import BatchOptions, ConvertOptions, convert, edit
+    from motionref.conversion import plan, split_tasks
+    from motionref.demo import demo_dataset
+    from motionref.formats import get
+    from motionref.io import load_motion
+
+    motions = []
+    for i in range(6):
+        motion = edit.trim(load_motion(demo_dataset() / "demo_wave"), i, i + 14)
+        motion.name = f"take_{i}"
+        motions.append(motion)
+    pkl = tmp_path / "takes.pkl"
+    get("phc-pkl").write(motions, pkl)
+    tasks = split_tasks(plan(pkl), 2)
+    assert [t.part for t in tasks] == [(0, 2), (1, 2)]
+    owned = [{m.name for m in motions if t.owns(m.name)} for t in tasks]
+    assert owned[0] and owned[1] and not owned[0] & owned[1] and owned[0] | owned[1] == {m.name for m in motions}
+    serial = convert(pkl, tmp_path / "serial", ConvertOptions(), BatchOptions(jobs=1))
+    split = convert(pkl, tmp_path / "split", ConvertOptions(), BatchOptions(jobs=2))
+    assert serial.ok and split.ok and len(split.inputs) == 1
+    assert _tree(tmp_path / "serial") == _tree(tmp_path / "split")
+    assert len([p for p in (tmp_path / "split").iterdir() if p.is_dir()]) == 6

@@ -21,6 +21,7 @@ import os
 import shutil
 import traceback
 import warnings
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import partial
@@ -77,10 +78,26 @@ class Task:
     evidence: Evidence | None
     name: str | None
     error: str = ""
+    part: tuple[int, int] | None = None
+    """(i, n): this task converts the i-th of n slices of a many-motion file's motions (``--jobs``
+    splits such a file: each slice is one task; every motion belongs to one slice by its name)."""
 
     @property
     def format(self) -> str:
         return "error" if self.evidence is None else self.evidence.format
+
+    def owns(self, name: str) -> bool:
+        """Whether the motion ``name`` (a folder name, or the key of a motion that fails) is this
+        task's: always, unless the task is one slice of a file."""
+        if self.part is None:
+            return True
+        index, count = self.part
+        return zlib.crc32(name.encode("utf-8", "surrogateescape")) % count == index
+
+    @property
+    def first_part(self) -> bool:
+        """Whether this task reports what concerns the whole file (notes, a file that cannot be read)."""
+        return self.part is None or self.part[0] == 0
 
     @property
     def reason(self) -> str:
@@ -218,15 +235,16 @@ class Settings:
 class _Sink(FolderSink):
     """The convert job's `FolderSink`: claims each name, honours --force / --resume, records rows."""
 
-    def __init__(self, settings: Settings, source: str, result: InputResult):
+    def __init__(self, settings: Settings, task: Task, result: InputResult):
         self.settings = settings
-        self.source = source
+        self.source = task.source
+        self.task = task
         self.result = result
         self.precision = settings.convert.precision
 
     def save(self, name: str, files: dict[str, bytes], *, frames: int, joints: int, bodies: int,
              key: str = "") -> None:
-        if not self._claim(name, key):
+        if not self.task.owns(name) or not self._claim(name, key):
             return
         claims = self.settings.claims
         retry = claims is not None and claims.permitted(name)  # an attempt whose worker died wrote it
@@ -239,15 +257,18 @@ class _Sink(FolderSink):
         self.result.rows.append(Row(name, self.source, frames, "converted", "", joints, bodies, key))
 
     def fail(self, name: str, why: str, key: str = "") -> None:
-        self.result.rows.append(Row(name, self.source, None, "failed", why, key=key))
+        if self.task.owns(name):
+            self.result.rows.append(Row(name, self.source, None, "failed", why, key=key))
 
     def note(self, result: ImportResult) -> None:
-        self.result.notes.extend(result.notes)
+        if self.task.first_part:
+            self.result.notes.extend(result.notes)
         self.result.warnings.extend(result.warnings)
 
     def keep(self, names: list[str]) -> None:
         for name in names:
-            self.result.rows.append(existing_row(self.settings.output / name, self.source))
+            if self.task.owns(name):
+                self.result.rows.append(existing_row(self.settings.output / name, self.source))
 
     def _claim(self, name: str, key: str) -> bool:
         if self.settings.claims is None:
@@ -299,21 +320,53 @@ def convert_input(task: Task, settings: Settings) -> InputResult:
         evidence = formats.resolve(task.path, task.format, options.importer)
         result.format = evidence.format
         want = None
-        if settings.resume:
+        if settings.resume or task.part is not None:
             def want(name: str) -> bool:
-                return not is_complete(settings.output / name)
+                return task.owns(name) and not (settings.resume and is_complete(settings.output / name))
         fmt = formats.get(evidence.format)
         if task.path.suffix.lower() not in fmt.extensions:
             raise SourceError(f"{task.path.name}: --from {fmt.name} reads {', '.join(fmt.extensions)} files")
         read = ReadOptions(options.importer, task.name, evidence, options.rename_unsafe, want)
-        fmt.write_folders(task.path, read, _Sink(settings, task.source, result))
+        fmt.write_folders(task.path, read, _Sink(settings, task, result))
     except Exception as exc:  # one bad input must not stop the others
         message = str(exc) or type(exc).__name__
         if not isinstance(exc, (ValueError, OSError)):
             message = f"internal error {type(exc).__name__}: {message}\n{traceback.format_exc(limit=4)}"
         result.error = message
-        result.rows.append(Row(task.name or Path(task.source).stem, task.source, None, "failed", message))
+        if task.first_part:
+            result.rows.append(Row(task.name or Path(task.source).stem, task.source, None, "failed", message))
     return result
+
+
+def split_tasks(tasks: list[Task], parts: int) -> list[Task]:
+    """Each many-motion file as ``parts`` tasks (one slice of its motions each), so that
+    ``--jobs`` runs one file's motions in parallel; other tasks as they are."""
+    if parts <= 1:
+        return tasks
+    split: list[Task] = []
+    for task in tasks:
+        if task.evidence is None or _one_motion(task.evidence):
+            split.append(task)
+        else:
+            split.extend(replace(task, part=(i, parts)) for i in range(parts))
+    return split
+
+
+def merge_parts(results: list[InputResult]) -> list[InputResult]:
+    """One result per input file from the results of its slices (in task order)."""
+    merged: dict[int, InputResult] = {}
+    for result in results:
+        first = merged.get(result.index)
+        if first is None:
+            merged[result.index] = result
+            continue
+        first.rows.extend(result.rows)
+        first.notes.extend(n for n in result.notes if n not in first.notes)
+        first.warnings.extend(w for w in result.warnings if w not in first.warnings)
+        if first.format in ("error", *(k.name for k in formats.PENDING_KINDS)) and result.format:
+            first.format = result.format
+        first.error = first.error or result.error
+    return list(merged.values())
 
 
 def run_inputs(tasks: list[Task], settings: Settings, batch: BatchOptions = BatchOptions(),
@@ -328,28 +381,33 @@ def run_inputs(tasks: list[Task], settings: Settings, batch: BatchOptions = Batc
     settings = replace(settings, claims=claims)
     claims.folder.mkdir(exist_ok=True)
     by_name = {str(t.index): t for t in tasks}
+    work = split_tasks(tasks, batch.jobs)  # a many-motion file: one task per slice of its motions
+    left = {str(t.index): 0 for t in tasks}
+    for t in work:
+        left[str(t.index)] += 1
 
     def progress(name: str) -> None:
-        if on_done is not None:
+        left[name] -= 1
+        if on_done is not None and not left[name]:
             task = by_name[name]
             on_done(InputResult(task.index, task.source, task.format))
 
     try:
-        outcomes = run_motions(partial(convert_input, settings=settings), tasks, [str(t.index) for t in tasks],
+        outcomes = run_motions(partial(convert_input, settings=settings), work, [str(t.index) for t in work],
                                batch, progress)
     except ExecutorError as exc:
         raise SourceError(str(exc)) from exc
     finally:
         shutil.rmtree(claims.folder, ignore_errors=True)
     results = []
-    for task, outcome in zip(tasks, outcomes, strict=True):
+    for task, outcome in zip(work, outcomes, strict=True):
         if outcome.value is not None:
             results.append(outcome.value)
         else:  # convert_input reports its own failures; this is a crash of the worker itself
             result = InputResult(task.index, task.source, task.format, error=outcome.error)
             result.rows.append(Row(task.name or task.path.stem, task.source, None, "failed", outcome.error or ""))
             results.append(result)
-    return results
+    return merge_parts(results)
 
 
 def collect_rows(results: list[InputResult]) -> list[Row]:
@@ -410,16 +468,19 @@ def convert(
     input_path = Path(input_path)
     if not input_path.exists():
         raise MotionIOError(f"{input_path}: no such file")
-    if input_path.is_file() and not batch.resume:
+    if input_path.is_file():
         fmt = self_converting_format(input_path, options)
         if fmt is not None:
             if on_plan is not None:
                 on_plan(ConvertPlan([], True, fmt))
             read = ReadOptions(options.importer, rename_unsafe=options.rename_unsafe)
-            with warnings.catch_warnings():
+            target = Path(output) if output is not None else default_output(input_path)
+            if target.exists() and not target.is_dir():
+                raise MotionIOError(f"{target}: exists and is not a folder")
+            with output_lock(target), warnings.catch_warnings():  # one writer; --resume the upstream way
                 warnings.simplefilter("ignore")
-                upstream = fmt.convert_file(input_path, None if output is None else Path(output), read,
-                                            precision=options.precision, force=batch.force)
+                upstream = fmt.convert_file(input_path, target, read, precision=options.precision,
+                                            force=batch.force, resume=batch.resume)
             return ConvertResult(Path(upstream.output), upstream=upstream, single=True)
     out = Path(output) if output is not None else default_output(input_path)
     if out.exists() and not out.is_dir():
@@ -455,10 +516,10 @@ def _convert_into(input_path: Path, out: Path, options: ConvertOptions, batch: B
     if single and results[0].error is not None:
         raise SourceError(results[0].error)
     rows = collect_rows(results)
-    if any(r.status == "converted" for r in rows) or any(not p.name.startswith(".") for p in out.iterdir()):
-        finish_dataset(out, rows)  # a run where every input failed leaves no empty dataset
+    if any(r.status == "converted" for r in rows):
+        finish_dataset(out, rows)  # a run where every input failed writes no dataset files (nor clobbers them)
     return ConvertResult(out, tasks, results, rows, single=single)
 
 
 __all__ = ["ConvertOptions", "ConvertPlan", "ConvertResult", "InputResult", "Task", "collect_rows", "convert", "convert_input",
-           "default_output", "motion_name_for", "plan", "run_inputs"]
+           "default_output", "merge_parts", "motion_name_for", "plan", "run_inputs", "split_tasks"]

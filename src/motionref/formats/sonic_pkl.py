@@ -324,6 +324,9 @@ class SonicPickle(Format):
                 sink.fail(label, str(exc))
                 continue
             taken.add(name)
+            if options.want is not None and not options.want(name):  # another slice's, or complete (--resume)
+                sink.keep([name])
+                continue
             problem = check_motion_entry(label, entry) if isinstance(entry, dict) else "not a dict"
             if problem is not None:
                 sink.fail(label, problem)

@@ -240,12 +240,11 @@ def test_resume_after_kill(tmp_path, jobs):
     rows = _manifest(out)
     names = [r["name"] for r in rows]
     assert names == [f"clip_{i:03d}" for i in range(count)]  # all, once, sorted
-    assert {r["status"] for r in rows} == {"existing", "converted"}
-    assert sum(r["status"] == "existing" for r in rows) >= done_before
+    assert {r["status"] for r in rows} == {"converted"}  # kept motions too: as one uninterrupted run lists them
     assert all(r["frames"] == "499" and r["duration"] == "9.98" for r in rows)
     fresh = tmp_path / "fresh"
     assert runner.invoke(app, ["convert", str(src), str(fresh), "--from", "lafan-csv"]).exit_code == 0
-    assert _tree(out, skip=("manifest.csv",)) == _tree(fresh, skip=("manifest.csv",))
+    assert _tree(out) == _tree(fresh)  # manifest included (issue 23)
     summary = (out / "motion_summary.txt").read_text()
     assert f"Total motion sequences: {count}" in summary and "Timesteps: 499" in summary
 
@@ -257,7 +256,7 @@ def test_resume_with_nothing_left(tmp_path):
     res = runner.invoke(app, ["convert", str(src), str(out), "--resume", "--from", "lafan-csv"])
     assert res.exit_code == 0, res.output
     assert "wrote 0 motion(s)" in res.output and "kept 3" in res.output
-    assert [r["status"] for r in _manifest(out)] == ["existing"] * 3
+    assert [r["status"] for r in _manifest(out)] == ["converted"] * 3
 
 
 def test_resume_of_a_many_motion_pickle_builds_only_the_missing(tmp_path, monkeypatch):
@@ -276,5 +275,5 @@ def test_resume_of_a_many_motion_pickle_builds_only_the_missing(tmp_path, monkey
     res = runner.invoke(app, ["convert", str(tmp_path / "lib.pkl"), str(out), "--resume"])
     assert res.exit_code == 0, res.output
     assert built == ["m1"]
-    assert [(r["name"], r["status"]) for r in _manifest(out)] == [("m0", "existing"), ("m1", "converted"),
-                                                                    ("m2", "existing")]
+    assert [(r["name"], r["status"]) for r in _manifest(out)] == [("m0", "converted"), ("m1", "converted"),
+                                                                    ("m2", "converted")]

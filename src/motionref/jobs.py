@@ -99,7 +99,19 @@ def export_file(folder: Path, target: Path, to: str, resume: bool = False) -> Mo
     motion = load_motion(folder)
     target.parent.mkdir(parents=True, exist_ok=True)
     replace_into(target, lambda p: fmt.write([motion], p))
+    if fmt.sidecar is not None:
+        note = type(fmt).sidecar(motion)
+        replace_into(target.with_suffix(".txt"), lambda p: p.write_text(note, encoding="utf-8"))
     return _written(motion)
+
+
+def export_path(output: str | os.PathLike[str], to: str) -> Path:
+    """Where ``export --to`` writes for ``output``: a bundle format's file gets its extension
+    when ``output`` has none (``all`` -> ``all.pkl``, so `convert` detects it)."""
+    output, fmt = Path(output), formats.get(to)
+    if fmt.bundle and not output.suffix and not output.is_dir():
+        return output.with_name(output.name + fmt.write_extension)
+    return output
 
 
 def export_targets(source: Path, output: Path, to: str) -> tuple[list[Path], list[Path], bool]:
@@ -108,6 +120,10 @@ def export_targets(source: Path, output: Path, to: str) -> tuple[list[Path], lis
     fmt = formats.get(to)
     if not fmt.writes:
         raise UsageError(f"unknown --to {to!r} (known: {', '.join(formats.writable())})")
+    output = export_path(output, to)
+    if fmt.bundle and output.is_dir():
+        raise UsageError(f"{output}: is a folder; --to {to} writes one file holding every motion: name it, "
+                         f"e.g. {output / ('motions' + fmt.write_extension)}")
     folders = motion_folders(source)
     one_file = fmt.bundle or (len(folders) == 1 and is_motion_folder(source)
                               and output.suffix.lower() == fmt.write_extension)
@@ -125,7 +141,7 @@ def export_dataset(source: str | os.PathLike[str], output: str | os.PathLike[str
     Per-motion formats write one file per motion on the executor (resumable); bundle formats
     load the motions on the executor and write one file here.
     """
-    source, output = Path(source), Path(output)
+    source, output = Path(source), export_path(output, to)
     folders, targets, one_file = export_targets(source, output, to)
     refuse_existing(targets, batch, resumable=not one_file)
     fmt = formats.get(to)
@@ -209,5 +225,5 @@ def edit_dataset(sources: Sequence[Path], out_dir: Path, op: Callable[[list[Moti
     return outcomes
 
 
-__all__ = ["FkOptions", "Velocities", "edit_dataset", "edit_folder", "export_dataset", "export_file",
+__all__ = ["FkOptions", "Velocities", "edit_dataset", "edit_folder", "export_dataset", "export_file", "export_path",
            "fk_dataset", "fk_folder", "render_dataset", "render_folder"]

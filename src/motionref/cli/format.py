@@ -25,7 +25,7 @@ from motionref.cli.options import Executor, Force, Jobs, Json, Precision, RayAdd
 from motionref.conversion import ConvertOptions
 from motionref.datasets import BatchOptions, motion_folders
 from motionref.formats import ImportOptions
-from motionref.jobs import export_dataset
+from motionref.jobs import export_dataset, export_path
 from motionref.motion import FPS
 from motionref.robot.layouts import LAYOUTS
 from motionref.validate import validate as run_validate
@@ -210,7 +210,7 @@ def export(
     batch = run_user(lambda: BatchOptions(jobs, executor, ray_address, resume, force))
     with progress_bar(len(folders), "export") as advance:
         outcomes = run_user(lambda: export_dataset(source, output, to, batch, progress=advance))
-    report_outcomes(outcomes, f"exported to {text(output)} as {text(to)}")
+    report_outcomes(outcomes, f"exported to {text(export_path(output, to))} as {text(to)}")
 
 
 def formats_command(

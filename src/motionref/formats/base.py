@@ -191,6 +191,9 @@ class Format(ABC):
     """Extension of the files ``write`` makes (empty: the format does not write)."""
     write_one: ClassVar[Callable[[Motion, Path], Path] | None] = None
     """A one-motion format's writer of one motion to one file (what `write` calls)."""
+    sidecar: ClassVar[Callable[[Motion], str] | None] = None
+    """The text of a same-stem ``.txt`` file written beside each exported file, for what the
+    format cannot carry (a headerless CSV's rate and quaternion order) and `convert` reads back."""
 
     def sniff(self, probe: Probe) -> Evidence | None:
         """Evidence that ``probe``'s file is in this format, None when it is not (default: the

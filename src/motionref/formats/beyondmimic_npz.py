@@ -17,7 +17,7 @@ Bodies. B = 30: by the joint-order hypothesis. A ``body_names`` array: the 30 G1
 (others dropped and listed). B > 30 without names (unitree_rl_lab files with two hand links after
 the 30): the 30 G1 bodies are found by FK (position, and orientation to part links at one place),
 the rest dropped and described (nearest G1 link and distance). Other B: ``--body-indexes`` (or a
-``body_indexes`` array, which `write` adds). The stored subset is ``--bodies`` (default: the 14
+``body_indexes`` array). The stored subset is ``--bodies`` (default: the 14
 tracking bodies of a 30-body set, else every column).
 """
 
@@ -42,7 +42,11 @@ from motionref.formats.common import (
 )
 from motionref.motion import Motion
 from motionref.robot import g1
-from motionref.robot.kinematics import KinematicsError, forward_kinematics
+from motionref.robot.kinematics import (
+    KinematicsError,
+    forward_kinematics,
+    motion_from_root_and_joints,
+)
 
 NAME = "beyondmimic-npz"
 EXTENSIONS = (".npz",)
@@ -329,28 +333,25 @@ def _choose_order(requested: str, residuals: dict[str, float], count: int, what:
 
 
 def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
-    """Write ``motion`` as a BeyondMimic npz (IsaacLab order, float64, its body columns plus a
-    ``body_indexes`` array naming them)."""
+    """Write ``motion`` as the npz BeyondMimic's ``MotionLoader`` (and mjlab's) loads: ``fps``,
+    ``joint_pos`` / ``joint_vel`` (T, 29) IsaacLab order, and ``body_pos_w`` / ``body_quat_w`` /
+    ``body_lin_vel_w`` / ``body_ang_vel_w`` for **all 30** IsaacLab bodies (the loader indexes
+    them by the robot's body order), computed by FK from the root pose and joints (float64)."""
     path = Path(path)
-    needed = {"joint_pos": motion.joint_pos, "body_pos": motion.body_pos, "body_quat": motion.body_quat}
-    absent = [k for k, v in needed.items() if v is None]
-    if absent:
-        raise SourceError(f"motion {motion.name!r}: beyondmimic-npz needs {', '.join(absent)}")
-    if motion.num_body_quats != motion.num_bodies:
-        raise SourceError(f"motion {motion.name!r}: {motion.num_bodies} body positions but "
-                          f"{motion.num_body_quats} quaternions; beyondmimic-npz needs one of each per body")
-    indexes = motion.body_indexes or (list(range(motion.num_bodies)) if motion.num_bodies == g1.NUM_BODIES else None)
-    if indexes is None:
-        raise SourceError(f"motion {motion.name!r}: no body indexes (metadata.txt) to name its body columns")
-    arrays = {"fps": np.array([float(motion.fps)]), "joint_pos": motion.joint_pos,
-              "body_pos_w": motion.body_pos, "body_quat_w": motion.body_quat,
-              "body_indexes": np.asarray(indexes, dtype=np.int64)}
-    for key, value in (("joint_vel", motion.joint_vel), ("body_lin_vel_w", motion.body_lin_vel),
-                       ("body_ang_vel_w", motion.body_ang_vel)):
-        if value is not None:
-            arrays[key] = value
+    root_pos, root_quat = motion.root_pos, motion.root_quat
+    if motion.joint_pos is None or root_pos is None or root_quat is None:
+        raise SourceError(f"motion {motion.name!r}: beyondmimic-npz needs joint_pos and the root pose")
+    try:
+        full = motion_from_root_and_joints(motion.name, root_pos, root_quat, motion.joint_pos, motion.fps,
+                                           list(range(g1.NUM_BODIES)))
+    except KinematicsError as exc:
+        raise SourceError(f"motion {motion.name!r}: {exc}") from exc
+    joint_vel = motion.joint_vel if motion.joint_vel is not None else full.joint_vel
+    arrays = {"fps": np.array([float(motion.fps)]), "joint_pos": motion.joint_pos, "joint_vel": joint_vel,
+              "body_pos_w": full.body_pos, "body_quat_w": full.body_quat,
+              "body_lin_vel_w": full.body_lin_vel, "body_ang_vel_w": full.body_ang_vel}
     with open(path, "wb") as fh:
-        np.savez(fh, **arrays)
+        np.savez(fh, **{k: v for k, v in arrays.items() if v is not None})
     return path
 
 

@@ -26,6 +26,7 @@ from motionref.formats.common import (
     joints_to_isaaclab,
     motion_from_root_joints,
     read_csv_numbers,
+    resample_for_writing,
 )
 from motionref.motion import Motion
 from motionref.robot import g1
@@ -80,7 +81,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     if values.shape[1] != len(header):
         raise SourceError(f"{what}: {len(header)} header cells but {values.shape[1]} values per row")
     result = ImportResult(NAME)
-    fps, note = options.fps(None, DEFAULT_FPS, what)
+    fps, note = options.fps(None, DEFAULT_FPS, what, path, result.warnings)
     result.notes.append(note)
     result.notes.append("units: cm and degrees (root Euler extrinsic xyz); joints by header name (MuJoCo order)")
     names = options.joint_names or tuple(header[len(ROOT_COLUMNS):])
@@ -98,10 +99,12 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 
 
 def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
-    """Write ``motion`` as a BONES CSV (cm, degrees) at its own frame rate."""
+    """Write ``motion`` as a BONES CSV (cm, degrees) at the format's 120 fps (resampled: the
+    Frame column is a frame index, so the rate is what BONES loaders assume)."""
     path = Path(path)
     if motion.root_pos is None or motion.root_quat is None or motion.joint_pos is None:
         raise SourceError(f"motion {motion.name!r}: bones-csv needs the root pose and joint_pos")
+    motion = resample_for_writing(motion, DEFAULT_FPS)
     frames = motion.frames
     rows = np.concatenate([
         np.arange(frames, dtype=np.float64)[:, None],

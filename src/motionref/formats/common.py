@@ -32,7 +32,13 @@ import numpy as np
 
 from motionref import quat
 from motionref.errors import SourceError
-from motionref.formats.evidence import LayoutHints, decide_layout, frame_rate_from_name
+from motionref.formats.evidence import (
+    LayoutHints,
+    decide_layout,
+    frame_rate_from_card,
+    frame_rate_from_name,
+    frame_rate_from_sibling,
+)
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import (
@@ -142,10 +148,13 @@ class ImportOptions:
             ) -> tuple[float, str]:
         """The source frame rate (Hz) and a note saying where it came from.
 
-        In turn: ``--input-fps``; the rate the file states (``from_file``); a rate in the file or
-        folder name of ``path`` (``_60hz``, ``120fps``, ``@30``); the format's ``default``
-        (printed as an assumption). A name that disagrees with the rate used is a warning
-        (appended to ``warnings``) naming ``--input-fps``. No rate at all: `SourceError`.
+        In turn: ``--input-fps``; the rate the file states (``from_file``); a rate a same-stem
+        sibling of ``path`` states (same folder or a sibling folder of its parent); a dataset
+        card (``DATASET_CARD.md``, ``README*``) in its folder or up to three parents stating
+        exactly one rate; a rate in the file or folder name (``_60hz``, ``120fps``, ``@30``);
+        the format's ``default`` (printed as an assumption). A name that disagrees with the
+        rate the file states is a warning (appended to ``warnings``) naming ``--input-fps``.
+        No rate at all: `SourceError`.
         """
         named = frame_rate_from_name(path) if path is not None else None
         if self.input_fps is not None:
@@ -158,6 +167,15 @@ class ImportOptions:
                                 f"{named[0]:g}: converted at {from_file:g} fps (the file's own); pass "
                                 f"--input-fps {named[0]:g} if the name is right")
             return float(from_file), f"fps {from_file:g} (from the file)"
+        if path is not None:
+            for stated in (frame_rate_from_sibling(path), frame_rate_from_card(path)):
+                if stated is not None:
+                    rate, where = stated
+                    if named is not None and abs(named[0] - rate) > 0.01 * rate and warnings is not None:
+                        warnings.append(f"{what}: the {where} states {rate:g} fps but the {named[1]} says "
+                                        f"{named[0]:g}: converted at {rate:g} fps; pass --input-fps "
+                                        f"{named[0]:g} if the name is right")
+                    return rate, f"fps {rate:g} (stated by the {where}; --input-fps overrides)"
         if named is not None:
             if default is not None and abs(named[0] - default) > 1e-9:
                 return named[0], (f"fps {named[0]:g} (from the {named[1]}; the format's default is "
@@ -165,8 +183,8 @@ class ImportOptions:
             return named[0], f"fps {named[0]:g} (from the {named[1]})"
         if default is None:
             raise SourceError(f"{what}: the file has no frame rate; pass --input-fps")
-        return float(default), (f"fps {default:g} (assumed: the format's default; the file and its name "
-                                "state none; pass --input-fps if it differs)")
+        return float(default), (f"fps {default:g} (assumed: the format's default; the file, its siblings, "
+                                "a dataset card and its name state none; pass --input-fps if it differs)")
 
 
 @dataclass
@@ -184,6 +202,37 @@ class ImportResult:
 
     def __iter__(self) -> Iterator[Motion]:
         return iter(self.motions)
+
+
+# ---- writing at a format's own rate -----------------------------------------------------------
+def _cubic(values: np.ndarray, times: np.ndarray, fps: float) -> np.ndarray:
+    """(T, ...) samples at ``fps`` evaluated at ``times`` (s) by cubic Hermite interpolation with
+    central-difference tangents (Catmull-Rom): a smooth curve through every sample, so a reader
+    that interpolates the written rows linearly comes back closer than from linear rows."""
+    frames = values.shape[0]
+    if frames < 3:
+        return values[np.clip(np.round(times * fps).astype(int), 0, frames - 1)]
+    slope = np.gradient(values, axis=0)  # per frame
+    u = np.clip(times * fps, 0.0, frames - 1.0)
+    i = np.minimum(np.floor(u).astype(int), frames - 2)
+    t = (u - i).reshape((-1,) + (1,) * (values.ndim - 1))
+    h00, h10, h01, h11 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t, -2 * t**3 + 3 * t**2, t**3 - t**2
+    return h00 * values[i] + h10 * slope[i] + h01 * values[i + 1] + h11 * slope[i + 1]
+
+
+def resample_for_writing(motion: Motion, fps: float) -> Motion:
+    """``motion`` at the rate a format's readers assume (``fps``), for a writer: the frame times
+    of `motionref.robot.kinematics.resample` (0 .. the last frame's time), rotations by slerp,
+    joint angles and the root position by a smooth cubic through the 50 Hz samples."""
+    if abs(motion.fps - fps) <= 1e-9:
+        return motion
+    out = resample(motion, fps)
+    times = np.arange(out.frames) / fps
+    if motion.joint_pos is not None:
+        out.joint_pos = _cubic(motion.joint_pos, times, motion.fps)
+    if motion.body_pos is not None and out.body_pos is not None:
+        out.body_pos = _cubic(motion.body_pos, times, motion.fps)
+    return out
 
 
 # ---- reading helpers ---------------------------------------------------------------------------

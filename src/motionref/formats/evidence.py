@@ -13,6 +13,11 @@ settles it. Nothing here guesses silently.
   collision of each candidate reading, and the source's signature keys.
 - `frame_rate_from_name`: a frame rate written in a file or folder name (``_60hz``, ``120fps``,
   ``@30``).
+- `frame_rate_from_sibling` / `frame_rate_from_card`: a rate stated by a same-stem sibling file
+  (same folder, or a sibling folder of the parent: ``retarget/walk.csv`` and
+  ``training/walk.npz``) or by a dataset card (``DATASET_CARD.md``, ``README*``) in the folder
+  or up to three parents that states exactly one rate; `stated_quat_order`: the root quaternion
+  order a same-stem sibling states (what ``export --to lafan-csv`` writes beside each file).
 
 Angles in the notes are degrees, distances millimetres or metres as labelled.
 """
@@ -465,5 +470,136 @@ def frame_rate_from_name(path: str | os.PathLike[str], levels: int = 2) -> tuple
     return None
 
 
-__all__ = ["LayoutHints", "axes_from_pose_aa", "decide_layout", "decide_quat_order", "frame_rate_from_name",
-           "looks_y_up", "tilt_deg"]
+# ---- frame rate stated beside a file -------------------------------------------------------------
+_RATE_STATED = (
+    re.compile(r"(?:frame[ _-]?rate|sampl(?:e|ing)[ _-]?rate|\bfps)[*_`]*\s*(?:of|is|=|:)?\s*[*_`]*\s*(\d{1,4}(?:\.\d+)?)",
+               re.IGNORECASE),
+    re.compile(r"(?<![\d.])(\d{1,4}(?:\.\d+)?)\s*(?:fps|hz|frames per second|frames/s)(?![a-z])", re.IGNORECASE),
+)
+_TEXT_SUFFIXES = (".txt", ".json", ".yaml", ".yml", ".md", ".toml", ".cfg", ".ini", "")
+_TEXT_LIMIT = 1 << 16
+"""Bytes of a sibling or card read for a statement."""
+_SIBLING_FOLDERS = 64
+"""Sibling folders of the parent looked into (a huge tree is not scanned)."""
+CARD_NAMES = ("DATASET_CARD.md", "dataset_card.md")
+
+
+def _read_text(path: Path) -> str | None:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(_TEXT_LIMIT).decode("utf-8", errors="replace")
+    except OSError:
+        return None
+
+
+def rates_stated(text: str) -> set[float]:
+    """Every frame rate (10..1000 Hz) a text states ("Frame rate: 60 FPS", "fps: 30", "120 Hz")."""
+    found: set[float] = set()
+    for pattern in _RATE_STATED:
+        for match in pattern.finditer(text):
+            fps = float(match.group(1))
+            if 10.0 <= fps <= 1000.0:
+                found.add(fps)
+    return found
+
+
+def _npz_fps(path: Path) -> float | None:
+    """The ``fps`` array of an npz sibling (nothing else is loaded; never unpickles)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            if "fps.npy" not in archive.namelist():
+                return None
+        with np.load(path, allow_pickle=False) as data:
+            value = np.asarray(data["fps"], dtype=np.float64).ravel()
+    except Exception:  # noqa: BLE001 - a damaged sibling is no evidence
+        return None
+    if value.size != 1 or not (10.0 <= float(value[0]) <= 1000.0):
+        return None
+    return float(value[0])
+
+
+def _siblings(path: Path) -> list[Path]:
+    """Files with ``path``'s stem (other suffix) in its folder, then in sibling folders of it."""
+    found = []
+    folder = path.parent
+    try:
+        found += sorted(p for p in folder.glob(f"{glob_escape(path.stem)}.*") if p != path and p.is_file())
+        parent = folder.parent
+        if parent != folder:
+            dirs = sorted(d for d in parent.iterdir() if d.is_dir() and d != folder)[:_SIBLING_FOLDERS]
+            for d in dirs:
+                found += sorted(p for p in d.glob(f"{glob_escape(path.stem)}.*") if p.is_file())
+    except OSError:
+        pass
+    return found
+
+
+def glob_escape(text: str) -> str:
+    return re.sub(r"([*?\[])", r"[\1]", text)
+
+
+def frame_rate_from_sibling(path: str | os.PathLike[str]) -> tuple[float, str] | None:
+    """(fps, where) stated by a same-stem sibling of ``path``: an npz's ``fps``, or a text file
+    (``.txt``, ``.json``, ``.yaml``, ...) stating one rate; the nearest sibling that states one."""
+    path = Path(path)
+    for sib in _siblings(path):
+        where = sib.name if sib.parent == path.parent else f"{sib.parent.name}/{sib.name}"
+        if sib.suffix.lower() == ".npz":
+            fps = _npz_fps(sib)
+            if fps is not None:
+                return fps, f"same-stem sibling {where} (its fps)"
+        elif sib.suffix.lower() in _TEXT_SUFFIXES:
+            text = _read_text(sib)
+            rates = rates_stated(text) if text else set()
+            if len(rates) == 1:
+                return rates.pop(), f"same-stem sibling {where}"
+    return None
+
+
+def frame_rate_from_card(path: str | os.PathLike[str], levels: int = 3) -> tuple[float, str] | None:
+    """(fps, where) stated by a dataset card (``DATASET_CARD.md``, ``README*``) in ``path``'s
+    folder or up to ``levels`` parents, nearest first; a card stating several rates is no evidence
+    (and stops the search: a nearer card that does not tell is not overruled by a farther one)."""
+    path = Path(path)
+    folders = [path.parent, *list(path.parent.parents)[:levels]]
+    for folder in folders:
+        try:
+            cards = [folder / n for n in CARD_NAMES if (folder / n).is_file()]
+            cards += sorted(p for p in folder.glob("README*") if p.is_file())
+        except OSError:
+            continue
+        for card in cards:
+            text = _read_text(card)
+            rates = rates_stated(text) if text else set()
+            if len(rates) == 1:
+                shown = card.name if folder == path.parent else f"{os.path.relpath(card, path.parent)}"
+                return rates.pop(), f"dataset card {shown}"
+            if len(rates) > 1:
+                return None
+    return None
+
+
+_QUAT_STATED = re.compile(r"quaternion(?: order)?\s*[:=]?\s*\(?\s*([wxyz])[ ,]*([wxyz])[ ,]*([wxyz])[ ,]*([wxyz])",
+                          re.IGNORECASE)
+
+
+def stated_quat_order(path: str | os.PathLike[str]) -> tuple[str, str] | None:
+    """(``xyzw`` or ``wxyz``, where) of a root quaternion order a same-stem text sibling states
+    ("Root quaternion: x y z w"), None when none (or one stating both) does."""
+    path = Path(path)
+    for sib in _siblings(path):
+        if sib.suffix.lower() not in _TEXT_SUFFIXES:
+            continue
+        text = _read_text(sib) or ""
+        orders = {"".join(m.groups()).lower() for m in _QUAT_STATED.finditer(text)} & set(QUAT_ORDERS)
+        if len(orders) == 1:
+            where = sib.name if sib.parent == path.parent else f"{sib.parent.name}/{sib.name}"
+            return orders.pop(), f"same-stem sibling {where}"
+    return None
+
+
+__all__ = ["LayoutHints", "axes_from_pose_aa", "decide_layout", "decide_quat_order", "frame_rate_from_card",
+           "frame_rate_from_name", "frame_rate_from_sibling", "looks_y_up", "rates_stated", "stated_quat_order",
+           "tilt_deg"]

@@ -27,13 +27,14 @@ from motionref.formats.common import (
     joints_to_isaaclab,
     motion_from_root_joints,
     read_csv_numbers,
+    resample_for_writing,
     resolve_joints,
 )
 from motionref.formats.evidence import (
     LayoutHints,
     decide_layout,
     decide_quat_order,
-    frame_rate_from_name,
+    stated_quat_order,
 )
 from motionref.motion import Motion
 from motionref.robot import g1
@@ -83,14 +84,21 @@ def _joints_for_evidence(values: np.ndarray, what: str, options: ImportOptions |
 
 def _evidence(values: np.ndarray, path: Path, options: ImportOptions | None) -> tuple[str, str]:
     """(order, note) of the root quaternion columns by `decide_quat_order` (foot evidence at the
-    rate the clip will be read at: ``--input-fps``, the name's, else 30)."""
+    rate the clip will be read at: ``--input-fps``, a stated rate, the name's, else 30). When the
+    data cannot tell, an order a same-stem sibling states (``Root quaternion: x y z w``, what
+    ``export --to lafan-csv`` writes beside each file) settles it."""
     up_axis = options.up_axis if options is not None else "auto"
-    fps = options.input_fps if options is not None and options.input_fps else None
-    named = frame_rate_from_name(path)
-    fps = fps or (named[0] if named else DEFAULT_FPS)
+    fps, _ = (options or ImportOptions()).fps(None, DEFAULT_FPS, path.name, path)
     joints = _joints_for_evidence(values, path.name, options)
-    return decide_quat_order(values[:, 0:3], values[:, 3:7], path.name, options_hint=SETTLE_ORDER,
-                             up_axis=up_axis, joints_il=joints, fps=fps)
+    try:
+        return decide_quat_order(values[:, 0:3], values[:, 3:7], path.name, options_hint=SETTLE_ORDER,
+                                 up_axis=up_axis, joints_il=joints, fps=fps)
+    except SourceError:
+        stated = stated_quat_order(path)
+        if stated is None:
+            raise
+        order, where = stated
+        return order, f"root quaternion {' '.join(order)} (stated by the {where}; the data does not tell)"
 
 
 def decide_format(path: Path, values: np.ndarray | None = None, options: ImportOptions | None = None,
@@ -143,14 +151,25 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 
 
 def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
-    """Write ``motion``'s root pose and joints as a LAFAN-style CSV at its own frame rate."""
+    """Write ``motion``'s root pose and joints as a LAFAN-style CSV at the format's documented
+    30 fps (resampled; what Unitree's LAFAN1 loaders and ``csv_to_npz.py`` assume)."""
     path = Path(path)
-    root_pos, root_quat = motion.root_pos, motion.root_quat
-    if root_pos is None or root_quat is None or motion.joint_pos is None:
+    if motion.root_pos is None or motion.root_quat is None or motion.joint_pos is None:
         raise SourceError(f"motion {motion.name!r}: lafan-csv needs the root pose and joint_pos")
+    motion = resample_for_writing(motion, DEFAULT_FPS)
+    root_pos, root_quat = motion.root_pos, motion.root_quat
     rows = np.concatenate([root_pos, quat.to_xyzw(root_quat), g1.isaaclab_to_mujoco(motion.joint_pos)], axis=1)
     path.write_bytes(format_csv(None, rows))
     return path
+
+
+def sidecar(motion: Motion) -> str:
+    """The same-stem text file written beside each exported CSV: what the headerless rows do not
+    say (rate, quaternion order), in words `convert` reads back (and people too)."""
+    return (f"{motion.name}.csv: written by motionref export --to {NAME}\n"
+            f"Frame rate: {DEFAULT_FPS:g} FPS\n"
+            "Root quaternion: x y z w\n"
+            "Columns: root x y z (m), root quaternion x y z w, 29 joint angles in MuJoCo order (rad); no header\n")
 
 
 HEADERLESS = PendingKind(
@@ -168,6 +187,7 @@ class LafanCsv(Format):
     source = "Unitree's LAFAN1 retargeting, unitree_rl_lab"
     name, extensions, description, write_extension = NAME, EXTENSIONS, DESCRIPTION, ".csv"
     write_one = staticmethod(write)
+    sidecar = staticmethod(sidecar)
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if not probe.first_line_numeric():

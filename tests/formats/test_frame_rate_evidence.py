@@ -60,10 +60,23 @@ def test_a_card_stating_two_rates_is_no_evidence(tmp_path):
 def test_a_same_stem_npz_in_a_sibling_folder_states_the_rate(tmp_path):
     csv, rows = _clip(tmp_path / "ds" / "retarget" / "walk.csv")
     (tmp_path / "ds" / "training").mkdir()
-    np.savez(tmp_path / "ds" / "training" / "walk.npz", fps=np.array([60]), joint_pos=np.zeros((3, 29)))
+    # two views of one dataset: the folders share their clips' names
+    (tmp_path / "ds" / "retarget" / "run.csv").write_text("0\n")
+    np.savez(tmp_path / "ds" / "training" / "run.npz", fps=np.array([50]))
+    lone = tmp_path / "other" / "walk.csv"
+    _clip(lone)
+    (tmp_path / "elsewhere").mkdir()
+    np.savez(tmp_path / "elsewhere" / "walk.npz", fps=np.array([50]), joint_pos=np.zeros((_at(rows, 60.0), 29)))
+    assert frame_rate_from_sibling(lone, rows) is None  # one same-named file in an unrelated folder
+    # the training copy: the same clip resampled to 50 Hz, so its duration tells the CSV's 60 fps
+    count = _at(rows, 60.0)
+    np.savez(tmp_path / "ds" / "training" / "walk.npz", fps=np.array([50]), joint_pos=np.zeros((count, 29)))
     text = convert(csv, tmp_path / "out")
-    assert "fps 60 (stated by the same-stem sibling training/walk.npz (its fps)" in text
+    assert f"fps 60 (stated by the same-stem sibling training/walk.npz (its {count} frames at 50 fps span" in text
     assert _frames(tmp_path / "out") == _at(rows, 60.0)
+    # an npz of another clip (its duration fits no rate) is no evidence
+    np.savez(tmp_path / "ds" / "training" / "walk.npz", fps=np.array([50]), joint_pos=np.zeros((count + 7, 29)))
+    assert "assumed: the format's default" in convert(csv, tmp_path / "out2")
 
 
 def test_a_sibling_beats_a_card_and_a_card_beats_the_name(tmp_path):

@@ -228,12 +228,23 @@ def test_gmr_fps_from_the_file(tmp_path):
 
 # ---- export -> import ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("module,ext", [(beyondmimic_npz, ".npz"), (qpos, ".npz"), (qpos, ".csv"),
-                                        (lafan_csv, ".csv"), (gmr_pkl, ".pkl")])
+                                        (gmr_pkl, ".pkl")])
 def test_writer_round_trip(tmp_path, module, ext):
     m = known_motion()
     path = module.write(m, tmp_path / f"m{ext}")
     fps = {"input_fps": 50.0} if ext == ".csv" else {}
     assert_same(m, read(path, module.NAME, **fps))
+
+
+def test_lafan_writer_writes_its_30_fps_and_reads_back(tmp_path):
+    m = known_motion()  # 90 frames at 50 Hz: 1.78 s
+    path = lafan_csv.write(m, tmp_path / "m.csv")
+    assert np.loadtxt(path, delimiter=",").shape == (54, 36)  # 0 .. 1.7667 s at 30 fps
+    got = read(path, "lafan-csv")
+    assert abs(got.frames - m.frames) <= 1
+    n = min(got.frames, m.frames)
+    assert np.max(np.abs(got.joint_pos[:n] - m.joint_pos[:n])) < 1e-3
+    assert np.max(np.abs(got.root_pos[:n] - m.root_pos[:n])) < 1e-3
 
 
 def test_phc_writer_round_trip(tmp_path):

@@ -81,7 +81,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
     if values.shape[1] != len(header):
         raise SourceError(f"{what}: {len(header)} header cells but {values.shape[1]} values per row")
     result = ImportResult(NAME)
-    fps, note = options.fps(None, DEFAULT_FPS, what, path, result.warnings)
+    fps, note = options.fps(None, DEFAULT_FPS, what, path, result.warnings, len(values))
     result.notes.append(note)
     result.notes.append("units: cm and degrees (root Euler extrinsic xyz); joints by header name (MuJoCo order)")
     names = options.joint_names or tuple(header[len(ROOT_COLUMNS):])

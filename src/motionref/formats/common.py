@@ -145,11 +145,12 @@ class ImportOptions:
 
     def fps(self, from_file: float | None, default: float | None, what: str,
             path: str | os.PathLike[str] | None = None, warnings: list[str] | None = None,
-            ) -> tuple[float, str]:
+            frames: int | None = None) -> tuple[float, str]:
         """The source frame rate (Hz) and a note saying where it came from.
 
         In turn: ``--input-fps``; the rate the file states (``from_file``); a rate a same-stem
-        sibling of ``path`` states (same folder or a sibling folder of its parent); a dataset
+        sibling of ``path`` states (same folder or a sibling folder of its parent; an npz sibling
+        by its duration against the file's ``frames``); a dataset
         card (``DATASET_CARD.md``, ``README*``) in its folder or up to three parents stating
         exactly one rate; a rate in the file or folder name (``_60hz``, ``120fps``, ``@30``);
         the format's ``default`` (printed as an assumption). A name that disagrees with the
@@ -168,7 +169,7 @@ class ImportOptions:
                                 f"--input-fps {named[0]:g} if the name is right")
             return float(from_file), f"fps {from_file:g} (from the file)"
         if path is not None:
-            for stated in (frame_rate_from_sibling(path), frame_rate_from_card(path)):
+            for stated in (frame_rate_from_sibling(path, frames), frame_rate_from_card(path)):
                 if stated is not None:
                     rate, where = stated
                     if named is not None and abs(named[0] - rate) > 0.01 * rate and warnings is not None:

@@ -352,6 +352,35 @@ def _reading(layout: JointLayout, values: np.ndarray, hints: LayoutHints, pick: 
     return _Reading(layout, limit_share, share)
 
 
+class NotG1Error(SourceError):
+    """The joint values fit no G1 layout, or their count is another robot's: the whole file is
+    refused once (not motion by motion), and never with advice to name the columns."""
+
+
+OTHER_ROBOTS: dict[int, str] = {19: "Unitree H1 (19 DoF: 5 per leg, 1 torso, 4 per arm)"}
+"""Joint counts no G1 layout has that are another humanoid's."""
+
+NOT_G1_SHARE = 0.9
+"""Share of frames beyond the G1's joint limits, under every candidate layout, that refuses a file
+as not a G1 (a G1 clip read in its right layout stays far below it — the real G1 files here at most
+a few percent — while a Unitree H2 clip with the same 36 columns breaks them in 97% of frames)."""
+
+TALL_PELVIS = 0.93
+"""Median pelvis height (m) above which a clip whose joints also fit no G1 layout is named as a
+taller robot's (a G1 stands at about 0.76-0.79 m; a Unitree H2 at about 0.99 m)."""
+
+
+def _not_g1(what: str, readings: Sequence[_Reading], hints: LayoutHints) -> NotG1Error:
+    shown = "; ".join(f"{r.limit_share:.0%} as {r.layout.name}" for r in readings)
+    text = f"{what}: not a Unitree G1 motion: the joint values fit no G1 layout (frames beyond the G1's joint limits: {shown})"
+    if hints.root_pos is not None and len(hints.root_pos):
+        height = float(np.median(np.asarray(hints.root_pos)[:, 2]))
+        text += f"; the pelvis stands at {height:.2f} m (median) where a G1's stands at about {g1.STANDING_PELVIS_HEIGHT:.2f} m"
+        if height >= TALL_PELVIS:
+            text += ": a taller robot, such as a Unitree H2"
+    return NotG1Error(text + "; nothing converted (motionref reads G1 motions only)")
+
+
 def _options_text(width: int, candidates: Sequence[JointLayout]) -> str:
     names = " or ".join(f"--layout {c.name}" for c in candidates)
     return (f"pass {names + ', or ' if names else ''}--joint-names FILE (one G1 joint name per column, "
@@ -375,6 +404,11 @@ def decide_layout(values: np.ndarray, what: str, hints: LayoutHints) -> tuple[Jo
     if not candidates:
         from motionref.robot.layouts import known_widths
 
+        if width in OTHER_ROBOTS:
+            raise NotG1Error(
+                f"{what}: not a Unitree G1 motion: {width} joint columns is the joint count of a "
+                f"{OTHER_ROBOTS[width]}, and no G1 layout has {width} (known: "
+                f"{', '.join(map(str, known_widths()))}); nothing converted (motionref reads G1 motions only)")
         raise SourceError(
             f"{what}: found {width} joint columns; known layouts have "
             f"{', '.join(map(str, known_widths()))} columns. Name the {width} columns with --joint-names FILE "
@@ -396,6 +430,8 @@ def decide_layout(values: np.ndarray, what: str, hints: LayoutHints) -> tuple[Jo
                     f"({hints.stated_by}: {own_axes}/{len(known)} columns); "
                     f"{_options_text(width, [stated, better[0]])}")
         readings = [_reading(c, values, hints, pick, collisions=False) for c in [stated, *others]]
+        if all(r.limit_share >= NOT_G1_SHARE for r in readings):
+            raise _not_g1(what, readings, hints)
         own, best_other = readings[0], min(readings[1:], key=lambda r: r.limit_share)
         if own.limit_share >= 0.3 and best_other.limit_share <= 0.05:
             raise SourceError(
@@ -429,6 +465,8 @@ def decide_layout(values: np.ndarray, what: str, hints: LayoutHints) -> tuple[Jo
                           f"{top * 1000:.0f} mm of FK (median worst link) vs {runner * 1000:.0f} mm as {second.name}")
     readings = sorted((_reading(c, values, hints, pick, collisions=True) for c in candidates),
                       key=lambda r: r.bad)
+    if all(r.limit_share >= NOT_G1_SHARE for r in readings):
+        raise _not_g1(what, readings, hints)
     best_r, second_r = readings[0], readings[1]
     if best_r.bad <= 0.25 and second_r.bad >= max(0.3, 3 * best_r.bad):
         return best_r.layout, (f"joint layout {best_r.layout.name} ({best_r.layout.summary}): "
@@ -503,34 +541,77 @@ def rates_stated(text: str) -> set[float]:
     return found
 
 
-def _npz_fps(path: Path) -> float | None:
-    """The ``fps`` array of an npz sibling (nothing else is loaded; never unpickles)."""
+def _npz_fps(path: Path) -> tuple[float, int] | None:
+    """(``fps``, frames) of an npz sibling: its ``fps`` array and the leading length of its
+    ``joint_pos`` / ``qpos`` / ``body_pos_w`` (read from the array header; never unpickles)."""
     import zipfile
 
     try:
         with zipfile.ZipFile(path) as archive:
-            if "fps.npy" not in archive.namelist():
+            names = archive.namelist()
+            if "fps.npy" not in names:
                 return None
+            frames = None
+            for key in ("joint_pos.npy", "qpos.npy", "body_pos_w.npy", "dof_pos.npy"):
+                if key in names:
+                    with archive.open(key) as fh:
+                        major, _ = np.lib.format.read_magic(fh)
+                        read_header = (np.lib.format.read_array_header_1_0 if major == 1
+                                       else np.lib.format.read_array_header_2_0)
+                        shape, _, _ = read_header(fh)
+                    frames = int(shape[0]) if shape else None
+                    break
         with np.load(path, allow_pickle=False) as data:
             value = np.asarray(data["fps"], dtype=np.float64).ravel()
     except Exception:  # noqa: BLE001 - a damaged sibling is no evidence
         return None
-    if value.size != 1 or not (10.0 <= float(value[0]) <= 1000.0):
+    if value.size != 1 or not (10.0 <= float(value[0]) <= 1000.0) or not frames or frames < 2:
         return None
-    return float(value[0])
+    return float(value[0]), frames
+
+
+COMMON_RATES = (24.0, 25.0, 29.97, 30.0, 50.0, 60.0, 100.0, 120.0, 240.0)
+"""Rates a sibling's duration may imply for a file (a converted sibling is often resampled)."""
+
+
+def _rate_from_npz(sibling: tuple[float, int], frames: int | None) -> tuple[float, str] | None:
+    """The rate of a ``frames``-frame file whose same-stem npz holds the same clip: its own fps
+    when the frame counts agree, else the common rate at which both span the same time (1%)."""
+    fps, count = sibling
+    if frames is None or frames < 2:
+        return None
+    implied = (frames - 1) * fps / (count - 1)
+    if abs(implied - fps) <= 0.01 * fps:
+        return fps, f"its fps {fps:g}, {count} frames"
+    near = [r for r in COMMON_RATES if abs(implied - r) <= 0.01 * r]
+    if near:
+        return near[0], f"its {count} frames at {fps:g} fps span the same time"
+    return None
+
+
+def _stems(folder: Path) -> set[str]:
+    try:
+        return {p.stem for p in folder.iterdir() if p.is_file()}
+    except OSError:
+        return set()
 
 
 def _siblings(path: Path) -> list[Path]:
-    """Files with ``path``'s stem (other suffix) in its folder, then in sibling folders of it."""
+    """Files with ``path``'s stem (other suffix) in its folder, then in sibling folders of it that
+    look like another view of the same dataset (``retarget/`` and ``training/``: at least two file
+    stems in common, so one unrelated folder that happens to hold a same-named file is not one)."""
     found = []
     folder = path.parent
     try:
         found += sorted(p for p in folder.glob(f"{glob_escape(path.stem)}.*") if p != path and p.is_file())
         parent = folder.parent
         if parent != folder:
+            own = _stems(folder)
             dirs = sorted(d for d in parent.iterdir() if d.is_dir() and d != folder)[:_SIBLING_FOLDERS]
             for d in dirs:
-                found += sorted(p for p in d.glob(f"{glob_escape(path.stem)}.*") if p.is_file())
+                same = sorted(p for p in d.glob(f"{glob_escape(path.stem)}.*") if p.is_file())
+                if same and len(own & _stems(d)) >= 2:
+                    found += same
     except OSError:
         pass
     return found
@@ -540,16 +621,18 @@ def glob_escape(text: str) -> str:
     return re.sub(r"([*?\[])", r"[\1]", text)
 
 
-def frame_rate_from_sibling(path: str | os.PathLike[str]) -> tuple[float, str] | None:
-    """(fps, where) stated by a same-stem sibling of ``path``: an npz's ``fps``, or a text file
-    (``.txt``, ``.json``, ``.yaml``, ...) stating one rate; the nearest sibling that states one."""
+def frame_rate_from_sibling(path: str | os.PathLike[str], frames: int | None = None) -> tuple[float, str] | None:
+    """(fps, where) stated by a same-stem sibling of ``path``: a text file (``.txt``, ``.json``,
+    ``.yaml``, ...) stating one rate, or an npz of the same clip (``frames`` long: the rate at
+    which both span the same time); the nearest sibling that tells."""
     path = Path(path)
     for sib in _siblings(path):
         where = sib.name if sib.parent == path.parent else f"{sib.parent.name}/{sib.name}"
         if sib.suffix.lower() == ".npz":
-            fps = _npz_fps(sib)
-            if fps is not None:
-                return fps, f"same-stem sibling {where} (its fps)"
+            held = _npz_fps(sib)
+            rate = _rate_from_npz(held, frames) if held is not None else None
+            if rate is not None:
+                return rate[0], f"same-stem sibling {where} ({rate[1]})"
         elif sib.suffix.lower() in _TEXT_SUFFIXES:
             text = _read_text(sib)
             rates = rates_stated(text) if text else set()
@@ -600,6 +683,6 @@ def stated_quat_order(path: str | os.PathLike[str]) -> tuple[str, str] | None:
     return None
 
 
-__all__ = ["LayoutHints", "axes_from_pose_aa", "decide_layout", "decide_quat_order", "frame_rate_from_card",
+__all__ = ["OTHER_ROBOTS", "LayoutHints", "NotG1Error", "axes_from_pose_aa", "decide_layout", "decide_quat_order", "frame_rate_from_card",
            "frame_rate_from_name", "frame_rate_from_sibling", "looks_y_up", "rates_stated", "stated_quat_order",
            "tilt_deg"]

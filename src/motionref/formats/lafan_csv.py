@@ -88,7 +88,7 @@ def _evidence(values: np.ndarray, path: Path, options: ImportOptions | None) -> 
     data cannot tell, an order a same-stem sibling states (``Root quaternion: x y z w``, what
     ``export --to lafan-csv`` writes beside each file) settles it."""
     up_axis = options.up_axis if options is not None else "auto"
-    fps, _ = (options or ImportOptions()).fps(None, DEFAULT_FPS, path.name, path)
+    fps, _ = (options or ImportOptions()).fps(None, DEFAULT_FPS, path.name, path, frames=len(values))
     joints = _joints_for_evidence(values, path.name, options)
     try:
         return decide_quat_order(values[:, 0:3], values[:, 3:7], path.name, options_hint=SETTLE_ORDER,
@@ -136,7 +136,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
                 f"{what}: --from {format_name} reads the root quaternion as {' '.join(order)}, but the data "
                 f"says otherwise ({note}); converted as asked: check the clip, or use --from "
                 f"{ORDER_FORMATS[evident]}")
-    fps, fps_note = options.fps(None, DEFAULT_FPS, what, path, result.warnings)
+    fps, fps_note = options.fps(None, DEFAULT_FPS, what, path, result.warnings, len(values))
     result.notes.append(fps_note)
     result.notes.append(f"root quaternion {' '.join(order)}; units m, rad")
     root_quat = quat.from_xyzw(values[:, 3:7]) if order == "xyzw" else values[:, 3:7]

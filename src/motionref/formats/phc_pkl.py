@@ -41,7 +41,7 @@ from motionref.formats.common import (
     resolve_joints,
     scalar_fps,
 )
-from motionref.formats.evidence import LayoutHints, axes_from_pose_aa
+from motionref.formats.evidence import LayoutHints, NotG1Error, axes_from_pose_aa
 from motionref.io.names import UnsafeNameError, name_from_key
 from motionref.io.safe_pickle import load_pickle
 from motionref.motion import Motion
@@ -101,6 +101,8 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
             continue
         try:
             motion, placeholder, fps_note = _entry_motion(folder, entry, options, what, result, path)
+        except NotG1Error:
+            raise  # the file is another robot's: refused once, not motion by motion
         except SourceError as exc:
             result.skipped[label] = str(exc).removeprefix(what + ": ")
             continue

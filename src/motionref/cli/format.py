@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import atexit
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -11,6 +14,8 @@ from rich.table import Table
 
 from motionref import formats
 from motionref.cli.console import (
+    err,
+    fail,
     finish,
     name_width,
     out,
@@ -25,6 +30,7 @@ from motionref.cli.options import Executor, Force, Jobs, Json, Precision, RayAdd
 from motionref.conversion import ConvertOptions
 from motionref.datasets import BatchOptions, motion_folders
 from motionref.formats import ImportOptions
+from motionref.io import save_dataset
 from motionref.jobs import export_dataset, export_path
 from motionref.motion import FPS
 from motionref.robot.layouts import LAYOUTS
@@ -57,6 +63,27 @@ def validate(
     else:
         _print_validate_table(path, reports)
     finish(all(r.ok for r in reports))
+
+
+def as_dataset(path: Path) -> Path:
+    """``path`` itself unless it is a file; an input file `convert` reads (npz, pickle, CSV, ...)
+    is read with `motionref.formats.read_file` and its motions put in a temporary dataset folder
+    (removed at exit), said on stderr, so every verify command takes any such file."""
+    if not path.is_file():
+        return path
+    result = run_user(lambda: formats.read_file(path))
+    if not result.motions:
+        reasons = "; ".join(f"{k}: {v}" for k, v in result.skipped.items())
+        fail(f"{path}: no motion could be read ({reasons or 'the file holds none'})")
+    root = Path(tempfile.mkdtemp(prefix="motionref-"))
+    atexit.register(shutil.rmtree, root, True)
+    dataset = root / (path.stem or "motions")
+    run_user(lambda: save_dataset(result.motions, dataset, precision=17))
+    err.print(f"read {text(path)} as {text(result.format)} ({len(result.motions)} motion(s), converted in "
+              f"memory; `motionref convert` writes them)")
+    for name, why in result.skipped.items():
+        err.print(f"  not read: {text(name)}: {text(why)}")
+    return dataset
 
 
 def motion_folders_or_fail(path: Path) -> list[Path]:
@@ -108,15 +135,16 @@ def _print_validate_table(path: Path, reports: list[Any]) -> None:
 
 
 def info(
-    path: Annotated[Path, typer.Argument(help="A dataset folder or one motion folder.")],
+    path: Annotated[Path, typer.Argument(help="A dataset folder, one motion folder, or any file `convert` reads.")],
     as_json: Json = False,
 ) -> None:
     """Per motion: frames, duration at 50 Hz, joints, bodies, files."""
+    shown, path = path, as_dataset(path)
     rows = [r.to_json() for r in run_user(lambda: dataset_info(path))]
     if as_json:
         print_json({"motions": rows})
         return
-    table = Table(title=f"{text(path)} — {len(rows)} motion(s)", title_justify="left")
+    table = Table(title=f"{text(shown)} — {len(rows)} motion(s)", title_justify="left")
     table.add_column("motion", overflow="fold", min_width=name_width(r["name"] for r in rows))
     for col in ("frames", "duration", "joints", "bodies", "quats"):
         table.add_column(col, justify="right", no_wrap=True)

@@ -101,8 +101,9 @@ def _retarget_file(input_path: Path, out: Path, options: RetargetOptions, force:
     if out.exists() and not force:
         fail(f"{out}: already exists (use --force to overwrite)")
     human = run_user(lambda: read_human(input_path, skeleton=options.skeleton, height=options.height))
-    for key in ("skeleton", "length_unit", "up_axis", "source_fps"):
-        say(f"{key.replace('_', ' ')}: {text(human.info[key])}")
+    for key in ("skeleton", "length_unit", "up_axis", "source_fps", "rest_frame"):
+        if key in human.info:
+            say(f"{key.replace('_', ' ')}: {text(human.info[key])}")
     total = resampled_frames(human.frames, human.fps)
     with progress_bar(total, "retargeting") as advance:
         done = [0]

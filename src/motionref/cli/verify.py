@@ -20,6 +20,7 @@ from typing import Annotated, Any
 import typer
 
 from motionref.cli.console import check_new_output
+from motionref.cli.format import as_dataset
 from motionref.cli.options import (
     Check,
     Executor,
@@ -83,13 +84,16 @@ def check_command(
     """
     from motionref.cli.console import err, fail, load_tree, print_json, progress_bar, run_user, text
     from motionref.cli.format import motion_folders_or_fail
-    from motionref.validate.physical import CheckOptions, check_dataset
+    from motionref.validate.physical import CheckLimits, CheckOptions, check_dataset
 
+    path = as_dataset(path)
     folders = motion_folders_or_fail(path)
     tree = load_tree(model)
     if report is not None:
         check_new_output(report, force, "--report")
-    options = CheckOptions(model_path=model, self_collision=self_collision)
+    # --json lists every finding with its frames; the table keeps the largest per code and a summary
+    limits = CheckLimits(max_findings_per_code=sys.maxsize) if as_json else CheckLimits()
+    options = CheckOptions(model_path=model, limits=limits, self_collision=self_collision)
     with progress_bar(len(folders), "check") as advance:
         batch = run_user(lambda: BatchOptions(jobs, executor, ray_address))
         results = run_user(lambda: check_dataset(path, options, batch, advance, keep_motions=report is not None))
@@ -193,6 +197,7 @@ def render_command(
         fail(f"{model}: no such model file")
     if not path.exists():
         fail(f"{path}: no such file or directory")
+    path = as_dataset(path)
     options = RenderOptions(width=width, height=height, camera=camera, model=model, shadows=shadows)
     suffix = out_file.suffix.lower()
     if not suffix:  # a folder: one file per motion, on the executor
@@ -253,7 +258,7 @@ def view_command(
         fail(f"{model}: no such model file")
     if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         fail("no display: the viewer needs a window (set DISPLAY), or use 'motionref render' headless")
-    motions, problems = _load_motions(path)
+    motions, problems = _load_motions(as_dataset(path))
     for problem in problems:
         err.print(f"[yellow]skipped[/] {text(problem)}", highlight=False)
     if not motions:
@@ -290,9 +295,11 @@ def serve_command(
     """
     from motionref.cli.console import err, fail, require_dir, run_user
 
-    require_dir(dataset)
+    if not dataset.exists():
+        fail(f"{dataset}: no such file or directory")
+    dataset = require_dir(as_dataset(dataset))
     if compare is not None:
-        require_dir(compare)
+        compare = require_dir(as_dataset(compare)) if compare.is_file() else require_dir(compare)
     if model is not None and not model.exists():
         fail(f"{model}: no such model file")
     try:
@@ -347,6 +354,7 @@ def simulate_command(
     check_choice(feedforward, FEEDFORWARDS, "--feedforward")
     if model is not None and not model.exists():
         fail(f"{model}: no such model file")
+    dataset = as_dataset(dataset)
     folders = motion_folders_or_fail(dataset)
     if motion:
         known = {f.name: f for f in folders}

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -410,6 +410,57 @@ def world_poses(clip: BvhClip) -> tuple[np.ndarray, np.ndarray]:
             positions[:, index] = positions[:, joint.parent] + np.einsum("tij,tj->ti", parent_rotation, offset)
             rotations[:, index] = parent_rotation @ rotation
     return positions, rotations
+
+
+# ---- a rest-pose first frame --------------------------------------------------------------------
+REST_ANGLE_DEG = 0.01
+"""Every non-root rotation channel within this of 0 (deg): the frame is the skeleton's rest pose."""
+
+REST_JUMP_FACTOR = 3.0
+"""The jump from a rest first frame to frame 1 must be this many times the clip's own largest
+frame-to-frame change (over frames 1 on), and at least `REST_JUMP_MIN_DEG`."""
+REST_JUMP_MIN_DEG = 10.0
+
+
+def _rotation_columns(clip: BvhClip, *, root: bool) -> np.ndarray:
+    cols = []
+    for index, joint in enumerate(clip.joints):
+        if joint.parent < 0 and not root:
+            continue
+        start = int(clip.channel_start[index])
+        cols += [start + k for k, c in enumerate(joint.channels) if c in ROTATION_CHANNELS]
+    return np.asarray(cols, dtype=np.intp)
+
+
+def _wrapped(degrees: np.ndarray) -> np.ndarray:
+    """Angle differences (deg) in -180..180 (Euler channels wrap at +-180)."""
+    return (degrees + 180.0) % 360.0 - 180.0
+
+
+def rest_first_frame(clip: BvhClip) -> str | None:
+    """Why frame 0 of ``clip`` is a rest pose to drop (None when it is not): CMU-style files
+    (cgspeed conversions, fairmotion, deep-motion-editing) start with the skeleton's T-pose —
+    every joint rotation 0 — and jump from it to the performance at frame 1, far beyond any
+    frame-to-frame change of the clip itself."""
+    if clip.frames < 3:
+        return None
+    cols = _rotation_columns(clip, root=False)
+    if cols.size == 0:
+        return None
+    rot = clip.values[:, cols]
+    if float(np.abs(rot[0]).max()) > REST_ANGLE_DEG:
+        return None
+    jump = float(np.abs(_wrapped(rot[1] - rot[0])).max())
+    own = float(np.abs(_wrapped(np.diff(rot[1:], axis=0))).max())
+    if jump < max(REST_JUMP_MIN_DEG, REST_JUMP_FACTOR * own):
+        return None
+    return (f"frame 0 dropped: the skeleton's rest pose (every joint rotation 0), {jump:.0f} deg from "
+            f"frame 1 where the clip's own frames change at most {own:.0f} deg")
+
+
+def drop_first_frame(clip: BvhClip) -> BvhClip:
+    """``clip`` without its first frame."""
+    return replace(clip, values=clip.values[1:])
 
 
 # ---- units and up axis -------------------------------------------------------------------------

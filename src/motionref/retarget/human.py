@@ -20,11 +20,14 @@ from motionref.retarget.bvh import (
     UP_AXES,
     BvhClip,
     BvhError,
+    drop_first_frame,
     length_unit,
+    rest_first_frame,
     up_axis,
     world_poses,
 )
 from motionref.retarget.skeletons import ROLE_INDEX, ROLES, SIDES, SkeletonMap
+from motionref.robot.kinematics import resample_times
 
 LIMB_ANGLE_NAMES: tuple[str, ...] = (
     "left_knee", "right_knee", "left_elbow", "right_elbow",
@@ -124,6 +127,9 @@ def human_from_bvh(clip: BvhClip, skeleton: SkeletonMap, height: float | None = 
             skeleton's head-over-ankles height is `HEAD_OVER_ANKLES_FRACTION` of it.
     """
     what = str(clip.path)
+    rest = rest_first_frame(clip)
+    if rest is not None:
+        clip = drop_first_frame(clip)
     positions, rotations = world_poses(clip)
     raw = np.stack([role_positions(clip, skeleton, role, positions, rotations) for role in ROLES], axis=1)
     ankles = 0.5 * (raw[:, ROLE_INDEX["left_ankle"]] + raw[:, ROLE_INDEX["right_ankle"]])
@@ -156,18 +162,21 @@ def human_from_bvh(clip: BvhClip, skeleton: SkeletonMap, height: float | None = 
         "up_axis": f"{up} (from the skeleton: head above the feet)" + ("" if up == "+z" else ", rotated onto +Z"),
         "source_fps": f"{clip.fps:g} (Frame Time {clip.frame_time:g} s, {clip.frames} frames)",
     }
+    if rest is not None:
+        info["rest_frame"] = rest
     return HumanMotion(clip.path.stem, clip.fps, points, info)
 
 
 def resampled_frames(frames: int, source_fps: float, fps: float = FPS) -> int:
-    """Frames at ``fps`` of a clip of ``frames`` at ``source_fps``: its duration times ``fps``."""
-    return max(1, int(round(frames / source_fps * fps))) if frames else 0
+    """Frames at ``fps`` of a clip of ``frames`` at ``source_fps``: the rule of
+    `motionref.robot.kinematics.resample` (t = 0, 1/fps, ... up to the last frame's time,
+    (frames - 1) / source_fps), so a retarget and a ``resample`` of the same clip agree."""
+    return len(resample_times(frames, source_fps, fps))
 
 
 def resample_human(human: HumanMotion, fps: float = FPS) -> HumanMotion:
-    """Key points linearly interpolated at ``fps``: ``round(duration * fps)`` frames at
-    t = 0, 1/fps, ..., where the clip lasts ``frames / its fps`` (each frame holds for one frame
-    time, as a BVH ``Frame Time`` says); samples after the last frame's time repeat it."""
+    """Key points linearly interpolated at ``fps``, at t = 0, 1/fps, ... up to the last frame's
+    time (`resampled_frames`)."""
     if human.frames == 0 or abs(human.fps - fps) < 1e-9:
         return replace(human, fps=float(fps))
     count = resampled_frames(human.frames, human.fps, fps)

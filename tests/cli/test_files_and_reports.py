@@ -57,3 +57,31 @@ def test_check_and_info_read_an_npz(tmp_path):
     check = runner.invoke(app, ["check", str(npz), "--no-self-collision"])
     assert check.exit_code == 0, check.output
     assert "not a directory" not in check.output
+
+
+def _helps(app_, prefix=()):
+    import typer.main
+
+    group = typer.main.get_command(app_)
+    stack = [(list(prefix), group)]
+    while stack:
+        path, cmd = stack.pop()
+        yield path
+        for name, sub in getattr(cmd, "commands", {}).items():
+            stack.append((path + [name], sub))
+
+
+def test_help_examples_name_demo_motions_that_exist_and_edit_has_examples():
+    import re
+
+    demo = {p.name for p in demo_dataset().iterdir() if p.is_dir()}
+    seen = 0
+    for path in _helps(app):
+        res = runner.invoke(app, [*path, "--help"], terminal_width=200)
+        assert res.exit_code == 0, (path, res.output)
+        for name in re.findall(r"motionref_demo/(\w+)", res.output):
+            assert name in demo, (path, name)
+            seen += 1
+        if path == ["edit"]:
+            assert "Examples:" in res.output and "motionref edit trim motionref_demo/demo_squat" in res.output
+    assert seen >= 5

@@ -42,6 +42,9 @@ edit_app = typer.Typer(
     help="Edit motions: trim, concat, mirror, ground, recenter, speed, pad. "
     "SRC is a motion folder and OUT the new one (or, with --dataset, both are datasets). "
     "Body poses and velocities are recomputed with the stack's FK after every edit.",
+    epilog=("Examples:  motionref edit trim motionref_demo/demo_squat squat_short --end-s 2.0  ·  "
+            "motionref edit mirror motionref_demo/demo_wave wave_left  ·  "
+            "motionref edit speed motionref_demo motionref_demo_fast --factor 1.5 --dataset"),
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -117,7 +120,7 @@ def _run_edit(op: EditOp, label: str, sources: list[Path], out_dir: Path, datase
 
 # ---- edit commands -------------------------------------------------------------------------------
 # Every edit takes the same tail of options: --dataset --force --precision and the batch ones.
-@edit_app.command("trim", epilog="Examples:  motionref edit trim walk walk_short --start 10 --end 200  ·  motionref edit trim walk walk_1s --end-s 1.0")
+@edit_app.command("trim", epilog="Examples:  motionref edit trim motionref_demo/demo_squat squat_short --start 10 --end 150  ·  motionref edit trim motionref_demo/demo_wave wave_1s --end-s 1.0")
 def trim_command(
     src: SrcArg,
     out_dir: OutArg,
@@ -140,7 +143,7 @@ def trim_command(
     _run_edit(op, "trim", [src], out_dir, dataset, force, precision, (jobs, executor, ray_address))
 
 
-@edit_app.command("concat", epilog="Example:  motionref edit concat walk turn walk_turn --blend 0.2")
+@edit_app.command("concat", epilog="Example:  motionref edit concat motionref_demo/demo_squat motionref_demo/demo_wave squat_wave --blend 0.2")
 def concat_command(
     paths: Annotated[list[Path], typer.Argument(help="SRC SRC2 [SRC3 ...] OUT: the motions in play order, then the output.")],
     blend: Annotated[float, typer.Option("--blend", min=0.0, help="Cross-fade at each seam (s).")] = 0.0,
@@ -165,7 +168,7 @@ def concat_arguments(paths: list[Path]) -> tuple[list[Path], Path]:
     return list(paths[:-1]), paths[-1]
 
 
-@edit_app.command("mirror", epilog="Example:  motionref edit mirror wave wave_left")
+@edit_app.command("mirror", epilog="Example:  motionref edit mirror motionref_demo/demo_wave wave_left")
 def mirror_command(src: SrcArg, out_dir: OutArg,
                    dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
                    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None) -> None:
@@ -173,7 +176,7 @@ def mirror_command(src: SrcArg, out_dir: OutArg,
     _run_edit(EditOp("mirror"), "mirror", [src], out_dir, dataset, force, precision, (jobs, executor, ray_address))
 
 
-@edit_app.command("ground", epilog="Example:  motionref edit ground jump jump_grounded")
+@edit_app.command("ground", epilog="Example:  motionref edit ground motionref_demo/demo_step_in_place step_grounded")
 def ground_command(
     src: SrcArg,
     out_dir: OutArg,
@@ -186,7 +189,7 @@ def ground_command(
               (jobs, executor, ray_address))
 
 
-@edit_app.command("recenter", epilog="Example:  motionref edit recenter walk walk_origin")
+@edit_app.command("recenter", epilog="Example:  motionref edit recenter motionref_demo/demo_step_in_place step_origin")
 def recenter_command(src: SrcArg, out_dir: OutArg,
                      dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
                      jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None) -> None:
@@ -195,7 +198,7 @@ def recenter_command(src: SrcArg, out_dir: OutArg,
               (jobs, executor, ray_address))
 
 
-@edit_app.command("speed", epilog="Example:  motionref edit speed walk walk_fast --factor 1.5")
+@edit_app.command("speed", epilog="Example:  motionref edit speed motionref_demo/demo_wave wave_fast --factor 1.5")
 def speed_command(
     src: SrcArg,
     out_dir: OutArg,
@@ -208,7 +211,7 @@ def speed_command(
               (jobs, executor, ray_address))
 
 
-@edit_app.command("pad", epilog="Example:  motionref edit pad squat squat_padded --before 1 --after 0.5")
+@edit_app.command("pad", epilog="Example:  motionref edit pad motionref_demo/demo_squat squat_padded --before 1 --after 0.5")
 def pad_command(
     src: SrcArg,
     out_dir: OutArg,

@@ -266,7 +266,7 @@ def formats_command(
 EXAMPLES = {
     "formats": "Examples:  motionref formats  ·  motionref formats --json",
     "validate": "Examples:  motionref validate motionref_demo  ·  motionref validate my_dataset --json > verdict.json",
-    "info": "Examples:  motionref info motionref_demo  ·  motionref info motionref_demo/squat --json",
+    "info": "Examples:  motionref info motionref_demo  ·  motionref info motionref_demo/demo_squat --json",
     "convert": "Examples:  motionref convert clips.pkl my_dataset  ·  motionref convert lafan_csvs/ my_dataset -j 2 --resume",
     "layouts": "Examples:  motionref layouts  ·  motionref convert squat.pkl my_dataset --layout humanoidverse-23",
     "export": "Examples:  motionref export motionref_demo npz_out --to beyondmimic-npz  ·  motionref export motionref_demo all.pkl --to sonic-pkl",

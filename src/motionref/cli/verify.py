@@ -68,8 +68,8 @@ def _load_motions(path: Path) -> tuple[list[Any], list[str]]:
 
 
 def check_command(
-    path: Annotated[Path, typer.Argument(help="A dataset folder (one motion per subfolder) or one motion folder.")],
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout: {\"motions\": [{\"name\", \"findings\"}]}.")] = False,
+    path: Annotated[Path, typer.Argument(help="A dataset folder (one motion per subfolder), one motion folder, or any file `convert` reads.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout: {\"motions\": [{\"name\", \"findings\"}]}, every finding with its frames.")] = False,
     report: Annotated[Path | None, typer.Option("--report", help="Write a self-contained HTML report (plots, rendered frames).")] = None,
     model: Model = None,
     self_collision: Annotated[bool, typer.Option("--self-collision/--no-self-collision", help="Check link interpenetration (bundled primitive model).")] = True,
@@ -425,8 +425,8 @@ def simulate_command(
 
 EXAMPLES = {
     "check": "Examples:  motionref check motionref_demo  ·  motionref check my_dataset --report report.html -j 2",
-    "render": "Examples:  motionref render motionref_demo/squat --out squat.mp4  ·  motionref render motionref_demo --out sheet.png --check",
-    "view": "Examples:  motionref view motionref_demo  ·  motionref view motionref_demo/wave --check",
+    "render": "Examples:  motionref render motionref_demo/demo_squat --out squat.mp4  ·  motionref render motionref_demo --out sheet.png --check",
+    "view": "Examples:  motionref view motionref_demo  ·  motionref view motionref_demo/demo_wave --check",
     "serve": "Examples:  motionref serve motionref_demo  ·  motionref serve retargeted --compare original --check",
     "simulate": "Examples:  motionref simulate motionref_demo  ·  motionref simulate my_dataset --json -j 2 --report sim.html",
 }

@@ -55,3 +55,11 @@ def test_the_retarget_does_not_snap_from_the_t_pose(tmp_path):
     assert b.quality.joint_step_bound_rad == pytest.approx(a.quality.joint_step_bound_rad)
     assert not [f for f in check_motion(b.motion) if f.code == "joint_jump"]
     assert b.quality.max_joint_step_rad == pytest.approx(a.quality.max_joint_step_rad, abs=1e-6)
+
+
+def test_cmu_units_read_as_the_cmu_unit_not_decimetres():
+    from motionref.retarget.bvh import length_unit
+
+    name, scale = length_unit(14.8)  # a cgspeed CMU leg, hip to ankle, in file units
+    assert name.startswith("CMU unit") and 0.8 < 14.8 * scale < 0.9
+    assert length_unit(8.5)[0] == "dm" and length_unit(85)[0] == "cm" and length_unit(33.5)[0] == "inch"

@@ -44,8 +44,11 @@ _AXIS_OF_CHANNEL = {name: i for i, name in enumerate(POSITION_CHANNELS)} | {
 }
 _CHANNEL_BY_LOWER = {c.lower(): c for c in (*POSITION_CHANNELS, *ROTATION_CHANNELS)}
 
-LENGTH_UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "dm": 0.1}
-"""Metres per file unit of the units a BVH file may use."""
+LENGTH_UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "dm": 0.1,
+                                  "CMU unit (1/0.45 inch)": 0.0254 / 0.45}
+"""Metres per file unit of the units a BVH file may use. The CMU mocap database's ASF/AMC length
+unit (1/0.45 inch = 56.4 mm), which its BVH conversions (cgspeed, fairmotion) keep: their legs are
+about 15 units long, which read as decimetres would be an impossible 1.5 m leg."""
 
 TYPICAL_LEG_LENGTH = 0.85
 """Typical adult hip-to-ankle length (m), thigh plus shank; the unit making the file's legs

@@ -589,36 +589,48 @@ def _rate_from_npz(sibling: tuple[float, int], frames: int | None) -> tuple[floa
     return None
 
 
-def _stems(folder: Path) -> set[str]:
+def _listing(folder: str) -> tuple[tuple[str, str], ...]:
+    """(stem, name) of every file in ``folder``, listed once per change of the folder (a dataset
+    of many files in parallel folders is listed once per folder, not once per file)."""
     try:
-        return {p.stem for p in folder.iterdir() if p.is_file()}
+        stamp = os.stat(folder).st_mtime_ns
     except OSError:
-        return set()
+        return ()
+    return _listing_at(folder, stamp)
+
+
+@lru_cache(maxsize=256)
+def _listing_at(folder: str, stamp: int) -> tuple[tuple[str, str], ...]:
+    try:
+        with os.scandir(folder) as entries:
+            return tuple(sorted((Path(e.name).stem, e.name) for e in entries if e.is_file()))
+    except OSError:
+        return ()
+
+
+def _same_stem(folder: Path, stem: str) -> list[Path]:
+    return [folder / name for s, name in _listing(str(folder)) if s == stem]
 
 
 def _siblings(path: Path) -> list[Path]:
     """Files with ``path``'s stem (other suffix) in its folder, then in sibling folders of it that
     look like another view of the same dataset (``retarget/`` and ``training/``: at least two file
     stems in common, so one unrelated folder that happens to hold a same-named file is not one)."""
-    found = []
     folder = path.parent
+    found = [p for p in _same_stem(folder, path.stem) if p.name != path.name]
+    parent = folder.parent
+    if parent == folder:
+        return found
     try:
-        found += sorted(p for p in folder.glob(f"{glob_escape(path.stem)}.*") if p != path and p.is_file())
-        parent = folder.parent
-        if parent != folder:
-            own = _stems(folder)
-            dirs = sorted(d for d in parent.iterdir() if d.is_dir() and d != folder)[:_SIBLING_FOLDERS]
-            for d in dirs:
-                same = sorted(p for p in d.glob(f"{glob_escape(path.stem)}.*") if p.is_file())
-                if same and len(own & _stems(d)) >= 2:
-                    found += same
+        dirs = sorted(d for d in parent.iterdir() if d.is_dir() and d != folder)[:_SIBLING_FOLDERS]
     except OSError:
-        pass
+        return found
+    own = {s for s, _ in _listing(str(folder))}
+    for d in dirs:
+        same = _same_stem(d, path.stem)
+        if same and len(own & {s for s, _ in _listing(str(d))}) >= 2:
+            found += same
     return found
-
-
-def glob_escape(text: str) -> str:
-    return re.sub(r"([*?\[])", r"[\1]", text)
 
 
 def frame_rate_from_sibling(path: str | os.PathLike[str], frames: int | None = None) -> tuple[float, str] | None:

@@ -33,6 +33,7 @@ from motionref.io.folder import (
     is_motion_folder,
     write_file_atomically,
 )
+from motionref.io.guard import process_alive
 from motionref.io.layout import INFO_FILE, METADATA_FILE, SUMMARY_FILE
 from motionref.io.metadata import format_summary
 from motionref.motion import FPS
@@ -350,7 +351,7 @@ def _take_lock(path: Path) -> int:
         except OSError:
             holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
             os.close(fd)
-            if holder.isdigit() and not _pid_alive(int(holder)):
+            if holder.isdigit() and not process_alive(int(holder)):
                 path.unlink(missing_ok=True)  # its holder is gone (a lock held by an orphan): take it over
                 continue
             raise OutputLocked(f"{path.parent}: another motionref run (PID {holder or '?'}) is writing into it "
@@ -366,16 +367,6 @@ def _take_lock(path: Path) -> int:
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         return fd
     raise OutputLocked(f"{path}: cannot take the lock")
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 __all__ = ["LOCK_FILE", "MANIFEST_FILE", "MANIFEST_HEADER", "BatchOptions", "Claims", "OutputLocked", "MotionResult", "Outcome", "Row",

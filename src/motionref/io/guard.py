@@ -40,7 +40,7 @@ def watch_parent(pid: int) -> None:
         os._exit(1)
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -60,7 +60,7 @@ def parent_alive() -> bool:
     if _watched is None:
         return True
     pid, ppid = _watched
-    return os.getppid() == ppid and _alive(pid)
+    return os.getppid() == ppid and process_alive(pid)
 
 
 def check_parent(path: object) -> None:
@@ -69,4 +69,4 @@ def check_parent(path: object) -> None:
         raise ParentGone(f"{path}: not written, the process that ran the batch is gone")
 
 
-__all__ = ["ParentGone", "check_parent", "parent_alive", "watch_parent"]
+__all__ = ["ParentGone", "check_parent", "parent_alive", "process_alive", "watch_parent"]

@@ -190,7 +190,7 @@ class Row:
         return None if self.frames is None else self.frames / FPS
 
 
-_SHAPE = re.compile(r"^\s+(\w+): \(([\d, ]+)\)", re.MULTILINE)
+_SHAPE = re.compile(r"^[ \t]+(\w+): \(([\d, ]+)\)", re.MULTILINE)  # not \s+: quadratic on blank lines
 
 
 def existing_row(folder: Path, source: str) -> Row:

@@ -18,14 +18,16 @@ import re
 _STOD_PREFIX = re.compile(
     r"[ \t\n\v\f\r]*"
     r"(?P<tok>[+-]?(?:"
-    r"(?P<hex>0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][+-]?[0-9]+)?)"
-    r"|(?P<dec>(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?)"
+    r"(?P<hex>0[xX](?:[0-9a-fA-F]+(?:\.[0-9a-fA-F]*)?|\.[0-9a-fA-F]+)(?:[pP][+-]?[0-9]+)?)"
+    r"|(?P<dec>(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?)"
     r"|(?P<inf>[iI][nN][fF](?:[iI][nN][iI][tT][yY])?)"
     r"|(?P<nan>[nN][aA][nN](?:\([0-9A-Za-z_]*\))?)"
     r"))"
 )
 
-_STRICT_NUMBER = re.compile(r"[ \t\r]*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?[ \t\r]*")
+# "[0-9]+(?:\.[0-9]*)?" and not "[0-9]+\.?[0-9]*": the latter splits a run of digits every way
+# before failing, quadratic in the cell length (8000 digits and an "x" took 17 s).
+_STRICT_NUMBER = re.compile(r"[ \t\r]*[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?[ \t\r]*")
 _NON_FINITE = re.compile(r"[ \t\r]*[+-]?(?:inf(?:inity)?|nan(?:\([0-9a-z_]*\))?)[ \t\r]*", re.IGNORECASE)
 
 DBL_MIN = 2.2250738585072014e-308

@@ -38,7 +38,45 @@ class Metadata:
     findings: list[Finding] = field(default_factory=list)
 
 
-_STRICT_INDEXES = re.compile(r"\s*\[\s*(\d+(?:\s*,?\s*\d+)*)?\s*,?\s*\]\s*")
+_DIGIT_RUNS = re.compile(r"[0-9]+")
+
+
+def _is_strict_index_list(text: str) -> bool:
+    """Whether ``text`` is a bracketed list of integers, in one linear pass (no backtracking).
+
+    The language: blanks, ``[``, then digit runs separated by blanks and at most one comma
+    each, an optional trailing comma (or a lone comma in an empty list), ``]``, blanks.
+    Blanks are ``str.isspace`` characters and digits ``str.isdecimal`` ones, as the ``\\s`` and
+    ``\\d`` of the regular expression this replaces (which backtracked exponentially on a list
+    without its ``]``).
+    """
+    stripped = text.strip()
+    if len(stripped) < 2 or stripped[0] != "[" or stripped[-1] != "]":
+        return False
+    inner = stripped[1:-1]
+    if _NOT_LIST_CHAR.search(inner):
+        return False
+    # Blanks only separate numbers (and numbers with blanks between may be one): drop them, and
+    # each digit run becomes one "0"; what is left alternates strictly, so the last pattern
+    # cannot backtrack.
+    squeezed = _ANY_DIGITS.sub("0", _BLANKS.sub("", inner))
+    return squeezed in ("", ",") or _SQUEEZED_LIST.fullmatch(squeezed) is not None
+
+
+_NOT_LIST_CHAR = re.compile(r"[^\s\d,]")
+_BLANKS = re.compile(r"\s+")
+_ANY_DIGITS = re.compile(r"\d+")
+_SQUEEZED_LIST = re.compile(r"0(?:,0)*,?")
+
+
+_MAX_INDEX_DIGITS = 19
+"""Digit runs longer than this (leading zeros aside) are not converted: ``int()`` of a
+4300-digit run raises, and anything over 10 digits is beyond ``int`` for the reader anyway."""
+
+
+def _run_value(run: str) -> int:
+    digits = run.lstrip("0") or "0"
+    return int(digits) if len(digits) <= _MAX_INDEX_DIGITS else 10**_MAX_INDEX_DIGITS
 
 
 def parse_metadata(text: str, file: str = "metadata.txt") -> Metadata:
@@ -53,9 +91,9 @@ def parse_metadata(text: str, file: str = "metadata.txt") -> Metadata:
         if INDEX_LINE in line:
             if i + 1 < len(lines):
                 index_text = lines[i + 1]
-                runs = re.findall(r"[0-9]+", index_text)
-                meta.reader_indexes = [int(r) for r in runs]
-                if any(int(r) > INT_MAX for r in runs):
+                runs = _DIGIT_RUNS.findall(index_text)
+                meta.reader_indexes = [_run_value(r) for r in runs]
+                if any(v > INT_MAX for v in meta.reader_indexes):
                     meta.reader_aborts = True
                 meta.index_line = i + 2
                 meta.indexes = _strict_indexes(index_text, i + 2, file, meta.findings)
@@ -84,7 +122,7 @@ def parse_metadata(text: str, file: str = "metadata.txt") -> Metadata:
 
 def _strict_indexes(text: str, lineno: int, file: str, findings: list[Finding]) -> list[int] | None:
     stripped = text.strip()
-    if _STRICT_INDEXES.fullmatch(text) is None:
+    if not _is_strict_index_list(text):
         if stripped.startswith("[") and "]" not in stripped:
             msg = ("the index list continues past this line (a wrapped numpy print?): the C++ reader "
                    "reads only this line")
@@ -92,7 +130,12 @@ def _strict_indexes(text: str, lineno: int, file: str, findings: list[Finding]) 
             msg = f"expected a bracketed list of non-negative integers, got {stripped[:60]!r}"
         findings.append(Finding(code="bad_body_indexes", file=file, line=lineno, message=msg))
         return None
-    return [int(r) for r in re.findall(r"[0-9]+", text)]
+    runs = _DIGIT_RUNS.findall(text)
+    if any(len(r.lstrip("0")) > _MAX_INDEX_DIGITS for r in runs):
+        findings.append(Finding(code="bad_body_indexes", file=file, line=lineno,
+                                message=f"an index over {_MAX_INDEX_DIGITS} digits long: not a body index"))
+        return None
+    return [_run_value(r) for r in runs]
 
 
 def read_metadata(path: Path) -> Metadata:

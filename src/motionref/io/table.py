@@ -90,6 +90,9 @@ def read_table(path: str | os.PathLike[str], data: bytes | None = None, limits: 
         newlines = data.count(b"\n")
         if newlines > limits.max_frames + 1:
             raise ResourceLimitError(f"{path}: {newlines} lines is over the limit of {limits.max_frames} frames")
+        header_end = data.find(b"\n")
+        if data.count(b",", 0, header_end if header_end >= 0 else len(data)) >= limits.max_row_values:
+            raise ResourceLimitError(f"{path}: header wider than the limit of {limits.max_row_values} values")
         # Rows wider than the limit are refused after splitting (fast path) or per line (exact
         # path); memory stays proportional to the file either way.
     except ResourceLimitError as exc:
@@ -157,7 +160,8 @@ def _read_fast(path: Path, data: bytes, newlines: int | None = None) -> Table | 
         return None
     if b"e" in body or b"E" in body:
         # A zero may hide an underflow ("1e-400") that strtod drops: check large exponents.
-        if any(len(e) >= 3 and int(e) >= _MAX_EXPONENT_SAFE for e in _EXPONENT.findall(body)):
+        # (a run over 3 digits is large without int(), which refuses 4300-digit strings)
+        if any(len(e) > 3 or (len(e) == 3 and int(e) >= _MAX_EXPONENT_SAFE) for e in _EXPONENT.findall(body)):
             return None
     header = [c.strip(" \t\r") for c in header_cells]
     findings: list[Finding] = []

@@ -4,9 +4,11 @@
     python -m tests.fuzz --inputs 10000      # the CI budget
 
 Each target starts from valid seed files and feeds random mutations (bit flips, byte insertions,
-interesting tokens, truncations, duplicated chunks) to one parser. Every input must end in a
+interesting tokens, truncations, duplicated chunks) to one parser; one input in eight instead comes
+from a hostile generator (`HOSTILE`: long and unclosed lines, wrapped numpy prints, huge headers,
+long digit runs), placed where the target reads it. Every input must end in a
 result or a *clear* error (the exception types the target documents) — never another exception
-(a traceback for the user), a hang (per-input time limit) or a file written outside the target's
+(a traceback for the user), a hang (an input over the per-input time budget, finished or interrupted) or a file written outside the target's
 output folder. The run prints the count of each outcome and exits 1 if any input misbehaved.
 """
 
@@ -53,6 +55,8 @@ class Target:
     seeds: list[bytes]
     run: Callable[[bytes, Path], object]
     clear: tuple[type[BaseException], ...] = ()
+    hostile: Callable[[bytes], bytes] | None = None
+    """Places a hostile generator's text in this target's input (None: the target gets none)."""
 
 
 @dataclass
@@ -67,7 +71,7 @@ class Report:
 
     @property
     def bad(self) -> int:
-        return sum(c[o] for c in self.counts.values() for o in ("traceback", "hang", "escape"))
+        return sum(c[o] for c in self.counts.values() for o in ("traceback", "hang", "slow", "escape"))
 
     def total(self) -> int:
         return sum(sum(c.values()) for c in self.counts.values())
@@ -95,6 +99,69 @@ def mutate(data: bytes, rng: random.Random) -> bytes:
         else:  # random bytes
             buf[pos:pos] = bytes(rng.randrange(256) for _ in range(rng.randint(1, 8)))
     return bytes(buf)
+
+
+# ---------------------------------------------------------------------------------------------
+# hostile generators: inputs a mutation rarely reaches (long, unclosed, wrapped, wide)
+# ---------------------------------------------------------------------------------------------
+
+
+def _numbers(rng: random.Random, count: int) -> list[bytes]:
+    return [str(rng.randrange(10 ** rng.randint(1, 3))).encode() for _ in range(count)]
+
+
+def gen_unclosed_index_line(rng: random.Random) -> bytes:
+    """An index list without its ``]`` (the pattern it replaced never finished at 30 numbers)."""
+    sep = rng.choice([b" ", b"  ", b", ", b","])
+    return b"[" + sep.join(_numbers(rng, rng.randint(20, 2000))) + rng.choice([b"", b" ", b",", b"\r"])
+
+
+def gen_wrapped_numpy_print(rng: random.Random) -> bytes:
+    """numpy's print of a long index array: wrapped onto several lines, maybe cut short."""
+    text = str(np.arange(rng.randint(20, 400))).encode()
+    if rng.random() < 0.3:
+        text = text[: rng.randrange(len(text))]
+    return text
+
+
+def gen_long_line(rng: random.Random) -> bytes:
+    """One long line: a digit run (a 4300-digit ``int()`` refuses), a number followed by junk,
+    or blanks; up to 60 kB."""
+    n = rng.choice([5000, 20_000, 60_000])
+    kind = rng.randrange(4)
+    if kind == 0:
+        return b"1" * n + b"x"
+    if kind == 1:
+        return b"0e-" + b"1" * n
+    if kind == 2:
+        return b"[" + b" " * n + b"1"
+    return b"\n" * (n // 10) + b"  joint_pos: (" + b"1, " * (n // 10)
+
+
+def gen_huge_header(rng: random.Random) -> bytes:
+    """A header line far wider than any row limit, then one short row."""
+    cols = rng.choice([10_001, 30_000])
+    return b",".join(b"c%d" % i for i in range(cols)) + b"\n" + b",".join([b"0.5"] * rng.randint(1, 40)) + b"\n"
+
+
+HOSTILE: list[Callable[[random.Random], bytes]] = [gen_unclosed_index_line, gen_wrapped_numpy_print, gen_long_line,
+                                                   gen_huge_header]
+
+
+def _as_metadata(text: bytes) -> bytes:
+    return b"Metadata for: m\n" + b"=" * 30 + b"\n\nBody part indexes:\n" + text + b"\n\nTotal timesteps: 6\n"
+
+
+def _as_csv(text: bytes) -> bytes:
+    return text if b"\n" in text[:-1] else b"h\n" + text + b"\n"
+
+
+def _as_folder(text: bytes) -> bytes:
+    seed = _folder_seed()
+    head, _, _ = seed.partition(b"@@metadata.txt\n")
+    if text.startswith(b"c0,"):  # a huge header: on a CSV of the folder
+        return seed.replace(b"@@joint_pos.csv\nh\n", b"@@joint_pos.csv\n" + text.partition(b"\n")[0] + b"\n")
+    return head + b"@@metadata.txt\n" + _as_metadata(text)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -203,9 +270,9 @@ def default_targets() -> list[Target]:
     clear_pickle = (UnsafePickleError, PickleLoadError, SourceError, MotionIOError, UnsafeNameError,
                     ResourceLimitError)
     targets = [
-        Target("csv", _csv_seeds(), _run_csv),
-        Target("metadata", _metadata_seeds(), _run_metadata),
-        Target("folder", [_folder_seed()], _run_folder),
+        Target("csv", _csv_seeds(), _run_csv, hostile=_as_csv),
+        Target("metadata", _metadata_seeds(), _run_metadata, hostile=_as_metadata),
+        Target("folder", [_folder_seed()], _run_folder, hostile=_as_folder),
         Target("sonic-pkl", _pickle_seeds(), _run_pickle, clear_pickle),
     ]
     targets.extend(_importer_targets())
@@ -251,7 +318,7 @@ def _importer_targets() -> list[Target]:
                 path.write_bytes(data)
                 return read_file(path, fmt, ImportOptions())
 
-            targets.append(Target(fmt, [seed_bytes], run, clear))
+            targets.append(Target(fmt, [seed_bytes], run, clear, _as_csv if ext == ".csv" else None))
     return targets
 
 
@@ -275,7 +342,11 @@ def run_fuzz(
     time_limit: float = 2.0,
     targets: list[Target] | None = None,
 ) -> Report:
-    """Fuzz ``targets`` round-robin for ``inputs`` inputs or ``seconds`` of wall time."""
+    """Fuzz ``targets`` round-robin for ``inputs`` inputs or ``seconds`` of wall time.
+
+    ``time_limit`` is the budget per input: an input still running then is interrupted
+    (``hang``); one that finished after it is ``slow``. Both are failures.
+    """
     rng = random.Random(seed)
     targets = targets or default_targets()
     report = Report()
@@ -294,11 +365,15 @@ def run_fuzz(
                 break
             target = targets[count % len(targets)]
             count += 1
-            data = mutate(rng.choice(target.seeds), rng)
+            if target.hostile is not None and rng.random() < 1 / 8:
+                data = target.hostile(rng.choice(HOSTILE)(rng))
+            else:
+                data = mutate(rng.choice(target.seeds), rng)
             work = outside / "work"
             work.mkdir()
             before = _snapshot(sandbox)
             outcome, detail = "ok", None
+            started = time.monotonic()
             try:
                 if use_alarm:
                     signal.setitimer(signal.ITIMER_REAL, time_limit)
@@ -312,6 +387,9 @@ def run_fuzz(
             finally:
                 if use_alarm:
                     signal.setitimer(signal.ITIMER_REAL, 0)
+            elapsed = time.monotonic() - started
+            if outcome != "hang" and elapsed > time_limit:
+                outcome, detail = "slow", f"{elapsed:.1f} s <- {data[:80]!r}"
             after = _snapshot(sandbox)
             escaped = {p for p in after - before if not p.startswith("outside/work")}
             if escaped:
@@ -337,7 +415,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--minutes", type=float, default=None, help="run for this long")
     parser.add_argument("--inputs", type=int, default=None, help="run this many inputs (default 10000)")
     parser.add_argument("--seed", type=int, default=int(os.environ.get("MOTIONREF_FUZZ_SEED", "0")))
-    parser.add_argument("--time-limit", type=float, default=2.0, help="seconds per input before it counts as a hang")
+    parser.add_argument("--time-limit", type=float, default=2.0, help="seconds per input: an input over it is a failure (hang or slow)")
     args = parser.parse_args(argv)
     inputs = args.inputs if args.inputs is not None or args.minutes else 10_000
     report = run_fuzz(inputs=inputs, seconds=None if args.minutes is None else args.minutes * 60,

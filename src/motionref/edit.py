@@ -30,6 +30,7 @@ from motionref import quat
 from motionref.errors import MotionIOError, UsageError
 from motionref.generate import minimum_jerk
 from motionref.io.folder import is_motion_folder, load_motion, save_motion
+from motionref.io.limits import check_frames
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.contact import lowest_foot_height
@@ -232,7 +233,7 @@ def concat(motions: Sequence[Motion], blend_seconds: float = 0.0) -> Motion:
             )
     counts = [m.frames for m in motions]
     starts = np.concatenate([[0], np.cumsum(np.array(counts[:-1]) - n)]).astype(int)
-    total = concat_length(counts, blend_seconds, fps)
+    total = check_frames(concat_length(counts, blend_seconds, fps), f"concat of {len(counts)} clips")
 
     def weights(i: int, tau: np.ndarray) -> np.ndarray:
         w = np.ones_like(tau) if i == 0 else _ramp_in(tau, int(starts[i]), n)
@@ -378,6 +379,7 @@ def speed(motion: Motion, factor: float) -> Motion:
     _check_robot_motion(motion, "speed")
     if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not math.isfinite(factor) or factor <= 0:
         raise EditError(f"speed: factor must be a positive number (2 = twice as fast), got {factor!r}")
+    check_frames(np.floor(max(motion.frames - 1, 0) / factor) + 1, f"speed --factor {factor:g} of {motion.frames} frames")
     staged = Motion(
         name=motion.name,
         fps=motion.fps * factor,
@@ -420,6 +422,8 @@ def pad(motion: Motion, from_default_seconds: float = 1.0, to_default_seconds: f
     for label, value in (("from_default_seconds", from_default_seconds), ("to_default_seconds", to_default_seconds)):
         if not math.isfinite(value) or value < 0:
             raise EditError(f"pad: {label} must be >= 0 seconds, got {value!r}")
+    check_frames(motion.frames + round(from_default_seconds * motion.fps) + round(to_default_seconds * motion.fps),
+                 f"pad of {from_default_seconds:g} s + {to_default_seconds:g} s on {motion.frames} frames")
     before = int(round(from_default_seconds * motion.fps))
     after = int(round(to_default_seconds * motion.fps))
     default = np.asarray(g1.DEFAULT_JOINT_POS_ISAACLAB, dtype=np.float64)

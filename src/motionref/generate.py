@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from motionref.errors import UsageError
+from motionref.io.limits import check_frames
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.robot.contact import foot_contact_centres
@@ -378,6 +379,8 @@ def _plan(kind: str, seconds: float | None, seed: int) -> _Plan:
         raise GenerateError(f"unknown motion kind {kind!r}; known: {', '.join(GENERATOR_KINDS)}")
     if seconds is not None and not np.isfinite(seconds):
         raise GenerateError(f"seconds must be a finite number, got {seconds!r}")
+    if seconds is not None:
+        check_frames(seconds * FPS, f"generate {kind} --seconds {seconds:g}")
     if kind in MIN_SECONDS and seconds is not None and seconds < MIN_SECONDS[kind]:
         raise GenerateError(f"{kind} needs at least {MIN_SECONDS[kind]:g} s, got {seconds:g} s")
     rng = np.random.default_rng(seed)

@@ -15,6 +15,7 @@ content pass (``Probe.content`` True) loads what it needs and hands it to ``read
 
 from __future__ import annotations
 
+import io
 import os
 import zipfile
 from abc import ABC, abstractmethod
@@ -26,6 +27,7 @@ from typing import Any, ClassVar
 from motionref.errors import SourceError
 from motionref.formats.common import ImportOptions, ImportResult
 from motionref.io.folder import motion_files
+from motionref.io.limits import check_file_size, open_regular
 from motionref.io.safe_pickle import load_pickle
 from motionref.motion import Motion
 
@@ -83,8 +85,9 @@ class Probe:
         """The first line of a text file (BOM and line end stripped)."""
         if self._first_line is None:
             try:
-                with open(self.path, encoding="utf-8-sig", newline="") as fh:
-                    self._first_line = fh.readline().rstrip("\r\n")
+                # a regular file only (a FIFO would block); a first line is read up to 1 MiB
+                with io.TextIOWrapper(open_regular(self.path), encoding="utf-8-sig", newline="") as fh:
+                    self._first_line = fh.readline(1 << 20).rstrip("\r\n")
             except (OSError, UnicodeDecodeError) as exc:
                 raise SourceError(f"{self.path.name}: cannot read ({exc})") from exc
         return self._first_line
@@ -104,6 +107,7 @@ class Probe:
         """The array names inside an ``.npz`` (from the zip listing; nothing is loaded)."""
         if self._zip_names is None:
             try:
+                check_file_size(self.path)  # a FIFO would block the zip reader
                 with zipfile.ZipFile(self.path) as archive:
                     self._zip_names = {n[:-4] if n.endswith(".npy") else n for n in archive.namelist()}
             except (OSError, zipfile.BadZipFile) as exc:

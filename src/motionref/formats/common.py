@@ -33,6 +33,7 @@ import numpy as np
 from motionref import quat
 from motionref.errors import SourceError
 from motionref.formats.evidence import LayoutHints, decide_layout, frame_rate_from_name
+from motionref.io.limits import check_npz
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import (
@@ -194,6 +195,7 @@ def load_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     naming the key, as is a file that is not a readable npz.
     """
     path = Path(path)
+    check_npz(path)  # a regular file whose arrays fit the limit, before anything inflates
     try:
         archive = np.load(path, allow_pickle=False)
     except FileNotFoundError:

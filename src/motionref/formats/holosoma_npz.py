@@ -35,6 +35,7 @@ from motionref.formats.common import (
     numeric_array,
     scalar_fps,
 )
+from motionref.io.limits import check_npz
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import forward_kinematics
@@ -132,6 +133,7 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 def _qpos_shaped(path: Path) -> bool:
     """True when the npz's joint_pos is a qpos for its joint_names (holosoma), reading only those two."""
     try:
+        check_npz(path)
         with np.load(path, allow_pickle=False) as archive:
             return qpos_wide(archive["joint_pos"], archive["joint_names"])
     except Exception:  # noqa: BLE001 - unreadable: the importer reports it

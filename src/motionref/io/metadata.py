@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from motionref.findings import Finding
+from motionref.io.limits import ResourceLimitError, read_bytes
 
 INDEX_LINE = "Body part indexes:"
 TIMESTEPS_LINE = "Total timesteps:"
@@ -139,7 +140,13 @@ def _strict_indexes(text: str, lineno: int, file: str, findings: list[Finding]) 
 
 
 def read_metadata(path: Path) -> Metadata:
-    return parse_metadata(path.read_bytes().decode("utf-8", errors="replace"), path.name)
+    """Parse a ``metadata.txt`` file (a regular file within the size limit, else one
+    ``resource_limit`` error and no indexes)."""
+    try:
+        data = read_bytes(path)
+    except ResourceLimitError as exc:
+        return Metadata(findings=[Finding(code="resource_limit", file=path.name, message=str(exc))])
+    return parse_metadata(data.decode("utf-8", errors="replace"), path.name)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -20,6 +20,13 @@ from joblib.numpy_pickle_compat import NDArrayWrapper
 from joblib.numpy_pickle_utils import _validate_fileobject_and_memmap
 
 from motionref.errors import InputError
+from motionref.io.limits import (
+    DEFAULT_LIMITS,
+    BoundedReader,
+    ResourceLimitError,
+    check_file_size,
+    open_regular,
+)
 
 ALLOWED_GLOBALS: frozenset[tuple[str, str]] = frozenset(
     {
@@ -83,6 +90,15 @@ class _RestrictedUnpickler(NumpyUnpickler):
         if isinstance(top, NDArrayWrapper):
             raise UnsafePickleError(f"{self.filename}: joblib < 0.10 companion-file format is not supported")
         if isinstance(top, NumpyArrayWrapper):
+            count = 1
+            for n in top.shape:
+                count *= int(n)
+            nbytes = count * top.dtype.itemsize
+            budget = getattr(self.file_handle, "remaining", lambda: DEFAULT_LIMITS.max_file_bytes)()
+            if nbytes > budget:  # joblib allocates the declared shape before reading the data
+                raise ResourceLimitError(
+                    f"{self.filename}: an array of shape {tuple(top.shape)} ({nbytes} bytes) is beyond the "
+                    f"{DEFAULT_LIMITS.max_file_bytes}-byte limit (set MOTIONREF_MAX_FILE_BYTES to raise it)")
             if top.dtype.hasobject:
                 # joblib reads object arrays with an unrestricted pickle.load: refuse them
                 raise UnsafePickleError(f"{self.filename}: object arrays are refused (they can run code)")
@@ -96,22 +112,26 @@ def load_pickle(path: str | os.PathLike[str], *, allow_unsafe: bool = False) -> 
     """Load a joblib or plain pickle, safely unless ``allow_unsafe``.
 
     Raises `UnsafePickleError` for a forbidden class, `PickleLoadError` for a file that is not a
-    pickle, `FileNotFoundError` for a missing path.
+    pickle, `FileNotFoundError` for a missing path, `ResourceLimitError` for a file that is not
+    regular or is over the size limit, or whose (decompressed) stream or arrays would be.
     """
     path = Path(path)
+    check_file_size(path)
     if allow_unsafe:
         warnings.warn(f"{path}: loading with --allow-unsafe-pickle: code in the file can run", stacklevel=2)
         try:
             return joblib.load(path)
         except Exception as exc:  # noqa: BLE001
             raise PickleLoadError(f"{path}: not a readable pickle ({exc})") from exc
-    with open(path, "rb") as fh:
+    with open_regular(path) as fh:
         try:
             with _validate_fileobject_and_memmap(fh, str(path), None) as (fobj, _):
                 if isinstance(fobj, str):
                     raise PickleLoadError(f"{path}: joblib < 0.10 format is not supported")
-                return _RestrictedUnpickler(str(path), fobj, True).load()
-        except (UnsafePickleError, PickleLoadError):
+                # decompressed bytes are counted as they are read: a small bomb stops at the limit
+                bounded = BoundedReader(fobj, DEFAULT_LIMITS.max_file_bytes, str(path))
+                return _RestrictedUnpickler(str(path), bounded, True).load()
+        except (UnsafePickleError, PickleLoadError, ResourceLimitError):
             raise
         except Exception as exc:  # noqa: BLE001 - any failure inside unpickling means a bad file
             raise PickleLoadError(f"{path}: not a readable pickle ({type(exc).__name__}: {exc})") from exc

@@ -27,7 +27,7 @@ import pyarrow.compute as pc
 
 from motionref.findings import Finding
 from motionref.io.cells import DBL_MIN, CellProblem, split_cells, stod_prefix, strict_number
-from motionref.io.limits import DEFAULT_LIMITS, Limits, ResourceLimitError, check_file_size
+from motionref.io.limits import DEFAULT_LIMITS, Limits, ResourceLimitError, read_bytes
 
 # ---------------------------------------------------------------------------------------------
 # reading
@@ -83,8 +83,7 @@ def read_table(path: str | os.PathLike[str], data: bytes | None = None, limits: 
     path = Path(path)
     try:
         if data is None:
-            check_file_size(path, limits)
-            data = path.read_bytes()
+            data = read_bytes(path, limits)  # a regular file only (no FIFO, device), bounded
         elif len(data) > limits.max_file_bytes:
             raise ResourceLimitError(f"{path}: {len(data)} bytes is over the {limits.max_file_bytes}-byte limit")
         newlines = data.count(b"\n")

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from motionref.errors import SourceError
+from motionref.io.limits import check_frames
 
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
@@ -114,7 +115,9 @@ class BvhClip:
         wrote a rounded frame time (0.0333333 s -> 30 Hz, 0.008333 s -> 120 Hz), else 3 decimals."""
         rate = 1.0 / self.frame_time
         whole = round(rate)
-        return float(whole) if whole > 0 and abs(rate - whole) < 1e-3 * whole else round(rate, 3)
+        if whole > 0 and abs(rate - whole) < 1e-3 * whole:
+            return float(whole)
+        return round(rate, 3) or rate  # a very slow clip (< 0.0005 Hz) keeps its rate, not 0
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -291,6 +294,10 @@ def parse_bvh(text: str, path: str | os.PathLike[str] = "<bvh>") -> BvhClip:
         raise BvhError(f"{path}: line {number}: Frame Time must be positive, got {match.group(1)}")
     if frames == 0:
         raise BvhError(f"{path}: line {number - 1}: the file has no frames (Frames: 0)")
+    # before anything is allocated: the file's own frames, and its length at 50 Hz
+    check_frames(frames, f"{path}: line {number - 1}: Frames")
+    check_frames(frames * frame_time * 50.0,
+                 f"{path}: {frames} frames of Frame Time {frame_time:g} s ({frames * frame_time:g} s) at 50 Hz")
 
     counts = [len(j["channels"]) for j in joints]
     channel_start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.intp)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from motionref.io.limits import ResourceLimitError, check_frames
 from motionref.motion import FPS
 from motionref.retarget.bvh import (
     LENGTH_UNITS,
@@ -161,7 +162,11 @@ def human_from_bvh(clip: BvhClip, skeleton: SkeletonMap, height: float | None = 
 
 def resampled_frames(frames: int, source_fps: float, fps: float = FPS) -> int:
     """Frames at ``fps`` of a clip of ``frames`` at ``source_fps``: its duration times ``fps``."""
-    return max(1, int(round(frames / source_fps * fps))) if frames else 0
+    if not frames:
+        return 0
+    if not source_fps > 0:
+        raise ResourceLimitError(f"a clip of {frames} frames at {source_fps:g} Hz cannot be resampled (no positive frame rate)")
+    return max(1, check_frames(round(frames / source_fps * fps), f"{frames} frames at {source_fps:g} Hz resampled to {fps:g} Hz"))
 
 
 def resample_human(human: HumanMotion, fps: float = FPS) -> HumanMotion:

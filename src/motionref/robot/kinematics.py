@@ -24,6 +24,7 @@ import numpy as np
 
 from motionref import quat
 from motionref.errors import InputError
+from motionref.io.limits import check_frames
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.robot.model import KinematicTree, default_tree
@@ -526,7 +527,7 @@ def resample_times(frames: int, source_fps: float, target_fps: float = FPS) -> n
     if frames <= 0:
         return np.zeros(0)
     last = (frames - 1) / source_fps
-    count = int(np.floor(last * target_fps + 1e-9)) + 1
+    count = check_frames(np.floor(last * target_fps + 1e-9) + 1, f"resampling {frames} frames at {source_fps:g} Hz to {target_fps:g} Hz")
     return np.arange(count) / target_fps
 
 

@@ -228,6 +228,10 @@ def format_manifest(rows: list[Row]) -> bytes:
 
 def finish_dataset(output: Path, rows: list[Row]) -> None:
     """Write ``manifest.csv`` and ``motion_summary.txt`` (the complete motions) into ``output``."""
+    for name in (MANIFEST_FILE, SUMMARY_FILE):
+        if (output / name).is_dir():  # the motions are written; say so rather than IsADirectoryError
+            raise MotionIOError(f"{output / name}: is a folder, not a file: cannot write it (the motions are "
+                                "written; move the folder away and run again with --resume)")
     write_file_atomically(output / MANIFEST_FILE, format_manifest(rows))
     complete = [r for r in rows if r.status in ("converted", "existing")]
     entries = [(r.name, int(r.frames or 0), r.joints, r.bodies) for r in complete]

@@ -13,7 +13,7 @@ import typer
 import typer.main
 
 from motionref.cli import create, edit, format, playback, retarget, verify
-from motionref.cli.console import EXIT_INTERRUPTED, err
+from motionref.cli.console import EXIT_INTERRUPTED, EXIT_USAGE, err, os_error_message, text
 
 app = typer.Typer(
     name="motionref",
@@ -57,6 +57,9 @@ def main(argv: list[str] | None = None) -> None:
         code = command.main(args=argv, prog_name="motionref", standalone_mode=False)
     except (KeyboardInterrupt, typer.Abort, *_abort_types()):
         code = EXIT_INTERRUPTED
+    except OSError as exc:  # the system refused (disk full, read-only): one line, never a traceback
+        err.print(f"[bold red]error:[/] {text(os_error_message(exc))}", highlight=False)
+        code = EXIT_USAGE
     except click_exception as exc:  # usage errors, formatted as typer does
         try:
             from typer import rich_utils

@@ -82,12 +82,23 @@ def finish(ok: bool) -> NoReturn:
     raise typer.Exit(EXIT_OK if ok else EXIT_FINDINGS)
 
 
+def os_error_message(exc: BaseException) -> str:
+    """``path: reason`` for an `OSError` from the system (disk full, read-only, is a folder),
+    the message itself for motionref's own errors."""
+    if isinstance(exc, OSError) and not isinstance(exc, MotionrefError) and exc.strerror:
+        where = exc.filename if exc.filename is not None else "output"
+        also = f" -> {exc.filename2}" if exc.filename2 is not None else ""
+        return f"{where}{also}: {exc.strerror}"
+    return str(exc)
+
+
 def run_user(fn: Callable[[], T]) -> T:
-    """Run ``fn``; a user mistake (bad path, bad file) becomes a message and exit 2, not a traceback."""
+    """Run ``fn``; a user mistake (bad path, bad file) or a system refusal (disk full, read-only
+    output) becomes ``error: path: reason`` and exit 2, not a traceback."""
     try:
         return fn()
-    except USER_ERRORS as exc:
-        fail(str(exc))
+    except (*USER_ERRORS, OSError) as exc:
+        fail(os_error_message(exc))
 
 
 def check_new_output(path: Path, force: bool, what: str = "") -> None:

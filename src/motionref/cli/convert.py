@@ -59,9 +59,9 @@ def run_convert(input_path: Path, output: Path | None, options: ConvertOptions, 
         try:
             result = convert(input_path, output, options, batch, on_plan=on_plan,
                              on_done=lambda r: advance[0](r.source))
-        except console.USER_ERRORS as exc:
+        except (*console.USER_ERRORS, OSError) as exc:
             bar.close()
-            console.fail(str(exc))
+            console.fail(console.os_error_message(exc))
     if result.upstream is not None:
         _print_upstream(result)
     else:

@@ -59,7 +59,7 @@ def generate_command(
     kind: Annotated[str, typer.Argument(help="stand, squat, wave, joint-sweep or step-in-place.")],
     out_dir: Annotated[Path, typer.Argument(help="The motion folder to write (a dataset folder with --dataset).")],
     seconds: Annotated[float | None, typer.Option("--seconds", help="Duration in seconds (default: per kind).")] = None,
-    seed: Annotated[int, typer.Option("--seed", help="Draws the free parameters (squat, wave, step-in-place).")] = 0,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Draws the free parameters (squat, wave, step-in-place).")] = 0,
     bodies: Annotated[str, typer.Option("--bodies", help="tracking, all, root or IsaacLab indexes like 0,4,10.")] = "tracking",
     name: Annotated[str | None, typer.Option("--name", help="Motion name (default: the folder name; with --dataset the kind).")] = None,
     dataset: Annotated[bool, typer.Option("--dataset", help="OUT is a dataset folder: write OUT/<name>.")] = False,
@@ -143,7 +143,7 @@ def trim_command(
 @edit_app.command("concat", epilog="Example:  motionref edit concat walk turn walk_turn --blend 0.2")
 def concat_command(
     paths: Annotated[list[Path], typer.Argument(help="SRC SRC2 [SRC3 ...] OUT: the motions in play order, then the output.")],
-    blend: Annotated[float, typer.Option("--blend", min=0.0, help="Cross-fade at each seam (s).")] = 0.0,
+    blend: Annotated[float, typer.Option("--blend", min=0.0, max=3600.0, help="Cross-fade at each seam (s).")] = 0.0,
     dataset: DatasetOpt = False, force: ForceOpt = False, precision: PrecisionOpt = 6,
     jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,
 ) -> None:

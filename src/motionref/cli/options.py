@@ -14,7 +14,7 @@ Force = Annotated[bool, typer.Option("--force", help="Overwrite existing outputs
 Precision = Annotated[int, typer.Option("--precision", min=0, max=17, help="Decimals per value (6 = upstream; 17 = exact).")]
 Model = Annotated[Path | None, typer.Option("--model", help="A G1 MJCF with the 29 joints instead of the bundled model (e.g. your SONIC g1_29dof.xml).")]
 
-Jobs = Annotated[int, typer.Option("--jobs", "-j", min=1, help="Worker processes (1 = in this process).")]
+Jobs = Annotated[int, typer.Option("--jobs", "-j", min=1, max=256, help="Worker processes (1 = in this process).")]
 Executor = Annotated[str, typer.Option("--executor", help="process (default: --jobs worker processes) or ray.")]
 RayAddress = Annotated[str | None, typer.Option("--ray-address", help="Ray cluster address for --executor ray (default: a local Ray).")]
 Resume = Annotated[bool, typer.Option("--resume", help="Keep outputs already complete from an earlier run; do the rest.")]

@@ -175,7 +175,7 @@ def deploy_command(
     record: Record = False,
     record_dir: RecordDir = Path("reference"),
     log: Annotated[Path | None, typer.Option("--log", help="Write per-tick encoder_input, policy_input, action, q_target, motion_index, frame, playing (.npz).")] = None,
-    seconds: Annotated[float | None, typer.Option("--seconds", help="With --sim: stop after this many seconds of control (after the 3 s ramp).")] = None,
+    seconds: Annotated[float | None, typer.Option("--seconds", min=0.0, max=86_400.0, help="With --sim: stop after this many seconds of control (after the 3 s ramp).")] = None,
     autoplay: Annotated[bool, typer.Option("--autoplay", help="Press T when control starts and N, T whenever a motion completes.")] = False,
     realtime: Realtime = True,
 ) -> None:

@@ -51,7 +51,7 @@ def retarget(
     input_path: Annotated[Path, typer.Argument(metavar="INPUT", help="A .bvh file, or a folder of them (searched recursively).")],
     out: Annotated[Path, typer.Argument(help="The motion folder to write (a dataset folder when INPUT is a folder).")],
     skeleton: Annotated[str, typer.Option("--skeleton", help=SKELETON_HELP)] = "auto",
-    height: Annotated[float | None, typer.Option("--height", help="The performer's height in metres: scale by it instead of the unit decided from the skeleton.")] = None,
+    height: Annotated[float | None, typer.Option("--height", min=0.1, max=10.0, help="The performer's height in metres: scale by it instead of the unit decided from the skeleton.")] = None,
     bodies: Annotated[str | None, typer.Option("--bodies", help="tracking (default), all, root or IsaacLab indexes like 0,4,10.")] = None,
     model: Model = None, precision: Precision = 6, force: Force = False, resume: Resume = False,
     jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None,

@@ -239,7 +239,7 @@ def view_command(
     path: Annotated[Path, typer.Argument(help="A motion folder or a dataset folder.")],
     model: Model = None,
     check: Check = False,
-    seconds: Annotated[float | None, typer.Option("--seconds", hidden=True, help="Close after this many seconds (tests).")] = None,
+    seconds: Annotated[float | None, typer.Option("--seconds", min=0.0, hidden=True, help="Close after this many seconds (tests).")] = None,
 ) -> None:
     """Play motions in the interactive MuJoCo viewer at 50 Hz.
 

@@ -120,6 +120,10 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
             "29 joints), as holosoma writes it, not BeyondMimic's 29 joint angles; without joint_names and "
             "body_names the joint order is not stated: pass --from holosoma-npz after adding them, or "
             "convert the qpos (--from qpos with a 'qpos' array)")
+    frames = {k: np.shape(arrays[k])[0] for k in ("body_pos_w", "body_quat_w") if np.ndim(arrays[k]) >= 1}
+    if len(set(frames.values())) > 1:  # before any array indexes another with its frame count
+        raise SourceError(f"{what}: the arrays disagree on the frame count: "
+                          + ", ".join(f"{k} {n}" for k, n in frames.items()))
     result = ImportResult(NAME)
     fps, note = options.fps(scalar_fps(arrays["fps"], what) if "fps" in arrays else None, None, what, path,
                             result.warnings)

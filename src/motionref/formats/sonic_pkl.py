@@ -217,12 +217,24 @@ def convert_sonic_pickle(
     out.mkdir(parents=True, exist_ok=True)
     summary: list[tuple[str, int, int, int]] = []
     for name, folder_name, entry in plan:
-        write_files_atomically(out / folder_name, upstream_files(name, entry, precision), force=force)
+        try:
+            write_files_atomically(out / folder_name, upstream_files(name, entry, precision), force=force)
+        except OSError as exc:  # disk full, read-only output: this motion is skipped, the others go on
+            if isinstance(exc, MotionIOError):
+                result.skipped[name] = str(exc)
+            else:
+                result.skipped[name] = f"{exc.filename or out / folder_name}: cannot write ({exc.strerror or exc})"
+            continue
         result.written.append(folder_name)
         summary.append((name, entry["joint_pos"].shape[0], entry["joint_pos"].shape[1], entry["body_pos_w"].shape[1]))
         if progress is not None:
             progress(name)
-    write_file_atomically(out / "motion_summary.txt", format_summary(summary).encode())
+    try:
+        write_file_atomically(out / "motion_summary.txt", format_summary(summary).encode())
+    except OSError as exc:
+        if isinstance(exc, MotionIOError):
+            raise
+        raise MotionIOError(f"{out / 'motion_summary.txt'}: cannot write ({exc.strerror or exc})") from exc
     return result
 
 
@@ -245,7 +257,12 @@ def sonic_entry(motion: Motion) -> dict[str, Any]:
 def write_sonic_pickle(motions: Sequence[Motion], path: str | os.PathLike[str]) -> Path:
     """Write motions as one upstream joblib pickle ``{name: entry}`` (see `sonic_entry`)."""
     path = Path(path)
-    joblib.dump({m.name: sonic_entry(m) for m in motions}, path)
+    try:
+        joblib.dump({m.name: sonic_entry(m) for m in motions}, path)
+    except OSError as exc:  # disk full, read-only output: the path and the reason, no traceback
+        if isinstance(exc, MotionIOError):
+            raise
+        raise MotionIOError(f"{path}: cannot write ({exc.strerror or exc})") from exc
     return path
 
 

@@ -137,6 +137,8 @@ class BoundedReader(io.RawIOBase):
     def read(self, size: int | None = -1) -> bytes:
         if size is None or size < 0:
             size = self._limit - self._count + 1
+        elif size > self._limit - self._count:
+            self._account(size)  # a declared length (a pickled bytes object) over the budget: refused unread
         data = self._inner.read(min(size, self._limit - self._count + 1))
         self._account(len(data))
         return data
@@ -174,6 +176,8 @@ def check_npz(path: os.PathLike[str] | str, limits: Limits = DEFAULT_LIMITS) -> 
                         f"{path}: its members decompress to more than {limits.max_file_bytes} bytes {_BYTES_HINT}")
                 if info.filename.endswith(".npy"):
                     _check_npy_header(path, archive, info, limits)
+    except ResourceLimitError:
+        raise  # (a ValueError too: not to be taken for numpy's header errors below)
     except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError, NotImplementedError, RuntimeError):
         return  # not a readable zip / npy: np.load reports it
 

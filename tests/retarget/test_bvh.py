@@ -316,3 +316,22 @@ def test_leg_length_decides_the_unit_of_renamed_and_rescaled_clips():
     reference = human_from_bvh(bandai, resolve_skeleton(bandai.joint_names))
     np.testing.assert_allclose(human.points, reference.points, atol=1e-6)
     assert math.isclose(human.fps, 30.0)
+
+
+@pytest.mark.parametrize("frame_time", ["1000", "1e6", "1e300"])
+def test_a_clip_too_long_at_50_hz_is_refused_before_resampling(tmp_path, frame_time):
+    # Frame Time 1000 resampled 2 frames to 100,000 (allowed) but 10 frames to 500,000; 1e6 divided by zero
+    from motionref.io.limits import ResourceLimitError
+
+    text = CHAIN.replace("Frame Time: 0.0083333", f"Frame Time: {frame_time}")
+    text = text.replace("Frames: 2", "Frames: 10") + "5 0 0 90 0 0 0 0 90 1 -4 0 0 0 0\n" * 8
+    with pytest.raises(ResourceLimitError, match="over the limit of .* frames"):
+        read_bvh(_write(tmp_path, "slow.bvh", text))
+
+
+def test_a_slow_clip_keeps_a_positive_rate(tmp_path):
+    from motionref.retarget.human import resampled_frames
+
+    clip = read_bvh(_write(tmp_path, "slow.bvh", CHAIN.replace("Frame Time: 0.0083333", "Frame Time: 3000")))
+    assert clip.fps > 0  # rounded to 3 decimals it was 0.0, and resampling divided by it
+    assert resampled_frames(clip.frames, clip.fps) == 300_000

@@ -37,6 +37,7 @@ from rich.progress import (
 from rich.text import Text
 
 from motionref.errors import EXIT_FINDINGS, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, MotionrefError  # noqa: F401 - re-exported
+from motionref.io.names import printable
 
 err = Console(stderr=True, soft_wrap=True, highlight=False)
 out = Console(highlight=False)
@@ -57,8 +58,10 @@ USER_ERRORS: tuple[type[BaseException], ...] = (
 
 
 def text(value: object) -> str:
-    """``value`` as rich text that prints exactly as it is (``take[#zz]``, ``[/red]``, ``%``)."""
-    return escape(str(value))
+    """``value`` as rich text that prints exactly as it is (``take[#zz]``, ``[/red]``, ``%``),
+    control and bidirectional-override characters escaped (`printable`): a newline in a file
+    name cannot split an output line, an override cannot reorder it."""
+    return escape(printable(str(value)))
 
 
 def say(message: str) -> None:

@@ -10,6 +10,28 @@ from motionref.errors import UsageError
 MAX_NAME_BYTES = 255
 
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+_PRINT_ESCAPED = re.compile(r"[\x00-\x08\x0a-\x1f\x7f-\x9f\u061c\u200e\u200f\u202a-\u202e\u2066-\u2069]")
+_BIDI = re.compile(r"[\u061c\u200e\u200f\u202a-\u202e\u2066-\u2069]")
+"""Bidirectional marks, embeddings, overrides and isolates: they reorder how a name displays
+(``evil\u202egpj.exe`` shows as ``evilexe.jpg``)."""
+
+WINDOWS_RESERVED = frozenset(
+    ["CON", "PRN", "AUX", "NUL", "CONIN$", "CONOUT$"]
+    + [f"{p}{i}" for p in ("COM", "LPT") for i in [*"123456789", "\u00b9", "\u00b2", "\u00b3"]]
+)
+"""Device names Windows reserves, with any extension (``aux.txt``) and in any case."""
+
+
+def printable(value: str) -> str:
+    """``value`` with control characters (tab aside) and bidirectional overrides escaped
+    (``\\n``, ``\\x1b``, ``\\u202e``), for one-line messages."""
+    if not _PRINT_ESCAPED.search(value):
+        return value
+    return _PRINT_ESCAPED.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), value)
+
+
+def _windows_reserved(name: str) -> bool:
+    return name.split(".", 1)[0].rstrip(" ").upper() in WINDOWS_RESERVED
 
 
 class UnsafeNameError(UsageError):
@@ -28,6 +50,10 @@ def name_problem(name: str) -> str | None:
         return "the name starts with a dot (hidden; the stack's reader skips it)"
     if _CONTROL.search(name):
         return "the name contains control characters"
+    if _BIDI.search(name):
+        return "the name contains bidirectional-override characters (they reorder how it displays)"
+    if _windows_reserved(name):
+        return "the name is a device name Windows reserves (CON, NUL, AUX, COM1...; with any extension)"
     if len(name.encode("utf-8", errors="surrogateescape")) > MAX_NAME_BYTES:
         return f"the name is longer than {MAX_NAME_BYTES} bytes"
     if name == "motion_summary.txt":
@@ -38,6 +64,10 @@ def name_problem(name: str) -> str | None:
 def safe_name(name: str) -> str:
     """A safe folder name derived from ``name`` (separators and control characters to '_')."""
     fixed = _CONTROL.sub("_", name.replace("/", "_").replace("\\", "_")).lstrip(".")
+    fixed = _BIDI.sub("", fixed)
+    if _windows_reserved(fixed):
+        stem, dot, rest = fixed.partition(".")
+        fixed = f"{stem}_{dot}{rest}"
     if fixed in ("", "motion_summary.txt"):
         fixed = "motion_" + hashlib.sha1(name.encode("utf-8", "surrogateescape")).hexdigest()[:8]
     encoded = fixed.encode("utf-8", errors="surrogateescape")

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from motionref.errors import SourceError
-from motionref.io.limits import check_frames
+from motionref.io.limits import check_frames, read_bytes
 
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
@@ -177,9 +177,11 @@ def read_bvh(path: str | os.PathLike[str]) -> BvhClip:
     """Parse a BVH file. Raises `BvhError` (a `SourceError`) naming file and line on any problem."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8-sig", errors="strict")
-    except UnicodeDecodeError:
-        text = path.read_text(encoding="latin-1")
+        raw = read_bytes(path)  # a regular file within the size limit (a FIFO is refused unopened)
+        try:
+            text = raw.decode("utf-8-sig", errors="strict")
+        except UnicodeDecodeError:
+            text = raw.decode("latin-1")
     except FileNotFoundError:
         raise BvhError(f"{path}: no such file") from None
     except OSError as exc:

@@ -67,7 +67,8 @@ def test_allow_unsafe_loads_with_a_warning(tmp_path):
         assert "m" in load_pickle(path, allow_unsafe=True)
 
 
-BAD_NAMES = ["../escape", "a/b", ".hidden", "x" * 300, "line\nbreak", "..", "back\\slash"]
+BAD_NAMES = ["../escape", "a/b", ".hidden", "x" * 300, "line\nbreak", "..", "back\\slash", "CON", "nul", "aux.txt",
+             "COM1", "lpt9.tar.gz", "evil\u202egpj.exe", "rtl\u2067x"]
 
 
 @pytest.mark.parametrize("name", BAD_NAMES)
@@ -93,6 +94,17 @@ def test_unsafe_names_never_escape_and_the_rest_convert(tmp_path):
     folders = [p for p in (tmp_path / "r").iterdir() if p.is_dir()]
     assert len(folders) == len(data)
     assert all(p.parent == tmp_path / "r" and name_problem(p.name) is None for p in folders)
+
+
+@pytest.mark.parametrize("name", ["console", "CONSOLE.txt", "com10", "auxiliary", "r\u00e9sum\u00e9"])
+def test_names_near_the_reserved_ones_are_fine(name):
+    assert name_problem(name) is None
+
+
+def test_printed_names_are_escaped():
+    from motionref.cli.console import text
+
+    assert text("a\nb\x1b[31m\u202ec\td") == "a\\nb\\x1b[31m\\u202ec\td"
 
 
 def test_fuzz_budget_has_no_tracebacks_hangs_or_escapes():

@@ -178,7 +178,8 @@ def check_npz(path: os.PathLike[str] | str, limits: Limits = DEFAULT_LIMITS) -> 
                     _check_npy_header(path, archive, info, limits)
     except ResourceLimitError:
         raise  # (a ValueError too: not to be taken for numpy's header errors below)
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError, NotImplementedError, RuntimeError):
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError, NotImplementedError, RuntimeError,
+            OSError):  # a damaged zip (a seek before the start): the loader's own error says so
         return  # not a readable zip / npy: np.load reports it
 
 

@@ -37,6 +37,7 @@ from rich.progress import (
 from rich.text import Text
 
 from motionref.errors import EXIT_FINDINGS, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, MotionrefError  # noqa: F401 - re-exported
+from motionref.io.names import printable
 
 err = Console(stderr=True, soft_wrap=True, highlight=False)
 out = Console(highlight=False)
@@ -57,8 +58,10 @@ USER_ERRORS: tuple[type[BaseException], ...] = (
 
 
 def text(value: object) -> str:
-    """``value`` as rich text that prints exactly as it is (``take[#zz]``, ``[/red]``, ``%``)."""
-    return escape(str(value))
+    """``value`` as rich text that prints exactly as it is (``take[#zz]``, ``[/red]``, ``%``),
+    control and bidirectional-override characters escaped (`printable`): a newline in a file
+    name cannot split an output line, an override cannot reorder it."""
+    return escape(printable(str(value)))
 
 
 def say(message: str) -> None:
@@ -82,12 +85,23 @@ def finish(ok: bool) -> NoReturn:
     raise typer.Exit(EXIT_OK if ok else EXIT_FINDINGS)
 
 
+def os_error_message(exc: BaseException) -> str:
+    """``path: reason`` for an `OSError` from the system (disk full, read-only, is a folder),
+    the message itself for motionref's own errors."""
+    if isinstance(exc, OSError) and not isinstance(exc, MotionrefError) and exc.strerror:
+        where = exc.filename if exc.filename is not None else "output"
+        also = f" -> {exc.filename2}" if exc.filename2 is not None else ""
+        return f"{where}{also}: {exc.strerror}"
+    return str(exc)
+
+
 def run_user(fn: Callable[[], T]) -> T:
-    """Run ``fn``; a user mistake (bad path, bad file) becomes a message and exit 2, not a traceback."""
+    """Run ``fn``; a user mistake (bad path, bad file) or a system refusal (disk full, read-only
+    output) becomes ``error: path: reason`` and exit 2, not a traceback."""
     try:
         return fn()
-    except USER_ERRORS as exc:
-        fail(str(exc))
+    except (*USER_ERRORS, OSError) as exc:
+        fail(os_error_message(exc))
 
 
 def check_new_output(path: Path, force: bool, what: str = "") -> None:

@@ -39,6 +39,7 @@ from motionref.formats.evidence import (
     frame_rate_from_name,
     frame_rate_from_sibling,
 )
+from motionref.io.limits import check_npz
 from motionref.motion import FPS, Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import (
@@ -244,6 +245,7 @@ def load_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     naming the key, as is a file that is not a readable npz.
     """
     path = Path(path)
+    check_npz(path)  # a regular file whose arrays fit the limit, before anything inflates
     try:
         archive = np.load(path, allow_pickle=False)
     except FileNotFoundError:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from motionref.io.limits import ResourceLimitError
 from motionref.motion import FPS
 from motionref.retarget.bvh import (
     LENGTH_UNITS,
@@ -171,6 +172,10 @@ def resampled_frames(frames: int, source_fps: float, fps: float = FPS) -> int:
     """Frames at ``fps`` of a clip of ``frames`` at ``source_fps``: the rule of
     `motionref.robot.kinematics.resample` (t = 0, 1/fps, ... up to the last frame's time,
     (frames - 1) / source_fps), so a retarget and a ``resample`` of the same clip agree."""
+    if not frames:
+        return 0
+    if not source_fps > 0:
+        raise ResourceLimitError(f"a clip of {frames} frames at {source_fps:g} Hz cannot be resampled (no positive frame rate)")
     return len(resample_times(frames, source_fps, fps))
 
 

@@ -334,4 +334,5 @@ def test_a_slow_clip_keeps_a_positive_rate(tmp_path):
 
     clip = read_bvh(_write(tmp_path, "slow.bvh", CHAIN.replace("Frame Time: 0.0083333", "Frame Time: 3000")))
     assert clip.fps > 0  # rounded to 3 decimals it was 0.0, and resampling divided by it
-    assert resampled_frames(clip.frames, clip.fps) == 300_000
+    # resample's rule: t = 0, 1/50, ... up to the last frame's time (frames - 1) * 3000 s
+    assert resampled_frames(clip.frames, clip.fps) == (clip.frames - 1) * 3000 * 50 + 1

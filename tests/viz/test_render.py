@@ -62,7 +62,9 @@ def test_pose_writer_maps_isaaclab_joints_to_qpos_by_name(short_motion):
                                      short_motion.joint_pos[frame:frame + 1])
     for b, name in enumerate(g1.BODY_NAMES):
         body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
-        np.testing.assert_allclose(data.xpos[body], expected[0, b], atol=1e-9)
+        # motionref's FK uses the MJCF's rest quaternions as written (the stack's way), MuJoCo
+        # normalises them: up to a few 1e-6 m apart; a wrong joint mapping is centimetres off
+        np.testing.assert_allclose(data.xpos[body], expected[0, b], atol=5e-6)
 
 
 def test_pose_writer_on_the_mesh_model_uses_its_joint_addresses():

@@ -469,7 +469,7 @@ def test_cli_serve_binds_loopback_and_warns_otherwise(monkeypatch, small_dataset
     assert "warning" in result.output and "0.0.0.0" in result.output
     assert FakeViewer.made[-1]["check"] is True and FakeViewer.made[-1]["compare"] == small_dataset
     result = runner.invoke(app, ["serve", str(tmp_path / "missing")])
-    assert result.exit_code == 2 and "no such directory" in result.output
+    assert result.exit_code == 2 and "no such file or directory" in result.output  # a folder or a file
     result = runner.invoke(app, ["serve", str(small_dataset), "--compare", str(tmp_path / "missing")])
     assert result.exit_code == 2
 

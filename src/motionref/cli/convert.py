@@ -19,7 +19,6 @@ from motionref.cli import console
 from motionref.cli.console import text
 from motionref.conversion import ConvertOptions, ConvertPlan, ConvertResult, InputResult, convert
 from motionref.datasets import BatchOptions, Row
-from motionref.formats import ImportOptions
 
 MAX_LISTED = 30
 """Failures / warnings printed one per line before the rest are only counted."""
@@ -158,4 +157,4 @@ def _print_results(result: ConvertResult) -> None:
     _print(summary)
 
 
-__all__ = ["ImportOptions", "run_convert"]
+__all__ = ["run_convert"]

@@ -31,7 +31,13 @@ from motionref.datasets import (
     write_summary,
 )
 from motionref.errors import MotionIOError, UsageError
-from motionref.io.folder import discover_motions, is_motion_folder, load_motion, save_motion
+from motionref.io.folder import (
+    discover_motions,
+    is_motion_folder,
+    load_motion,
+    save_motion,
+    write_file_atomically,
+)
 from motionref.motion import Motion
 from motionref.robot.kinematics import recompute_bodies
 from motionref.validate.physical import check_motion, tree_for
@@ -101,7 +107,7 @@ def export_file(folder: Path, target: Path, to: str, resume: bool = False) -> Mo
     replace_into(target, lambda p: fmt.write([motion], p))
     if fmt.sidecar is not None:
         note = type(fmt).sidecar(motion)
-        replace_into(target.with_suffix(".txt"), lambda p: p.write_text(note, encoding="utf-8"))
+        write_file_atomically(target.with_suffix(".txt"), note.encode("utf-8"))
     return _written(motion)
 
 

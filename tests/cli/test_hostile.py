@@ -100,8 +100,20 @@ def test_a_full_or_read_only_disk_is_one_line(tmp_path, monkeypatch, capsys, mot
     assert exit_code in (1, 2)
     assert "Traceback" not in err and os.strerror(code) in err, err
     assert str(out) in err  # the message names the path
+    assert ".tmp-" not in err  # the one the user asked for, not the temporary that was removed
     lines = [line for line in err.splitlines() if line.startswith("error:")]
     assert len(lines) == 1
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/fd"), reason="needs /proc to name a descriptor's file")
+def test_a_full_disk_in_a_batch_names_the_motion_file(tmp_path, monkeypatch, capsys, motion_folder):
+    out = tmp_path / "out"
+    out.mkdir()
+    _failing_disk(monkeypatch, out, errno.ENOSPC)
+    exit_code, err = _main(["fk", motion_folder.parent, out / "f"], capsys)
+    assert exit_code == 1, err  # the motion is skipped, the run ends
+    assert f"{out / 'f' / motion_folder.name / 'joint_pos.csv'}: cannot write ({os.strerror(errno.ENOSPC)})" in err, err
+    assert ".tmp-" not in err and "Traceback" not in err and "Errno" not in err
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into a read-only folder")

@@ -342,7 +342,7 @@ def simulate_command(
     """
     from motionref.cli.console import err, fail, out, print_json, progress_bar, run_user, text
     from motionref.cli.format import motion_folders_or_fail
-    from motionref.io.folder import load_motion
+    from motionref.io.folder import load_motion, write_file_atomically
     from motionref.sim.report import format_html, format_text
     from motionref.sim.simulate import SimOptions, record_trace, simulate_dataset, simulate_folders
     from motionref.sim.simulator import FEEDFORWARDS, HARNESSES
@@ -407,7 +407,7 @@ def simulate_command(
             written = run_user(lambda t=trace, s=source: record_trace(t, s, record_dir, info={"simulated_from": s.name, **info}))
             err.print(f"recorded {text(written)}", highlight=False)
     if report is not None:
-        run_user(lambda: report.write_text(format_html(reports, f"motionref simulate {dataset}"), encoding="utf-8"))
+        run_user(lambda: write_file_atomically(report, format_html(reports, f"motionref simulate {dataset}").encode("utf-8")))
         err.print(f"report written to {text(report)}", highlight=False)
     for name, error in failed:
         err.print(f"[red]skipped[/] {text(name)}: {text(error)}", highlight=False)

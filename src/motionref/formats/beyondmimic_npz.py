@@ -40,6 +40,7 @@ from motionref.formats.common import (
     numeric_array,
     scalar_fps,
 )
+from motionref.io.folder import atomic_path
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import (
@@ -354,7 +355,7 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
     arrays = {"fps": np.array([float(motion.fps)]), "joint_pos": motion.joint_pos, "joint_vel": joint_vel,
               "body_pos_w": full.body_pos, "body_quat_w": full.body_quat,
               "body_lin_vel_w": full.body_lin_vel, "body_ang_vel_w": full.body_ang_vel}
-    with open(path, "wb") as fh:
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, **{k: v for k, v in arrays.items() if v is not None})
     return path
 

@@ -28,6 +28,7 @@ from motionref.formats.common import (
     read_csv_numbers,
     resample_for_writing,
 )
+from motionref.io.folder import write_file_atomically
 from motionref.motion import Motion
 from motionref.robot import g1
 
@@ -115,7 +116,7 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
     lines = [", ".join(ROOT_COLUMNS + JOINT_COLUMNS)]
     for row in rows:
         lines.append(", ".join([str(int(row[0]))] + [repr(float(v)) for v in row[1:]]))
-    path.write_bytes(("\n".join(lines) + "\n").encode())
+    write_file_atomically(path, ("\n".join(lines) + "\n").encode())
     return path
 
 

@@ -36,6 +36,7 @@ from motionref.formats.evidence import (
     decide_quat_order,
     stated_quat_order,
 )
+from motionref.io.folder import write_file_atomically
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.layouts import MUJOCO_29, get_layout
@@ -159,7 +160,7 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
     motion = resample_for_writing(motion, DEFAULT_FPS)
     root_pos, root_quat = motion.root_pos, motion.root_quat
     rows = np.concatenate([root_pos, quat.to_xyzw(root_quat), g1.isaaclab_to_mujoco(motion.joint_pos)], axis=1)
-    path.write_bytes(format_csv(None, rows))
+    write_file_atomically(path, format_csv(None, rows))
     return path
 
 

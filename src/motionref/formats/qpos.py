@@ -34,7 +34,7 @@ from motionref.formats.common import (
     scalar_fps,
 )
 from motionref.formats.evidence import LayoutHints
-from motionref.io.folder import save_motion
+from motionref.io.folder import atomic_path, save_motion, write_file_atomically
 from motionref.motion import (
     FPS,
     Motion,
@@ -102,9 +102,9 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
     path = Path(path)
     rows = qpos_of(motion)
     if path.suffix.lower() == ".csv":
-        path.write_bytes(format_csv(CSV_HEADER, rows))
+        write_file_atomically(path, format_csv(CSV_HEADER, rows))
     else:
-        with open(path, "wb") as fh:
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
             np.savez(fh, qpos=rows, fps=np.array([float(motion.fps)]))
     return path
 

@@ -252,6 +252,26 @@ def replaceable(target: Path) -> bool:
 
 
 @contextmanager
+def naming_the_output(tmp: Path, final: Path) -> Iterator[None]:
+    """Turn an `OSError` raised while writing the temporary ``tmp`` (disk full, read-only
+    filesystem, quota) into `MotionIOError` ``"FINAL: cannot write (reason)"``: the user is told
+    the path they asked for, not the temporary that was removed."""
+    try:
+        yield
+    except MotionIOError as exc:
+        if str(tmp) not in str(exc):
+            raise
+        raise MotionIOError(str(exc).replace(str(tmp), str(final))) from exc.__cause__
+    except OSError as exc:
+        name = Path(exc.filename) if isinstance(exc.filename, str) else None
+        try:
+            where = final / name.relative_to(tmp) if name is not None and name != tmp else final
+        except ValueError:  # a file outside the temporary: name it as it is
+            where = name
+        raise MotionIOError(f"{where}: cannot write ({exc.strerror or exc})") from exc
+
+
+@contextmanager
 def atomic_folder(target: Path, *, force: bool = False) -> Iterator[Path]:
     """Yield a temporary folder next to ``target``; on success it replaces ``target`` in one rename.
 
@@ -270,7 +290,8 @@ def atomic_folder(target: Path, *, force: bool = False) -> Iterator[Path]:
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name[:40]}.tmp-", dir=target.parent))
     try:
         os.chmod(tmp, 0o777 & ~current_umask())
-        yield tmp
+        with naming_the_output(tmp, target):
+            yield tmp
         check_parent(target)
         if target.exists():
             trash = target.parent / f".{target.name[:40]}.old-{uuid.uuid4().hex[:8]}"
@@ -303,13 +324,24 @@ def write_file_atomically(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.tmp-", dir=path.parent)
     try:
         os.fchmod(fd, 0o666 & ~current_umask())
-        with os.fdopen(fd, "wb") as fh:
+        with naming_the_output(Path(tmp), path), os.fdopen(fd, "wb") as fh:
             fh.write(data)
         check_parent(path)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def save_npz_atomically(path: str | os.PathLike[str], arrays: dict[str, np.ndarray]) -> Path:
+    """``np.savez`` into a temporary next to ``path``, then one rename. Like ``np.savez``, a
+    name without ``.npz`` gets it; returns the path written."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+    return path
 
 
 @contextmanager
@@ -320,7 +352,8 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     path = Path(path)
     tmp = path.with_name(f".{path.stem[:40]}.tmp-{os.getpid()}-{uuid.uuid4().hex[:6]}{path.suffix}")
     try:
-        yield tmp
+        with naming_the_output(tmp, path):
+            yield tmp
         check_parent(path)
         os.replace(tmp, path)
     finally:

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from motionref.errors import SourceError
+from motionref.io.folder import write_file_atomically
 from motionref.io.limits import check_frames, read_bytes
 
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -560,5 +561,5 @@ def format_bvh(clip: BvhClip) -> str:
 def write_bvh(clip: BvhClip, path: str | os.PathLike[str]) -> Path:
     """Write a clip as a BVH file (see `format_bvh`)."""
     path = Path(path)
-    path.write_text(format_bvh(clip), encoding="utf-8")
+    write_file_atomically(path, format_bvh(clip).encode("utf-8"))
     return path

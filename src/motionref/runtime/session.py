@@ -26,6 +26,7 @@ from typing import TextIO
 import numpy as np
 
 from motionref.errors import InputError
+from motionref.io.folder import atomic_path, save_npz_atomically
 from motionref.motion import Motion
 from motionref.runtime.observations import ObservationComputer
 from motionref.runtime.player import Player
@@ -101,7 +102,7 @@ def format_row(row: SessionRow) -> list[str]:
 
 def write_session(path: str | os.PathLike[str], rows: Iterable[SessionRow]) -> None:
     """Write a session CSV (header then one line per row, ``\\n`` line ends)."""
-    with open(path, "w", newline="", encoding="utf-8") as fh:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         writer = SessionWriter(fh)
         for row in rows:
             writer.write(row)
@@ -139,7 +140,8 @@ def open_session_writer(path: str | os.PathLike[str] | None) -> Iterator[Session
     if path is None:
         yield None
         return
-    with open(path, "w", newline="", encoding="utf-8") as fh:
+    # a temporary, renamed when the run ends (Ctrl-C in the terminal loop is a normal end)
+    with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         yield SessionWriter(fh)
 
 
@@ -212,5 +214,5 @@ class ObservationLog:
         return out
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write `arrays` with ``np.savez``."""
-        np.savez(path, **self.arrays())
+        """Write `arrays` with ``np.savez`` (a temporary, then one rename)."""
+        save_npz_atomically(path, self.arrays())

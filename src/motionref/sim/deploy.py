@@ -39,6 +39,7 @@ import numpy as np
 from rich.text import Text
 
 from motionref.errors import UsageError
+from motionref.io.folder import save_npz_atomically
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.runtime import _fastquat as fq
@@ -161,7 +162,7 @@ class DeployLog:
         }
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        np.savez(path, **self.arrays())
+        save_npz_atomically(path, self.arrays())
 
 
 # ---- tracking summary ------------------------------------------------------------------------------

@@ -30,7 +30,7 @@ from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 from motionref.errors import MotionrefError  # noqa: E402
-from motionref.io.folder import atomic_path  # noqa: E402
+from motionref.io.folder import atomic_path, write_file_atomically  # noqa: E402
 
 
 class RenderError(MotionrefError, RuntimeError):
@@ -502,7 +502,7 @@ def _render_into(motions: Sequence[Motion], out: Path, options: RenderOptions, t
                 rows = [np.pad(r, ((0, 0), (0, widest - r.shape[1]), (0, 0)), constant_values=255) for r in rows]
                 image = tile(rows, 1)
                 count = sum(len(sheet_frames(m.frames, SHEET_COLUMNS)) for m in motions)
-            out.write_bytes(png_bytes(image))
+            write_file_atomically(out, png_bytes(image))
             return RenderResult(out, count, image.shape[1], image.shape[0])
         images = (img for m in motions for img in renderer.frames(m, findings.get(m.name, ()), progress=progress))
         count = write_mp4(images, out) if suffix == ".mp4" else write_gif(images, out)

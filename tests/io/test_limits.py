@@ -8,14 +8,17 @@ import pickle
 import struct
 import subprocess
 import sys
+import warnings
 import zipfile
 import zlib
+from fractions import Fraction
 from pathlib import Path
 
 import joblib
 import numpy as np
 import pytest
 
+from motionref.io import safe_pickle
 from motionref.io.limits import (
     BoundedReader,
     Limits,
@@ -24,7 +27,7 @@ from motionref.io.limits import (
     check_npz,
     read_bytes,
 )
-from motionref.io.safe_pickle import load_pickle
+from motionref.io.safe_pickle import UnsafePickleError, load_pickle
 from motionref.io.table import read_table
 
 HEADER = b"joint_0,joint_1\n0.1,0.2\n"
@@ -120,6 +123,31 @@ def test_a_pickled_length_over_the_budget_is_refused_unread(tmp_path):
     path.write_bytes(zlib.compress(stream))
     with pytest.raises(ResourceLimitError, match="decompresses to more than"):
         load_pickle(path)
+
+
+@pytest.mark.parametrize("allow_unsafe", [False, True])
+def test_a_pickle_bomb_is_bounded_even_when_trusted(tmp_path, monkeypatch, allow_unsafe):
+    stream = b"\x80\x04}\x94\x8c\x01m\x94\x8e" + struct.pack("<Q", 10**12) + bytes(1000)
+    path = tmp_path / "bomb.pkl"
+    path.write_bytes(zlib.compress(stream))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the --allow-unsafe-pickle warning
+        with pytest.raises(ResourceLimitError, match="decompresses to more than"):
+            load_pickle(path, allow_unsafe=allow_unsafe)
+        path = tmp_path / "big.pkl"
+        joblib.dump({"m": {"joint_pos": np.zeros((20_000, 29))}}, path, compress=3)
+        monkeypatch.setattr(safe_pickle, "DEFAULT_LIMITS", Limits(max_file_bytes=1_000_000))
+        with pytest.raises(ResourceLimitError, match="beyond the 1000000-byte limit"):
+            load_pickle(path, allow_unsafe=allow_unsafe)
+
+
+def test_a_trusted_pickle_still_builds_any_class(tmp_path):
+    path = tmp_path / "trusted.pkl"
+    joblib.dump({"m": {"when": Fraction(1, 3), "joint_pos": np.zeros((2, 29))}}, path)
+    with pytest.raises(UnsafePickleError):
+        load_pickle(path)
+    with pytest.warns(UserWarning, match="unsafe"):
+        assert load_pickle(path, allow_unsafe=True)["m"]["when"] == Fraction(1, 3)
 
 
 def test_bounded_reader_counts_decompressed_bytes():

@@ -168,12 +168,8 @@ def check_npz(path: os.PathLike[str] | str, limits: Limits = DEFAULT_LIMITS) -> 
     check_file_size(path, limits)
     try:
         with open_regular(path, limits) as fh, zipfile.ZipFile(fh) as archive:
-            total = 0
+            check_zip_members(path, archive, limits)
             for info in archive.infolist():
-                total += info.file_size
-                if total > limits.max_file_bytes:
-                    raise ResourceLimitError(
-                        f"{path}: its members decompress to more than {limits.max_file_bytes} bytes {_BYTES_HINT}")
                 if info.filename.endswith(".npy"):
                     _check_npy_header(path, archive, info, limits)
     except ResourceLimitError:
@@ -181,6 +177,18 @@ def check_npz(path: os.PathLike[str] | str, limits: Limits = DEFAULT_LIMITS) -> 
     except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError, NotImplementedError, RuntimeError,
             OSError):  # a damaged zip (a seek before the start): the loader's own error says so
         return  # not a readable zip / npy: np.load reports it
+
+
+def check_zip_members(path: os.PathLike[str] | str, archive: zipfile.ZipFile, limits: Limits = DEFAULT_LIMITS) -> None:
+    """Raise `ResourceLimitError` when the members of ``archive`` (the zip ``path``) together
+    decompress beyond ``limits.max_file_bytes``, from the sizes in its central directory
+    (`zipfile` stops a member at its stated size, so a member cannot inflate past it)."""
+    total = 0
+    for info in archive.infolist():
+        total += info.file_size
+        if total > limits.max_file_bytes:
+            raise ResourceLimitError(
+                f"{path}: its members decompress to more than {limits.max_file_bytes} bytes {_BYTES_HINT}")
 
 
 def _check_npy_header(path: os.PathLike[str] | str, archive: zipfile.ZipFile, info: zipfile.ZipInfo,

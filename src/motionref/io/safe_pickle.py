@@ -3,7 +3,8 @@
 A pickle names the callables it wants called while loading; a hostile one names ``os.system``.
 `load_pickle` resolves only the classes real motion pickles need (numpy arrays, dtypes and
 scalars, joblib's array wrapper, builtin containers and numbers) and refuses anything else
-*before* calling it, naming the class. ``allow_unsafe=True`` falls back to ``joblib.load``.
+*before* calling it, naming the class. ``allow_unsafe=True`` resolves any class (code in the file
+can run) but keeps the byte budget: decompressed bytes and declared array sizes stay bounded.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-import joblib
 from joblib.numpy_pickle import NumpyArrayWrapper, NumpyUnpickler
 from joblib.numpy_pickle_compat import NDArrayWrapper
 from joblib.numpy_pickle_utils import _validate_fileobject_and_memmap
@@ -72,17 +72,12 @@ class PickleLoadError(InputError):
     """The file is not a readable pickle."""
 
 
-class _RestrictedUnpickler(NumpyUnpickler):
-    dispatch = NumpyUnpickler.dispatch.copy()
+class _BoundedUnpickler(NumpyUnpickler):
+    """joblib's unpickler with every array's declared size checked against what is left of the
+    byte budget before joblib allocates it (``--allow-unsafe-pickle`` uses it as it is)."""
 
-    def find_class(self, module: str, name: str) -> Any:
-        if (module, name) not in ALLOWED_GLOBALS:
-            raise UnsafePickleError(
-                f"{self.filename or 'pickle'}: refuses to load {module}.{name} "
-                "(a pickle can run code while loading; only numpy arrays and builtin containers are "
-                "allowed). If you trust this file, pass --allow-unsafe-pickle."
-            )
-        return super().find_class(module, name)
+    dispatch = NumpyUnpickler.dispatch.copy()
+    refuse_objects = False
 
     def load_build(self) -> None:
         pickle._Unpickler.load_build(self)  # type: ignore[attr-defined]
@@ -99,13 +94,28 @@ class _RestrictedUnpickler(NumpyUnpickler):
                 raise ResourceLimitError(
                     f"{self.filename}: an array of shape {tuple(top.shape)} ({nbytes} bytes) is beyond the "
                     f"{DEFAULT_LIMITS.max_file_bytes}-byte limit (set MOTIONREF_MAX_FILE_BYTES to raise it)")
-            if top.dtype.hasobject:
+            if top.dtype.hasobject and self.refuse_objects:
                 # joblib reads object arrays with an unrestricted pickle.load: refuse them
                 raise UnsafePickleError(f"{self.filename}: object arrays are refused (they can run code)")
             wrapper = self.stack.pop()
             self.stack.append(wrapper.read(self, self.ensure_native_byte_order))
 
     dispatch[pickle.BUILD[0]] = load_build
+
+
+class _RestrictedUnpickler(_BoundedUnpickler):
+    """`_BoundedUnpickler` that builds only `ALLOWED_GLOBALS` and no object arrays."""
+
+    refuse_objects = True
+
+    def find_class(self, module: str, name: str) -> Any:
+        if (module, name) not in ALLOWED_GLOBALS:
+            raise UnsafePickleError(
+                f"{self.filename or 'pickle'}: refuses to load {module}.{name} "
+                "(a pickle can run code while loading; only numpy arrays and builtin containers are "
+                "allowed). If you trust this file, pass --allow-unsafe-pickle."
+            )
+        return super().find_class(module, name)
 
 
 def load_pickle(path: str | os.PathLike[str], *, allow_unsafe: bool = False) -> Any:
@@ -119,10 +129,7 @@ def load_pickle(path: str | os.PathLike[str], *, allow_unsafe: bool = False) -> 
     check_file_size(path)
     if allow_unsafe:
         warnings.warn(f"{path}: loading with --allow-unsafe-pickle: code in the file can run", stacklevel=2)
-        try:
-            return joblib.load(path)
-        except Exception as exc:  # noqa: BLE001
-            raise PickleLoadError(f"{path}: not a readable pickle ({exc})") from exc
+    unpickler = _BoundedUnpickler if allow_unsafe else _RestrictedUnpickler
     with open_regular(path) as fh:
         try:
             with _validate_fileobject_and_memmap(fh, str(path), None) as (fobj, _):
@@ -130,7 +137,7 @@ def load_pickle(path: str | os.PathLike[str], *, allow_unsafe: bool = False) -> 
                     raise PickleLoadError(f"{path}: joblib < 0.10 format is not supported")
                 # decompressed bytes are counted as they are read: a small bomb stops at the limit
                 bounded = BoundedReader(fobj, DEFAULT_LIMITS.max_file_bytes, str(path))
-                return _RestrictedUnpickler(str(path), bounded, True).load()
+                return unpickler(str(path), bounded, True).load()
         except (UnsafePickleError, PickleLoadError, ResourceLimitError):
             raise
         except Exception as exc:  # noqa: BLE001 - any failure inside unpickling means a bad file

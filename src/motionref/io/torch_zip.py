@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from motionref.io.limits import ResourceLimitError, check_zip_members, open_regular
 from motionref.io.safe_pickle import ALLOWED_GLOBALS, PickleLoadError, UnsafePickleError
 
 STORAGE_DTYPES: dict[str, str] = {
@@ -156,42 +157,50 @@ class _TorchUnpickler(pickle.Unpickler):
 def is_torch_zip(path: str | os.PathLike[str]) -> bool:
     """True when ``path`` is a zip archive holding a ``data.pkl`` (the ``torch.save`` layout)."""
     try:
-        with zipfile.ZipFile(path) as archive:
+        with open_regular(path) as fh, zipfile.ZipFile(fh) as archive:
             return any(n == "data.pkl" or n.endswith("/data.pkl") for n in archive.namelist())
-    except (OSError, zipfile.BadZipFile):
-        return False
+    except (OSError, zipfile.BadZipFile, ResourceLimitError):
+        return False  # not a zip (or not a regular file): the other readers say what it is
 
 
 def load_torch_zip(path: str | os.PathLike[str]) -> Any:
     """The object a ``torch.save`` zip archive holds, tensors as numpy arrays (see module doc).
 
     Raises `PickleLoadError` for a file that is not such an archive or is damaged,
-    `UnsafePickleError` for a pickle naming anything but tensors, arrays and containers.
+    `UnsafePickleError` for a pickle naming anything but tensors, arrays and containers,
+    `ResourceLimitError` for a file that is not regular, or is or inflates beyond the size limit.
     """
     path = Path(path)
     what = path.name
+    with open_regular(path) as fh:  # a regular file within the size limit (never a FIFO or device)
+        try:
+            archive = zipfile.ZipFile(fh)
+        except (OSError, zipfile.BadZipFile) as exc:
+            raise PickleLoadError(f"{what}: not a torch.save zip archive ({exc})") from exc
+        with archive:
+            check_zip_members(path, archive)  # every storage together, before any is inflated
+            return _load_archive(archive, what)
+
+
+def _load_archive(archive: zipfile.ZipFile, what: str) -> Any:
+    """The object of an open, size-checked ``torch.save`` archive (see `load_torch_zip`)."""
+    pickles = [n for n in archive.namelist() if n == "data.pkl" or n.endswith("/data.pkl")]
+    if len(pickles) != 1:
+        raise PickleLoadError(f"{what}: expected one data.pkl in the archive, found {len(pickles)}")
+    prefix = pickles[0][: -len("data.pkl")]
     try:
-        archive = zipfile.ZipFile(path)
-    except (OSError, zipfile.BadZipFile) as exc:
-        raise PickleLoadError(f"{what}: not a torch.save zip archive ({exc})") from exc
-    with archive:
-        pickles = [n for n in archive.namelist() if n == "data.pkl" or n.endswith("/data.pkl")]
-        if len(pickles) != 1:
-            raise PickleLoadError(f"{what}: expected one data.pkl in the archive, found {len(pickles)}")
-        prefix = pickles[0][: -len("data.pkl")]
-        try:
-            byteorder = archive.read(prefix + "byteorder").decode().strip()
-        except KeyError:
-            byteorder = "little"
-        if byteorder not in ("little", "big"):
-            raise PickleLoadError(f"{what}: unknown byteorder {byteorder!r}")
-        data = archive.read(pickles[0])
-        try:
-            return _TorchUnpickler(data, archive, prefix, byteorder, what).load()
-        except (UnsafePickleError, PickleLoadError):
-            raise
-        except Exception as exc:  # noqa: BLE001 - any failure inside unpickling means a bad file
-            raise PickleLoadError(f"{what}: not a readable torch.save archive ({type(exc).__name__}: {exc})") from exc
+        byteorder = archive.read(prefix + "byteorder").decode().strip()
+    except KeyError:
+        byteorder = "little"
+    if byteorder not in ("little", "big"):
+        raise PickleLoadError(f"{what}: unknown byteorder {byteorder!r}")
+    data = archive.read(pickles[0])
+    try:
+        return _TorchUnpickler(data, archive, prefix, byteorder, what).load()
+    except (UnsafePickleError, PickleLoadError):
+        raise
+    except Exception as exc:  # noqa: BLE001 - any failure inside unpickling means a bad file
+        raise PickleLoadError(f"{what}: not a readable torch.save archive ({type(exc).__name__}: {exc})") from exc
 
 
 __all__ = ["PickledLabel", "is_torch_zip", "load_torch_zip"]

@@ -393,10 +393,14 @@ def test_folder_of_clips_jobs_and_resume(tmp_path):
     assert "dances__one,dances/one.bvh" in manifest and ",failed," in manifest
     assert (out / "motion_summary.txt").is_file()
     stamp = (out / "two" / "joint_pos.csv").stat().st_mtime_ns
+    first = {name: (out / name).read_bytes() for name in ("manifest.csv", "motion_summary.txt")}
+    shutil.rmtree(out / "dances__one")  # as if the first run was killed before this clip
+    (out / "manifest.csv").unlink()
     again = runner.invoke(app, ["retarget", str(source), str(out), "--resume"])
     assert again.exit_code == 1
     assert "kept from an earlier run" in again.output
     assert (out / "two" / "joint_pos.csv").stat().st_mtime_ns == stamp
+    assert {name: (out / name).read_bytes() for name in first} == first  # as one uninterrupted run
     refused = runner.invoke(app, ["retarget", str(source), str(out)])
     assert refused.exit_code == 2 and "--resume" in refused.output
 

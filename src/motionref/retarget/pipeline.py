@@ -14,6 +14,7 @@ in `motionref.retarget.ik`, the quality figures in `motionref.retarget.quality`.
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache, partial
@@ -34,6 +35,7 @@ from motionref.datasets import (
 from motionref.errors import MotionIOError, SourceError
 from motionref.executor import Outcome
 from motionref.io.folder import atomic_folder, motion_files
+from motionref.io.layout import INFO_FILE
 from motionref.motion import Motion
 from motionref.retarget.bvh import read_bvh
 from motionref.retarget.human import HumanMotion, human_from_bvh
@@ -241,7 +243,8 @@ def retarget_one(
     target = output / name
     if resume and is_complete(target):
         row = existing_row(target, source)
-        return ClipRow(name, source, int(row.frames or 0), row.joints, row.bodies, None, None, "existing")
+        return ClipRow(name, source, int(row.frames or 0), row.joints, row.bodies, _kept_limb_angle_error(target),
+                       None, "existing")
     clip = save_clip(retarget_clip(path, options), target, options.precision, force=force or resume)
     m = clip.motion
     return ClipRow(name, source, m.frames, m.num_joints, m.num_bodies, clip.quality.limb_angle_error_deg,
@@ -284,14 +287,26 @@ def retarget_dataset(
     return outcomes
 
 
+_LIMB_ANGLE_ERROR = re.compile(r"^quality_limb_angle_error:\n  Value: ([0-9.]+) deg", re.MULTILINE)
+
+
+def _kept_limb_angle_error(folder: Path) -> float | None:
+    """The limb-angle error (deg) a finished clip's ``info.txt`` states (for ``--resume``)."""
+    try:
+        match = _LIMB_ANGLE_ERROR.search((folder / INFO_FILE).read_text(encoding="utf-8", errors="replace"))
+    except OSError:
+        return None
+    return float(match.group(1)) if match else None
+
+
 def _finish_clips(output: Path, outcomes: list[Outcome[ClipRow]], sources: list[str]) -> None:
     rows = []
     for outcome, source in zip(outcomes, sources, strict=True):
         if outcome.value is not None:
             v = outcome.value
-            note = "" if v.limb_angle_error_deg is None else f"limb-angle error {v.limb_angle_error_deg:.1f} deg"
-            rows.append(Row(v.name, source, v.frames, "converted" if v.status == "written" else "existing", note,
-                            v.joints, v.bodies))
+            # rounded as info.txt states it, so that a resumed run's manifest equals an uninterrupted one's
+            note = "" if v.limb_angle_error_deg is None else f"limb-angle error {float(f'{v.limb_angle_error_deg:.2f}'):.1f} deg"
+            rows.append(Row(v.name, source, v.frames, "converted", note, v.joints, v.bodies))
         else:
             rows.append(Row(outcome.name, source, None, "failed", outcome.error or ""))
     rows.sort(key=lambda r: (r.name, r.source))

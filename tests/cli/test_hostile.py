@@ -217,3 +217,81 @@ def test_a_newline_in_a_file_name_does_not_split_a_line(tmp_path, motion_folder)
     result = runner.invoke(app, ["validate", str(tmp_path / "ds")])
     assert "two\\nlines" in result.output
     assert not any(line.startswith("lines") or "│ lines" in line for line in result.output.splitlines())
+
+
+# ---- bounded memory: every hostile input of issue 23 in one process, its peak RSS measured ----------
+MEMORY_DRIVER = r'''
+import contextlib, io, json, sys
+from motionref.cli.app import main
+results = []
+for argv in json.loads(sys.argv[1]):
+    err = io.StringIO()  # what the user sees, both streams
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(err):
+        try:
+            main(argv)
+            code = 0
+        except SystemExit as exc:
+            code = exc.code
+    results.append((argv[0], code, err.getvalue()))
+# this process's peak RSS since exec (VmHWM; rusage's maxrss starts from the forking parent's)
+status = open("/proc/self/status").read()
+peak_kb = int(status.split("VmHWM:")[1].split()[0])
+print(json.dumps({"results": results, "peak_kb": peak_kb}))
+'''
+
+BVH_ONE_BONE = ("HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition Xrotation Yrotation "
+                "Zrotation\n\tEnd Site\n\t{\n\t\tOFFSET 0 -7 0\n\t}\n}\nMOTION\nFrames: 10\nFrame Time: {t}\n"
+                + "0 90 0 0 0 0\n" * 10)
+
+
+def _hostile_inputs(root: Path, motion_folder: Path) -> list[list[str]]:
+    import pickle
+    import shutil
+    import zipfile
+
+    from joblib.numpy_pickle import NumpyArrayWrapper
+    from numpy.lib import format as npy_format
+
+    cases = []
+    for name, make in (("zero", lambda p: p.symlink_to("/dev/zero")), ("fifo", os.mkfifo),
+                       ("wide", lambda p: p.write_bytes(b",".join([b"c"] * 10_000_000) + b"\n1\n"))):
+        folder = root / name / "m"
+        shutil.copytree(motion_folder, folder)
+        (folder / "joint_pos.csv").unlink()
+        make(folder / "joint_pos.csv")
+        cases.append(["validate", str(folder)])
+    header = io.BytesIO()  # a qpos npz whose qpos declares 2.38 GB (numpy would allocate it first)
+    npy_format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False, "shape": (8_270_000, 36)})
+    fps = io.BytesIO()
+    np.save(fps, np.array([50.0]))
+    with zipfile.ZipFile(root / "bomb.npz", "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("qpos.npy", header.getvalue() + bytes(1 << 20))
+        archive.writestr("fps.npy", fps.getvalue())
+    wrapper = NumpyArrayWrapper(np.ndarray, (10_270_000, 29), "C", np.dtype("<f8"))  # joblib allocates it first
+    (root / "bomb.pkl").write_bytes(pickle.dumps({"m": {"joint_pos": wrapper}}, protocol=4) + bytes(1 << 20))
+    cases += [["convert", str(root / "bomb.npz"), str(root / "out-npz")],
+              ["convert", str(root / "bomb.pkl"), str(root / "out-pkl")]]
+    for t in ("1000", "1e6"):
+        (root / f"slow{t}.bvh").write_text(BVH_ONE_BONE.replace("{t}", t))
+        cases.append(["retarget", str(root / f"slow{t}.bvh"), str(root / f"out-{t}")])
+    return cases
+
+
+@pytest.mark.skipif(not (hasattr(os, "mkfifo") and Path("/dev/zero").exists() and Path("/proc/self/status").exists()),
+                    reason="needs FIFOs, /dev/zero and /proc")
+def test_hostile_inputs_end_in_clear_errors_within_500_mb(tmp_path, motion_folder):
+    import subprocess
+    import sys
+
+    cases = _hostile_inputs(tmp_path, motion_folder)
+    child = subprocess.run([sys.executable, "-c", MEMORY_DRIVER, json.dumps(cases)], capture_output=True, text=True)
+    assert child.returncode == 0, child.stderr
+    report = json.loads(child.stdout)
+    results = report["results"]
+    assert len(results) == len(cases)
+    for (_, code, message), argv in zip(results, cases, strict=True):
+        assert code in (1, 2), (argv, message)
+        assert "Traceback" not in message and message.strip(), (argv, message)
+    assert not any((tmp_path / f"out-{k}").exists() for k in ("npz", "pkl", "1000", "1e6"))
+    peak_mb = report["peak_kb"] / 1024
+    assert peak_mb < 500, f"peak RSS {peak_mb:.0f} MB"

@@ -9,6 +9,7 @@ end from all motions, so a resumed run ends with the same files as one uninterru
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -31,8 +32,9 @@ from motionref.datasets import (
     write_summary,
 )
 from motionref.errors import MotionIOError, UsageError
+from motionref.formats.common import resample_for_writing
 from motionref.io.folder import discover_motions, is_motion_folder, load_motion, save_motion
-from motionref.motion import Motion
+from motionref.motion import FPS, Motion
 from motionref.robot.kinematics import recompute_bodies
 from motionref.validate.physical import check_motion, tree_for
 
@@ -89,20 +91,41 @@ def fk_dataset(in_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str], 
 
 
 # ---- export ----------------------------------------------------------------------------------------
-def export_file(folder: Path, target: Path, to: str, resume: bool = False) -> MotionResult:
-    """Export one motion folder to the file ``target`` in the per-motion format ``to``."""
+def export_file(folder: Path, target: Path, to: str, resume: bool = False, fps: float | None = None) -> MotionResult:
+    """Export one motion folder to the file ``target`` in the per-motion format ``to``; ``fps``:
+    resample to that rate first (see `export_rate`), else the rows keep the motion's own rate."""
     if resume and target.is_file():
         return MotionResult(folder.name, status="existing")
     fmt = formats.get(to)
     if fmt.bundle:
         raise UsageError(f"{to}: one file holds every motion; use export_dataset")
     motion = load_motion(folder)
+    if fps is not None:
+        motion = resample_for_writing(motion, fps)
     target.parent.mkdir(parents=True, exist_ok=True)
     replace_into(target, lambda p: fmt.write([motion], p))
     if fmt.sidecar is not None:
         note = type(fmt).sidecar(motion)
         replace_into(target.with_suffix(".txt"), lambda p: p.write_text(note, encoding="utf-8"))
     return _written(motion)
+
+
+def export_rate(to: str, fps: float | None = None) -> str | None:
+    """The rate decision of ``export --to to`` in words (None for a format that stores its own
+    rate in the file); `UsageError` for an ``fps`` such a format cannot take."""
+    fmt = formats.get(to)
+    if fmt.loader_fps is None:
+        if fps is not None:
+            raise UsageError(f"--fps: --to {to} stores the motion's rate in the file; --fps is for the formats "
+                             f"whose files hold no rate: {', '.join(f.name for f in formats.FORMATS if f.loader_fps)}")
+        return None
+    if fps is not None:
+        if not math.isfinite(fps) or not 1.0 <= fps <= 1000.0:
+            raise UsageError(f"--fps {fps:g}: a frame rate between 1 and 1000")
+        return (f"{to}: rows resampled to {fps:g} fps (--fps), stated in each same-stem .txt; "
+                f"convert reads them back at that rate")
+    return (f"{to}: rows at the motion's own {FPS:g} fps, stated in each same-stem .txt (convert reads "
+            f"it back); loaders that assume {fmt.loader_fps:g} fps need --fps {fmt.loader_fps:g}")
 
 
 def export_path(output: str | os.PathLike[str], to: str) -> Path:
@@ -135,29 +158,31 @@ def export_targets(source: Path, output: Path, to: str) -> tuple[list[Path], lis
 
 
 def export_dataset(source: str | os.PathLike[str], output: str | os.PathLike[str], to: str, batch: BatchOptions = BatchOptions(),
-                   progress: Progress = None) -> list[Outcome[MotionResult]]:
+                   progress: Progress = None, fps: float | None = None) -> list[Outcome[MotionResult]]:
     """Export every motion of ``source`` to ``output`` in format ``to``; one outcome per motion.
 
     Per-motion formats write one file per motion on the executor (resumable); bundle formats
-    load the motions on the executor and write one file here.
+    load the motions on the executor and write one file here. ``fps``: for a format whose
+    file holds no rate, resample to it (the rate its target loaders assume; `export_rate`).
     """
+    export_rate(to, fps)
     source, output = Path(source), export_path(output, to)
     folders, targets, one_file = export_targets(source, output, to)
     if one_file:
         refuse_existing(targets, batch, resumable=False)
-        return _export_one_file(folders, output, to, batch, progress)
+        return _export_one_file(folders, output, to, batch, progress, fps)
     with output_lock(output):
         refuse_existing(targets, batch)
-        return run_motions(partial(_on_pair, job=export_file, to=to, resume=batch.resume),
+        return run_motions(partial(_on_pair, job=export_file, to=to, resume=batch.resume, fps=fps),
                            list(zip(folders, targets, strict=True)), [f.name for f in folders], batch, progress)
 
 
 def _export_one_file(folders: list[Path], output: Path, to: str, batch: BatchOptions,
-                     progress: Progress) -> list[Outcome[MotionResult]]:
+                     progress: Progress, fps: float | None) -> list[Outcome[MotionResult]]:
     fmt = formats.get(to)
     names = [f.name for f in folders]
     if not fmt.bundle:
-        return run_motions(partial(export_file, target=output, to=to), folders, names, BatchOptions(), progress)
+        return run_motions(partial(export_file, target=output, to=to, fps=fps), folders, names, BatchOptions(), progress)
     loaded = run_motions(load_motion, folders, names, batch, progress)
     motions = [o.value for o in loaded if o.value is not None]
     if motions:
@@ -236,5 +261,5 @@ def edit_dataset(sources: Sequence[Path], out_dir: Path, op: Callable[[list[Moti
     return outcomes
 
 
-__all__ = ["FkOptions", "Velocities", "edit_dataset", "edit_folder", "export_dataset", "export_file", "export_path",
+__all__ = ["FkOptions", "Velocities", "edit_dataset", "edit_folder", "export_dataset", "export_file", "export_path", "export_rate",
            "fk_dataset", "fk_folder", "render_dataset", "render_folder"]

@@ -31,7 +31,7 @@ from motionref.conversion import ConvertOptions
 from motionref.datasets import BatchOptions, motion_folders
 from motionref.formats import ImportOptions
 from motionref.io import save_dataset
-from motionref.jobs import export_dataset, export_path
+from motionref.jobs import export_dataset, export_path, export_rate
 from motionref.motion import FPS
 from motionref.robot.layouts import LAYOUTS
 from motionref.validate import validate as run_validate
@@ -225,6 +225,10 @@ def export(
     source: Annotated[Path, typer.Argument(help="A dataset folder or one motion folder.")],
     output: Annotated[Path, typer.Argument(help="Output folder (one file per motion), or file for sonic-pkl / phc-pkl.")],
     to: Annotated[str, typer.Option("--to", help=TO_HELP)] = formats.DEFAULT_EXPORT,
+    fps: Annotated[float | None, typer.Option(
+        "--fps", help=f"For {', '.join(f.name for f in formats.FORMATS if f.loader_fps)} (files that hold no rate): "
+        "resample the rows to this rate, e.g. 30 for Unitree's LAFAN1 loaders (default: the motion's own "
+        f"{FPS:g} fps, stated in a same-stem .txt).")] = None,
     force: Force = False, resume: Resume = False, jobs: Jobs = 1, executor: Executor = "process",
     ray_address: RayAddress = None,
 ) -> None:
@@ -234,10 +238,13 @@ def export(
     the formats that hold every motion (see `motionref formats`). Exit 1 when some motions
     could not be exported (the others are written).
     """
+    rate = run_user(lambda: export_rate(to, fps))
     folders = motion_folders_or_fail(source)
     batch = run_user(lambda: BatchOptions(jobs, executor, ray_address, resume, force))
+    if rate is not None:
+        err.print(text(rate))
     with progress_bar(len(folders), "export") as advance:
-        outcomes = run_user(lambda: export_dataset(source, output, to, batch, progress=advance))
+        outcomes = run_user(lambda: export_dataset(source, output, to, batch, progress=advance, fps=fps))
     report_outcomes(outcomes, f"exported to {text(export_path(output, to))} as {text(to)}")
 
 

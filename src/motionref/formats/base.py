@@ -198,6 +198,10 @@ class Format(ABC):
     sidecar: ClassVar[Callable[[Motion], str] | None] = None
     """The text of a same-stem ``.txt`` file written beside each exported file, for what the
     format cannot carry (a headerless CSV's rate and quaternion order) and `convert` reads back."""
+    loader_fps: ClassVar[float | None] = None
+    """For a format whose file holds no rate (its `sidecar` states it): the rate the target
+    project's own loaders assume. ``export`` writes the motion's own rate unless ``--fps`` asks
+    for this one (or another); a format that stores its rate has None and refuses ``--fps``."""
 
     def sniff(self, probe: Probe) -> Evidence | None:
         """Evidence that ``probe``'s file is in this format, None when it is not (default: the

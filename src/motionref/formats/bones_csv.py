@@ -26,7 +26,6 @@ from motionref.formats.common import (
     joints_to_isaaclab,
     motion_from_root_joints,
     read_csv_numbers,
-    resample_for_writing,
 )
 from motionref.motion import Motion
 from motionref.robot import g1
@@ -99,12 +98,12 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 
 
 def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
-    """Write ``motion`` as a BONES CSV (cm, degrees) at the format's 120 fps (resampled: the
-    Frame column is a frame index, so the rate is what BONES loaders assume)."""
+    """Write ``motion`` as a BONES CSV (cm, degrees), one row per frame at the motion's own rate:
+    the Frame column is a frame index, so `sidecar` states the rate (``export --fps 120``
+    resamples first for BONES loaders, which assume 120 fps)."""
     path = Path(path)
     if motion.root_pos is None or motion.root_quat is None or motion.joint_pos is None:
         raise SourceError(f"motion {motion.name!r}: bones-csv needs the root pose and joint_pos")
-    motion = resample_for_writing(motion, DEFAULT_FPS)
     frames = motion.frames
     rows = np.concatenate([
         np.arange(frames, dtype=np.float64)[:, None],
@@ -119,9 +118,19 @@ def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
     return path
 
 
+def sidecar(motion: Motion) -> str:
+    """The same-stem text file written beside each exported CSV: the rate the Frame index does
+    not say, in words `convert` reads back (and people too)."""
+    return (f"{motion.name}.csv: written by motionref export --to {NAME}\n"
+            f"Frame rate: {motion.fps:g} FPS\n"
+            "Columns: Frame index, root translate x y z (cm), root rotate x y z (deg, extrinsic xyz), "
+            "29 joint angles in MuJoCo order (deg)\n")
+
+
 class BonesCsv(Format):
     name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, 'BONES-SEED mocap'
-    write_extension, write_one = ".csv", staticmethod(write)
+    write_extension, write_one, sidecar = ".csv", staticmethod(write), staticmethod(sidecar)
+    loader_fps = DEFAULT_FPS
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if header_matches(probe.first_cells()):

@@ -27,7 +27,6 @@ from motionref.formats.common import (
     joints_to_isaaclab,
     motion_from_root_joints,
     read_csv_numbers,
-    resample_for_writing,
     resolve_joints,
 )
 from motionref.formats.evidence import (
@@ -151,12 +150,12 @@ def read(path: str | os.PathLike[str], options: ImportOptions, name: str | None 
 
 
 def write(motion: Motion, path: str | os.PathLike[str]) -> Path:
-    """Write ``motion``'s root pose and joints as a LAFAN-style CSV at the format's documented
-    30 fps (resampled; what Unitree's LAFAN1 loaders and ``csv_to_npz.py`` assume)."""
+    """Write ``motion``'s root pose and joints as a LAFAN-style CSV, one row per frame at the
+    motion's own rate (`sidecar` states it; ``export --fps 30`` resamples first for Unitree's
+    LAFAN1 loaders and ``csv_to_npz.py``, which assume 30 fps)."""
     path = Path(path)
     if motion.root_pos is None or motion.root_quat is None or motion.joint_pos is None:
         raise SourceError(f"motion {motion.name!r}: lafan-csv needs the root pose and joint_pos")
-    motion = resample_for_writing(motion, DEFAULT_FPS)
     root_pos, root_quat = motion.root_pos, motion.root_quat
     rows = np.concatenate([root_pos, quat.to_xyzw(root_quat), g1.isaaclab_to_mujoco(motion.joint_pos)], axis=1)
     path.write_bytes(format_csv(None, rows))
@@ -167,7 +166,7 @@ def sidecar(motion: Motion) -> str:
     """The same-stem text file written beside each exported CSV: what the headerless rows do not
     say (rate, quaternion order), in words `convert` reads back (and people too)."""
     return (f"{motion.name}.csv: written by motionref export --to {NAME}\n"
-            f"Frame rate: {DEFAULT_FPS:g} FPS\n"
+            f"Frame rate: {motion.fps:g} FPS\n"
             "Root quaternion: x y z w\n"
             "Columns: root x y z (m), root quaternion x y z w, 29 joint angles in MuJoCo order (rad); no header\n")
 
@@ -186,6 +185,7 @@ class LafanCsv(Format):
 
     name, extensions, description, source = NAME, EXTENSIONS, DESCRIPTION, "Unitree's LAFAN1 retargeting, unitree_rl_lab"
     write_extension, write_one, sidecar = ".csv", staticmethod(write), staticmethod(sidecar)
+    loader_fps = DEFAULT_FPS
 
     def sniff(self, probe: Probe) -> Evidence | None:
         if not probe.first_line_numeric():

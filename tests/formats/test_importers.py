@@ -236,10 +236,19 @@ def test_writer_round_trip(tmp_path, module, ext):
     assert_same(m, read(path, module.NAME, **fps))
 
 
-def test_lafan_writer_writes_its_30_fps_and_reads_back(tmp_path):
+def test_lafan_writer_keeps_the_motion_rate_and_reads_back(tmp_path):
+    from motionref.formats.common import resample_for_writing
+
     m = known_motion()  # 90 frames at 50 Hz: 1.78 s
     path = lafan_csv.write(m, tmp_path / "m.csv")
-    assert np.loadtxt(path, delimiter=",").shape == (54, 36)  # 0 .. 1.7667 s at 30 fps
+    assert np.loadtxt(path, delimiter=",").shape == (90, 36)  # one row per frame
+    assert "Frame rate: 50 FPS" in lafan_csv.sidecar(m)
+    got = read(path, "lafan-csv", input_fps=50.0)
+    assert got.frames == m.frames
+    assert np.max(np.abs(got.joint_pos - m.joint_pos)) < 1e-9
+    # resampled to 30 fps first (export --fps 30): 0 .. 1.7667 s, and back within the interpolation
+    path = lafan_csv.write(resample_for_writing(m, 30.0), tmp_path / "m30.csv")
+    assert np.loadtxt(path, delimiter=",").shape == (54, 36)
     got = read(path, "lafan-csv")
     assert abs(got.frames - m.frames) <= 1
     n = min(got.frames, m.frames)

@@ -34,6 +34,7 @@ from motionref import quat
 from motionref.errors import SourceError
 from motionref.formats.evidence import (
     LayoutHints,
+    check_standing_height,
     decide_layout,
     frame_rate_from_card,
     frame_rate_from_name,
@@ -571,6 +572,7 @@ def motion_from_root_joints(
         extra["smpl_joint"], _ = convert_up_axis(extra["smpl_joint"] * scale, None, options.up_axis)
     check_frame_and_units(root_pos, root_quat, what, unit, check_up=options.up_axis == "auto",
                           check_unit=options.length_unit is None)
+    check_standing_height(root_pos, root_quat, joints, what)
     bodies = _bodies(options.bodies)
 
     base = Motion(

@@ -38,6 +38,7 @@ import numpy as np
 from motionref import quat
 from motionref.errors import SourceError
 from motionref.robot import g1
+from motionref.robot.contact import lowest_foot_height
 from motionref.robot.layouts import JointLayout, layouts_with
 
 if TYPE_CHECKING:
@@ -379,6 +380,63 @@ def _not_g1(what: str, readings: Sequence[_Reading], hints: LayoutHints) -> NotG
         if height >= TALL_PELVIS:
             text += ": a taller robot, such as a Unitree H2"
     return NotG1Error(text + "; nothing converted (motionref reads G1 motions only)")
+
+
+FLOOR_CLEARANCE = 0.1
+"""m: a clip in which the G1's lowest foot point, by FK of its joints under the file's pelvis,
+comes within this of the floor (z = 0) in any frame stands on the floor: a G1 motion, however it
+jumps, climbs, crouches or lies (the real G1 files here reach -0.08 .. 0 m)."""
+
+TALL_RATIO = 1.15
+"""Pelvis height over the height a G1 with the same joint angles stands at (FK, pelvis to its
+lowest sole), median over the straight-legged frames, from which a clip whose feet never reach the
+floor is a taller robot's (a Unitree H2 with G1-like joint values: 0.99 / 0.79 = 1.25)."""
+
+STRAIGHT_SHARE = 0.2
+"""Share of frames whose legs stand near straight (the G1's pelvis-to-sole height at least 90% of
+its standing one) a clip needs for the pelvis height test (sitting and lying clips have fewer)."""
+
+
+def check_standing_height(root_pos: np.ndarray, root_quat: np.ndarray, joints_il: np.ndarray, what: str) -> None:
+    """Refuse (`NotG1Error`) a clip whose joint values fit the G1 but whose pelvis stands too high
+    for them: the height a G1 with these joint angles stands at (FK from the pelvis to the lowest
+    foot contact point) against the file's pelvis height above the floor (z = 0, Z up, metres).
+
+    Refused only when every test agrees: the G1's feet come within `FLOOR_CLEARANCE` of the floor
+    in no frame (a jump, a box, a crouch or lying down all touch it somewhere); at least
+    `STRAIGHT_SHARE` of the frames stand on near-straight legs, where the pelvis is `TALL_RATIO`
+    times the G1's height or more (median); and the gap grows with the leg height, as a taller
+    robot's does, rather than staying constant, as a raised floor's does (when the leg height
+    varies by 10 cm or more; a clip that only stands cannot tell the two, and is refused).
+    """
+    pick = _sample(root_pos.shape[0], 4 * EVIDENCE_FRAMES)
+    z = np.asarray(root_pos, dtype=np.float64)[pick, 2]
+    q = quat.normalize(np.asarray(root_quat, dtype=np.float64)[pick])
+    height = -lowest_foot_height(np.zeros((len(pick), 3)), q, np.asarray(joints_il, dtype=np.float64)[pick])
+    clearance = z - height
+    if not clearance.size or float(clearance.min()) <= FLOOR_CLEARANCE:
+        return
+    straight = height >= 0.9 * g1.STANDING_PELVIS_HEIGHT
+    if straight.mean() < STRAIGHT_SHARE:
+        return
+    ratio = float(np.median(z[straight] / height[straight]))
+    if ratio < TALL_RATIO:
+        return
+    if float(np.ptp(height)) >= 0.1:
+        offset_residual = float(np.sqrt(np.mean((clearance - np.median(clearance)) ** 2)))
+        scale_residual = float(np.sqrt(np.mean((z - ratio * height) ** 2)))
+        if offset_residual < scale_residual:
+            return  # a constant gap: a G1 on a raised floor
+    standing = float(np.median(z[straight]))
+    g1_height = float(np.median(height[straight]))
+    text = (f"{what}: not a Unitree G1 motion: the joint values fit the G1, but on straight legs the pelvis "
+            f"stands {standing:.2f} m above the floor (median) where a G1 with these joint angles stands "
+            f"{g1_height:.2f} m (FK, pelvis to sole; {ratio:.2f}x), and its feet stay "
+            f"{float(clearance.min()):.2f} m or more above the floor (z = 0) in every frame")
+    if standing >= TALL_PELVIS:
+        text += ": a taller robot, such as a Unitree H2 (pelvis ~0.99 m standing)"
+    raise NotG1Error(text + "; nothing converted (motionref reads G1 motions only; a G1 clip on a raised "
+                     "floor: lower its root z)")
 
 
 def _options_text(width: int, candidates: Sequence[JointLayout]) -> str:

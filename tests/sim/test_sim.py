@@ -228,6 +228,30 @@ def test_arm_through_the_torso_is_a_self_collision():
     assert all(f.subject is None for f in collisions)
 
 
+def test_simulate_check_and_retarget_share_one_self_collision_threshold():
+    # one threshold (1 cm of link overlap) and one pair rule: on the same poses the simulation's
+    # probe and check's SelfCollisionChecker find the same pairs in every frame; what differs is
+    # that simulate measures the simulated robot's poses (check and retarget the reference's)
+    from motionref.retarget.quality import RetargetQuality
+    from motionref.sim.contacts import PENETRATION
+    from motionref.validate.physical import CheckLimits
+    from motionref.validate.self_collision import SELF_COLLISION_DEPTH, SelfCollisionChecker
+
+    assert PENETRATION == CheckLimits().self_collision_depth == SelfCollisionChecker().min_depth == SELF_COLLISION_DEPTH
+    quality = RetargetQuality(**{name: 0 for name in RetargetQuality.__dataclass_fields__})
+    assert "more than 1 cm" in quality.info()["quality_self_collision"]  # retarget's line names it
+    motion = arm_through_torso_motion()
+    report, trace = run_one(motion, SimOptions(harness="band"))
+    a = trace.arrays()
+    simulated = SelfCollisionChecker().run(g1.mujoco_to_isaaclab(a["q"]), a["base_pos"], a["base_quat"])
+    by_checker = [{pair for pair, depth in simulated.depth.items() if depth[i] > 0} for i in range(len(a["q"]))]
+    by_probe = [set(c.self_pairs) for c in trace.contacts]
+    assert any(by_probe) and by_checker == by_probe
+    reference = SelfCollisionChecker().run(motion.joint_pos, motion.root_pos, motion.root_quat)
+    assert set(reference.depth) == set().union(*by_probe)
+    assert all("more than 1 cm" in f.message for f in report.findings if f.code == "self_collision")
+
+
 def test_json_has_exactly_the_documented_keys():
     report, _ = run_one(hip_swing_motion(1.0), SimOptions())
     data = report.to_json()

@@ -41,7 +41,7 @@ from motionref.robot import g1
 from motionref.robot.contact import foot_contact_centres
 from motionref.robot.kinematics import forward_kinematics
 from motionref.robot.model import KinematicTree, default_tree
-from motionref.validate.self_collision import SelfCollisionChecker
+from motionref.validate.self_collision import SELF_COLLISION_DEPTH, SelfCollisionChecker
 
 STANCE_FLOOR_DISTANCE = 0.02
 """m: a foot whose lowest point is this close to the floor counts as standing."""
@@ -94,7 +94,8 @@ class RetargetQuality:
             "quality_max_joint_step": f"{self.max_joint_step_rad:.3f} rad ({self.max_joint_step_joint}); "
                                       f"bound {self.joint_step_bound_rad:.3f} rad per frame",
             "quality_joint_limit_margin": f"{self.joint_limit_margin_rad:.4f} rad (smallest distance to a limit)",
-            "quality_self_collision": f"{self.self_collision_frames} frame(s), deepest {self.self_collision_depth_cm:.2f} cm",
+            "quality_self_collision": f"{self.self_collision_frames} frame(s) with links overlapping more than "
+                                      f"{SELF_COLLISION_DEPTH * 100:g} cm, deepest {self.self_collision_depth_cm:.2f} cm",
             "quality_path_ratio": f"{path} (root path in leg lengths, G1 / human)",
             "quality_heading_change": f"{self.heading_change_deg:.1f} deg (human {self.human_heading_change_deg:.1f} deg)",
         }
@@ -184,7 +185,7 @@ def measure(
 
     collision_frames, collision_depth = 0, 0.0
     if self_collision:
-        result = SelfCollisionChecker(0.01).run(motion.joint_pos, motion.root_pos, motion.root_quat)
+        result = SelfCollisionChecker(SELF_COLLISION_DEPTH).run(motion.joint_pos, motion.root_pos, motion.root_quat)
         if result.depth:
             stacked = np.stack(list(result.depth.values()))
             collision_frames = int(np.count_nonzero(stacked.max(axis=0) > 0))

@@ -11,6 +11,12 @@ Two sources, sampled once per control tick:
   configuration, runs the collision detection only (no dynamics, no forces) and reports body pairs
   in penetration. Pairs that touch structurally (a parent and its child, bodies two joints apart,
   or any pair already in contact in the default standing pose or the zero pose) are ignored.
+
+A robot-robot pair (physical or probe) counts when its links overlap by more than
+`motionref.validate.self_collision.SELF_COLLISION_DEPTH` (1 cm): the threshold of ``check`` and
+``retarget``. What differs is the pose: ``simulate`` measures the *simulated* robot, which lags
+or overshoots the reference (an arm swinging into a hip), while ``check`` and ``retarget``
+measure the reference's own poses; so a motion can be clear there and collide here.
 """
 
 from __future__ import annotations
@@ -23,12 +29,14 @@ import numpy as np
 
 from motionref.robot import g1
 from motionref.robot.model import tree_distance
+from motionref.validate.self_collision import SELF_COLLISION_DEPTH
 
 ROBOT_BIT = 1 << 3
 """contype / conaffinity bit the probe gives the robot geoms (robot-robot only)."""
 
-PENETRATION = 1e-3
-"""Penetration depth (m) above which a probe contact counts as a self-collision."""
+PENETRATION = SELF_COLLISION_DEPTH
+"""Penetration depth (m) above which a robot-robot contact counts as a self-collision (the one
+threshold of ``check`` and ``retarget``)."""
 
 
 @dataclass(frozen=True)
@@ -66,7 +74,8 @@ class ContactMonitor:
         self.feet = tuple(feet)
         self._probe_model: mujoco.MjModel | None = None
         self._probe_data: mujoco.MjData | None = None
-        self._ignored: set[tuple[int, int]] = set()
+        self._ignored: set[tuple[int, int]] = {
+            (a, b) for a in self.robot for b in self.robot if a < b and tree_distance(model, a, b) <= 2}
         if probe:
             self._build_probe(root_body)
 
@@ -85,11 +94,7 @@ class ContactMonitor:
             pm.body_conaffinity[body] = flag
         self._probe_model = pm
         self._probe_data = mujoco.MjData(pm)
-        ignored: set[tuple[int, int]] = set()
-        for a in self.robot:
-            for b in self.robot:
-                if a < b and tree_distance(pm, a, b) <= 2:
-                    ignored.add((a, b))
+        ignored = set(self._ignored)
         # pairs already touching in the rest poses are structural, not collisions
         for qpos in _rest_poses(pm):
             self._probe_data.qpos[:] = qpos
@@ -124,7 +129,8 @@ class ContactMonitor:
             a, b = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
             ra, rb = a in robot, b in robot
             if ra and rb:
-                pairs.add((min(a, b), max(a, b)))
+                if c.dist < -PENETRATION and (min(a, b), max(a, b)) not in self._ignored:
+                    pairs.add((min(a, b), max(a, b)))
             elif ra or rb:
                 body = a if ra else b
                 if body == feet[0]:

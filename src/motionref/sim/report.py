@@ -16,7 +16,7 @@ Findings (`motionref.findings.Finding`; ``frames`` = [first, last] frame of the 
 =====================  ======================================================================
 ``torque_saturation``  a joint at its effort limit for more than 5 consecutive ticks
 ``tracking_error``     a joint more than 0.2 rad off its target for more than 0.2 s (10 ticks)
-``self_collision``     two robot bodies in collision (any tick)
+``self_collision``     two robot links overlapping more than 1 cm (simulated pose, any tick)
 ``fell``               the pelvis below 0.4 m and more than 0.15 m below the reference's
 =====================  ======================================================================
 
@@ -38,6 +38,7 @@ from motionref.findings import Finding
 from motionref.robot import g1
 from motionref.sim.simulator import FALL_HEIGHT
 from motionref.sim.trace import SimTrace
+from motionref.validate.self_collision import SELF_COLLISION_DEPTH
 
 SATURATION_TICKS = 5
 """A run of more than this many saturated ticks is a ``torque_saturation`` finding."""
@@ -218,7 +219,8 @@ def analyze(trace: SimTrace, notes: list[str] | None = None,
         if ev.kind == "self":
             findings.append(Finding(
                 code="self_collision", frames=ev.frames,
-                message=f"{ev.bodies[0]} collides with {ev.bodies[1]}",
+                message=f"{ev.bodies[0]} collides with {ev.bodies[1]} (the simulated robot's links overlap "
+                f"more than {SELF_COLLISION_DEPTH * 100:g} cm; check measures the reference's poses)",
             ))
     height = a["base_pos"][:, 2]
     below = height < FALL_HEIGHT

@@ -66,7 +66,7 @@ from motionref.validate.check_findings import (
     long_segments,
 )
 from motionref.validate.fk_consistency import check_fk
-from motionref.validate.self_collision import SelfCollisionChecker
+from motionref.validate.self_collision import SELF_COLLISION_DEPTH, SelfCollisionChecker
 from motionref.validate.velocity_consistency import VelocityOptions, check_velocities
 
 
@@ -98,7 +98,7 @@ class CheckLimits:
     """rad between a body quaternion column and FK."""
     fps_tolerance: float = 0.1
     """Relative deviation of the estimated frame rate from 50 Hz."""
-    self_collision_depth: float = 0.01
+    self_collision_depth: float = SELF_COLLISION_DEPTH
     """m of interpenetration of two links."""
     max_findings_per_code: int = 10
     """Further findings of a code (per joint / body where it applies) are summarized."""

@@ -19,6 +19,10 @@ from motionref.robot import g1
 from motionref.robot.model import BUNDLED_MODEL_PATH, tree_distance
 from motionref.validate.check_findings import by_frames, cap_findings, frame_segments
 
+SELF_COLLISION_DEPTH = 0.01
+"""m of link overlap beyond which a pair of links is in self-collision: the one threshold of
+``retarget``'s quality line, ``check``'s ``self_collision`` and ``simulate``'s (each names it)."""
+
 EXCLUDED_TREE_HOPS = 2
 """Link pairs this close in the kinematic tree are never reported."""
 
@@ -39,7 +43,7 @@ class SelfCollisionChecker:
     Build once and reuse (compiling the model takes a few ms). Not thread-safe (one ``MjData``).
     """
 
-    def __init__(self, min_depth: float = 0.01) -> None:
+    def __init__(self, min_depth: float = SELF_COLLISION_DEPTH) -> None:
         spec = mujoco.MjSpec.from_file(str(BUNDLED_MODEL_PATH))
         for geom in spec.geoms:
             collide = 0 if geom.name == FLOOR_GEOM else 1
@@ -148,4 +152,4 @@ class SelfCollisionChecker:
                             "colliding link pairs / stretches (smaller overlaps)")
 
 
-__all__ = ["CollisionResult", "SelfCollisionChecker"]
+__all__ = ["SELF_COLLISION_DEPTH", "CollisionResult", "SelfCollisionChecker"]

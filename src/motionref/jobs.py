@@ -36,7 +36,7 @@ from motionref.formats.common import resample_for_writing
 from motionref.io.folder import discover_motions, is_motion_folder, load_motion, save_motion
 from motionref.motion import FPS, Motion
 from motionref.robot.kinematics import recompute_bodies
-from motionref.validate.physical import check_motion, tree_for
+from motionref.validate.physical import EVERY_FINDING, check_motion, tree_for
 
 if TYPE_CHECKING:
     from motionref.viz.render import RenderOptions
@@ -208,7 +208,7 @@ def render_folder(folder: Path, target: Path, options: RenderOptions | None = No
     if resume and target.is_file():
         return MotionResult(folder.name, status="existing")
     motion = load_motion(folder)
-    flagged = {motion.name: check_motion(motion)} if check else None
+    flagged = {motion.name: check_motion(motion, limits=EVERY_FINDING)} if check else None
     replace_into(target, lambda p: render_motions([motion], p, options or RenderOptions(), findings=flagged))
     return _written(motion)
 

@@ -172,3 +172,41 @@ def test_render_with_the_mesh_model(tmp_path, short_motion):
     render_motions([short_motion], out, RenderOptions(width=320, height=240, model=model))
     image = np.asarray(Image.open(out).convert("RGB")).astype(float)
     assert image[:240, :320].std() > 10
+
+
+@needs_gl
+def test_render_check_marks_only_the_frames_a_finding_covers(tmp_path, monkeypatch):
+    # 40 one-frame joint spikes 5 frames apart: more than the table keeps per code, so a summary
+    # finding would span frames 4..206 and stamp every tile between; each tile is marked only
+    # when a finding (of the full list) covers its frame
+    import motionref.viz.render as render_module
+    from motionref.robot.kinematics import motion_from_root_and_joints
+    from motionref.validate.physical import EVERY_FINDING, check_motion
+
+    frames = 210
+    joints = np.tile(g1.DEFAULT_JOINT_POS_ISAACLAB, (frames, 1))
+    column = g1.JOINT_NAMES_ISAACLAB.index("left_shoulder_pitch")  # wide limits: jumps only
+    for k in range(40):
+        joints[5 + 5 * k, column] += 0.5
+    root_pos = np.tile([0.0, 0.0, g1.STANDING_PELVIS_HEIGHT], (frames, 1))
+    root_quat = np.tile([1.0, 0.0, 0.0, 0.0], (frames, 1))
+    motion = motion_from_root_and_joints("jumpy", root_pos, root_quat, joints)
+    motionref.save_motion(motion, tmp_path / "ds" / "jumpy", precision=17)
+    marked: dict[int, list[str]] = {}
+    real = render_module.flagged_codes
+
+    def spy(findings, frame):
+        marked[frame] = real(findings, frame)
+        return marked[frame]
+
+    monkeypatch.setattr(render_module, "flagged_codes", spy)
+    result = runner.invoke(app, ["render", str(tmp_path / "ds"), "--out", str(tmp_path / "s.png"), "--width", "96",
+                                 "--height", "72", "--check", "--camera", "fixed"])
+    assert result.exit_code == 0, result.output
+    every = check_motion(motionref.load_motion(tmp_path / "ds" / "jumpy"), limits=EVERY_FINDING)
+    assert len(marked) >= 8
+    for frame, codes in marked.items():
+        covering = {f.code for f in every if f.frames and f.frames[0] <= frame <= f.frames[1]}
+        assert set(codes) == covering, (frame, codes)
+    assert any(codes for codes in marked.values()) and any(not codes for codes in marked.values())
+    assert not any(codes for frame, codes in marked.items() if frame > 5 and (frame - 5) % 5 == 2)

@@ -84,7 +84,7 @@ def check_command(
     """
     from motionref.cli.console import err, fail, load_tree, print_json, progress_bar, run_user, text
     from motionref.cli.format import motion_folders_or_fail
-    from motionref.validate.physical import CheckLimits, CheckOptions, check_dataset
+    from motionref.validate.physical import EVERY_FINDING, CheckLimits, CheckOptions, check_dataset
 
     path = as_dataset(path)
     folders = motion_folders_or_fail(path)
@@ -92,7 +92,7 @@ def check_command(
     if report is not None:
         check_new_output(report, force, "--report")
     # --json lists every finding with its frames; the table keeps the largest per code and a summary
-    limits = CheckLimits(max_findings_per_code=sys.maxsize) if as_json else CheckLimits()
+    limits = EVERY_FINDING if as_json else CheckLimits()
     options = CheckOptions(model_path=model, limits=limits, self_collision=self_collision)
     with progress_bar(len(folders), "check") as advance:
         batch = run_user(lambda: BatchOptions(jobs, executor, ray_address))
@@ -220,9 +220,9 @@ def render_command(
         fail(f"{path}: no motion with frames to render")
     flagged = None
     if check:
-        from motionref.validate.physical import check_motion
+        from motionref.validate.physical import EVERY_FINDING, check_motion
 
-        flagged = {m.name: check_motion(m) for m in motions}
+        flagged = {m.name: check_motion(m, limits=EVERY_FINDING) for m in motions}  # no summary spans
     total = frames_to_render(motions, suffix)
     try:
         with progress_bar(total, "render") as advance:
@@ -265,9 +265,9 @@ def view_command(
         fail(f"{path}: no motion to view")
     flagged = None
     if check:
-        from motionref.validate.physical import check_motion
+        from motionref.validate.physical import EVERY_FINDING, check_motion
 
-        flagged = {m.name: check_motion(m) for m in motions}
+        flagged = {m.name: check_motion(m, limits=EVERY_FINDING) for m in motions}  # no summary spans
     from motionref.viz.viewer import KEY_HELP, run_viewer
 
     err.print(f"{len(motions)} motion(s); keys: {KEY_HELP}")

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from functools import lru_cache, partial
@@ -102,6 +103,11 @@ class CheckLimits:
     """m of interpenetration of two links."""
     max_findings_per_code: int = 10
     """Further findings of a code (per joint / body where it applies) are summarized."""
+
+
+EVERY_FINDING = CheckLimits(max_findings_per_code=sys.maxsize)
+"""Limits that list every finding with its own frames, no summary (``check --json``, and the
+frames ``render`` / ``view --check`` mark: a summary's span would cover frames no finding does)."""
 
 
 @dataclass
@@ -577,6 +583,7 @@ def check_path(path: str | os.PathLike[str], **options: Any) -> list[MotionCheck
 
 
 __all__ = [
+    "EVERY_FINDING",
     "CheckLimits",
     "CheckOptions",
     "MotionCheck",

@@ -7,9 +7,12 @@ stderr.
 
 from __future__ import annotations
 
-from typing import Annotated
+import inspect
+import re
+from typing import Annotated, Any
 
 import typer
+import typer.core
 import typer.main
 
 from motionref.cli import create, edit, format, playback, retarget, verify
@@ -43,6 +46,77 @@ def _root(
 
 for module in (format, create, retarget, edit, verify, playback):
     module.register(app)
+
+
+# ---- help that reads at any width (80 columns too) -----------------------------------------------
+_LINE_START = re.compile(r"^(\s|[-*] |\d+[.)] |Examples?:)")
+"""A help line that starts a line of its own (a list item, an indented line, an example)."""
+
+
+def reflow(help_text: str | None) -> str | None:
+    """``help_text`` with each paragraph's line breaks joined into spaces, so the terminal wraps
+    whole sentences at its width; list items, indented lines and examples keep their own line
+    (typer's rich mode keeps every single newline after the first paragraph, breaking sentences
+    mid-way once the terminal is narrower than the docstring's lines)."""
+    if not help_text:
+        return help_text
+    text, form_feed, rest = inspect.cleandoc(help_text).partition("\f")
+    paragraphs = []
+    for paragraph in text.split("\n\n"):
+        lines: list[str] = []
+        for line in paragraph.split("\n"):
+            if lines and not _LINE_START.match(line):
+                lines[-1] = f"{lines[-1].rstrip()} {line.strip()}"
+            else:
+                lines.append(line.rstrip())
+        paragraphs.append("\n".join(lines))
+    return "\n\n".join(paragraphs) + form_feed + rest
+
+
+def _readable(params: list[Any]) -> None:
+    """Flags show no ``<bool>`` placeholder (they take no value)."""
+    for param in params:
+        if getattr(param, "is_flag", False) and param.metavar is None:
+            param.metavar = ""
+
+
+class HelpCommand(typer.core.TyperCommand):
+    """A command whose help reflows at the terminal's width, flags without a value placeholder."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.help, self.epilog = reflow(self.help), reflow(self.epilog)
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        params = super().get_params(ctx)  # with --help, which click adds here
+        _readable(params)
+        return params
+
+
+class HelpGroup(typer.core.TyperGroup):
+    """A command group (``edit``, the app) with the same help as `HelpCommand`."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.help, self.epilog = reflow(self.help), reflow(self.epilog)
+
+    def get_params(self, ctx: Any) -> list[Any]:
+        params = super().get_params(ctx)  # with --help, which click adds here
+        _readable(params)
+        return params
+
+
+def _use_help_classes(typer_app: typer.Typer) -> None:
+    typer_app.info.cls = HelpGroup
+    for command in typer_app.registered_commands:
+        command.cls = HelpCommand
+    for group in typer_app.registered_groups:
+        group.cls = HelpGroup
+        if group.typer_instance is not None:
+            _use_help_classes(group.typer_instance)
+
+
+_use_help_classes(app)
 
 
 def main(argv: list[str] | None = None) -> None:

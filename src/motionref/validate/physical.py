@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from functools import lru_cache, partial
@@ -66,7 +67,7 @@ from motionref.validate.check_findings import (
     long_segments,
 )
 from motionref.validate.fk_consistency import check_fk
-from motionref.validate.self_collision import SelfCollisionChecker
+from motionref.validate.self_collision import SELF_COLLISION_DEPTH, SelfCollisionChecker
 from motionref.validate.velocity_consistency import VelocityOptions, check_velocities
 
 
@@ -98,10 +99,15 @@ class CheckLimits:
     """rad between a body quaternion column and FK."""
     fps_tolerance: float = 0.1
     """Relative deviation of the estimated frame rate from 50 Hz."""
-    self_collision_depth: float = 0.01
+    self_collision_depth: float = SELF_COLLISION_DEPTH
     """m of interpenetration of two links."""
     max_findings_per_code: int = 10
     """Further findings of a code (per joint / body where it applies) are summarized."""
+
+
+EVERY_FINDING = CheckLimits(max_findings_per_code=sys.maxsize)
+"""Limits that list every finding with its own frames, no summary (``check --json``, and the
+frames ``render`` / ``view --check`` mark: a summary's span would cover frames no finding does)."""
 
 
 @dataclass
@@ -577,6 +583,7 @@ def check_path(path: str | os.PathLike[str], **options: Any) -> list[MotionCheck
 
 
 __all__ = [
+    "EVERY_FINDING",
     "CheckLimits",
     "CheckOptions",
     "MotionCheck",

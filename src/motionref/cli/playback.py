@@ -162,7 +162,8 @@ def _print_demo_table(check: DemoCheck) -> None:
 
 # ---- deploy ----------------------------------------------------------------------------------------
 def deploy_command(
-    dataset: Annotated[Path, typer.Argument(help="The dataset folder (motions sorted by name).")],
+    dataset: Annotated[Path | None, typer.Argument(help="The dataset folder (motions sorted by name); none with --input.")] = None,
+    *,
     policy: Annotated[Path, typer.Option("--policy", help="The decoder ONNX model (input obs_dict, output action).")],
     obs_config: Annotated[Path, typer.Option("--obs-config", help="The observation config YAML of the policy.")],
     encoder: Annotated[Path | None, typer.Option("--encoder", help="The encoder ONNX model (needed when token_state is enabled).")] = None,
@@ -180,13 +181,19 @@ def deploy_command(
     realtime: Realtime = True,
     encoder_mode: Annotated[str, typer.Option("--encoder-mode", help="Mode each motion starts in: stack (0, the stack's choice), auto (2 for motions with SMPL data), g1, teleop, smpl or a mode id; a failing mode falls back to the others in file order.")] = "stack",
     compliance: Annotated[tuple[float, float, float], typer.Option("--compliance", help="vr_3point_compliance: left, right, head (clamped to 0..0.5).")] = (0.5, 0.5, 0.0),
+    input_address: Annotated[str | None, typer.Option("--input", help="Play the stack's ZMQ pose stream (zmq://HOST:PORT, as motionref stream publishes it) instead of a dataset.")] = None,
+    input_timeout: Annotated[float, typer.Option("--input-timeout", min=0.1, max=3600.0, help="With --input: seconds to wait for the first pose message.")] = 10.0,
 ) -> None:
-    """Run your tracking policy (ONNX) on a dataset as the deployment stack feeds it: sim2sim with
-    --sim, or on recorded robot states with --replay-states. Keys: T play, N/P next/previous,
-    R restart, Q/E heading, I re-init heading, O quit (and 9 band with --sim)."""
+    """Run your tracking policy (ONNX) on a dataset, or on the stack's ZMQ pose stream (--input),
+    as the deployment stack feeds it: sim2sim with --sim, or on recorded robot states with
+    --replay-states. Keys: T play, N/P next/previous, R restart, Q/E heading, I re-init heading,
+    O quit (and 9 band with --sim); with --input only Q/E (0.1 rad) and O."""
     from motionref.sim.deploy import DeployOptions, deploy
 
-    require_dir(dataset)
+    if dataset is not None:
+        require_dir(dataset)
+    elif input_address is None:
+        fail("give a DATASET folder, or --input zmq://HOST:PORT")
     for path, option in ((policy, "--policy"), (encoder, "--encoder"), (obs_config, "--obs-config"),
                          (replay_states, "--replay-states"), (model, "--model")):
         if path is not None and not path.is_file():
@@ -196,6 +203,7 @@ def deploy_command(
         harness=harness_or_default(harness, with_policy=True), model_path=model, viewer=viewer,
         zmq_out=zmq_out, record=record, record_dir=record_dir, log=log, seconds=seconds,
         autoplay=autoplay, realtime=realtime, encoder_mode=encoder_mode, compliance=compliance,
+        input=input_address, input_timeout=input_timeout,
     )
     _run_and_exit(lambda: deploy(dataset, options, reporter=ConsoleReporter()))
 

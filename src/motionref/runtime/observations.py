@@ -83,6 +83,7 @@ QUANTITIES = (
     "smpl_pose", "heading_diff", "vr_position", "vr_orientation", "vr_compliance",
 )
 ANCHOR_MODES = ("plain", "heading", "refheading")
+_SPAN_QUANTITIES = ("joint_positions", "joint_velocities", "root_z_position", "smpl_joints", "smpl_pose")
 
 
 class UnknownObservationError(UsageError):
@@ -133,6 +134,14 @@ class ObservationSpec:
     def dimension(self) -> int:
         """Length of the term's value vector: frames * per_frame."""
         return self.frames * self.per_frame
+
+    @property
+    def span(self) -> int:
+        """Frames the window reaches, ``(N-1)K+1``, for the joint, root-z and SMPL terms (what
+        holds a streamed motion back from its end); 0 for the others."""
+        if self.quantity in _SPAN_QUANTITIES:
+            return (self.frames - 1) * self.step + 1
+        return 0
 
     @property
     def offsets(self) -> np.ndarray:
@@ -441,6 +450,12 @@ class ObservationComputer:
         self.specs: tuple[ObservationSpec, ...] = tuple(parse_observation(n) for n in self.names)
         self._arrays = [_MotionArrays(m) for m in motions]
         self.compliance = tuple(float(c) for c in compliance)
+        self.span = 0
+        """The widest `ObservationSpec.span` computed since the caller last set it to 0."""
+
+    def replace_motion(self, index: int, motion: Motion) -> None:
+        """Motion ``index`` is now ``motion`` (a streamed motion's new window)."""
+        self._arrays[index] = _MotionArrays(motion)
 
     @property
     def dimensions(self) -> dict[str, int]:
@@ -475,7 +490,12 @@ class ObservationComputer:
         """Every term's (dimension,) float64 value for the tick ``state``, by name."""
         arrays = self._arrays[state.motion_index]
         left_mats: dict = {}
-        return {s.name: compute_term(s, arrays, state, left_mats, self.compliance) for s in self.specs}  # type: ignore[arg-type]
+        out: dict[str, np.ndarray] = {}
+        for s in self.specs:
+            out[s.name] = compute_term(s, arrays, state, left_mats, self.compliance)  # type: ignore[arg-type]
+            if s.span > self.span:
+                self.span = s.span
+        return out
 
     def compute_vector(self, state: TickState) -> np.ndarray:
         """All terms concatenated in ``names`` order, (total_dimension,)."""

@@ -240,15 +240,18 @@ class Player:
             init_ref_root_quat=self.init_ref_root_quat,
             apply_quat=apply,
         )
-        # 4. advance
-        completed = False
-        if self.playing:
-            self.frame += 1
-            if self.frame >= num_frames:
-                self._stop_and_rewind()
-                completed = True
+        completed = self._advance()
         self.ticks += 1
         return TickState(**snapshot, completed=completed)
+
+    def _advance(self) -> bool:
+        """Step 4: if playing, ``frame += 1``; at ``T`` rewind (True: the motion completed)."""
+        if self.playing:
+            self.frame += 1
+            if self.frame >= self.num_frames:
+                self._stop_and_rewind()
+                return True
+        return False
 
 
 def _quat_row(root_quats: np.ndarray, frame: int) -> Quat:

@@ -265,6 +265,7 @@ class TrackingPolicy:
         self._decoder_motion = ObservationComputer(self.motions, motion_terms, compliance)
         self._decoder_motion.check()
         self._motion_mode: list[int] = []
+        self._span = 0
         self._slots: dict[str, slice] = {}
         if enc_cfg is not None:
             self._setup_encoder(enc_cfg)
@@ -310,6 +311,24 @@ class TrackingPolicy:
         if self.config.encoder is None:
             return -1
         return self._motion_mode[motion_index]
+
+    def replace_motion(self, index: int, motion: Motion, mode: int | None = None) -> None:
+        """Motion ``index`` is now ``motion`` (a streamed motion's new window), starting in encoder
+        mode ``mode`` (None: keep the motion's mode)."""
+        self.motions[index] = motion
+        self._decoder_motion.replace_motion(index, motion)
+        for computer in self._computers.values():
+            computer.replace_motion(index, motion)
+        if self.config.encoder is not None and mode is not None:
+            if self.encoder_mode != "stack":  # an explicit --encoder-mode wins over the stream's
+                mode = start_mode(self.config.encoder, motion, self.encoder_mode)
+            self._motion_mode[index] = mode
+
+    @property
+    def window_span(self) -> int:
+        """W of the last tick: the widest window (``(N-1)K+1`` frames) its joint, root-z and
+        SMPL terms read (a streamed motion holds back W frames from its end)."""
+        return self._span
 
     def toggle_mode(self, motion_index: int) -> None:
         """The stack's key Z: the motion's encoder mode 0 becomes 1, any other becomes 0."""
@@ -367,6 +386,8 @@ class TrackingPolicy:
         at the start of this tick. The action is remembered as the next tick's ``last_actions``.
         """
         self.history.push(robot, self.last_action)
+        for computer in (self._decoder_motion, *self._computers.values()):
+            computer.span = 0
         mode_id = -1
         enc_in = np.zeros(0, dtype=np.float32)
         token: np.ndarray | None = None
@@ -388,6 +409,7 @@ class TrackingPolicy:
                 parts.append(v)
             else:
                 parts.append(self._robot_term(term))
+        self._span = max([self._decoder_motion.span, *(c.span for c in self._computers.values())])
         policy_in = np.concatenate(parts).astype(np.float32)
         action = self.decoder.run(policy_in)
         self.last_action = action

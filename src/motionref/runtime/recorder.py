@@ -167,3 +167,80 @@ def unique_folder(folder: Path) -> Path:
 def save_recorded_motion(motion: Motion, folder: Path, *, precision: int = PRECISION) -> Path:
     """Write a recorded take atomically with `motionref.io.save_motion` (fixed notation)."""
     return save_motion(motion, folder, precision=precision)
+
+
+STREAMED_NAME = "streamed"
+"""The name of a streamed motion (`motionref.runtime.pose_input`); its takes are ``streamed_HHMMSS``."""
+
+_STREAM_FIELDS = ("joint_pos", "joint_vel", "body_pos", "body_quat", "smpl_joint", "smpl_pose")
+
+
+class StreamRecorder:
+    """Records a streamed motion as the stack's ``--enable-motion-recording`` does.
+
+    A take starts at the first tick that sees the streamed motion at frame 0 and grows by one
+    row per playing tick (the current frame of the window, so a held frame repeats) until
+    `close`. It is written in the `Recorder` layout as ``streamed_HHMMSS`` with ``joint_pos``,
+    ``joint_vel``, ``body_pos`` (the root, zeros for a stream), ``body_quat``, zero
+    ``body_lin_vel`` / ``body_ang_vel`` and ``smpl_joint.csv`` / ``smpl_pose.csv`` when the
+    stream carries SMPL data; metadata body indexes ``[0]``.
+
+    Args:
+        base_dir, precision, clock: as `Recorder`.
+    """
+
+    def __init__(
+        self,
+        base_dir: str | os.PathLike[str],
+        *,
+        precision: int = PRECISION,
+        clock: Callable[[], datetime] = datetime.now,
+    ) -> None:
+        self.base_dir = Path(base_dir)
+        self.precision = precision
+        self.clock = clock
+        self.saved: list[Path] = []
+        self._started: datetime | None = None
+        self._rows: dict[str, list[np.ndarray]] = {}
+
+    @property
+    def recording(self) -> bool:
+        return self._started is not None
+
+    def record(self, motion: Motion, state: TickState) -> None:
+        """Note one tick of the streamed ``motion`` (the window the tick read)."""
+        if motion.name != STREAMED_NAME:
+            self.finish()
+            return
+        if self._started is None and state.frame == 0:
+            self._started = self.clock()
+            self._rows = {}
+        if self._started is None or not state.playing:
+            return
+        for name in _STREAM_FIELDS:
+            value = getattr(motion, name)
+            if value is not None and value.size:
+                self._rows.setdefault(name, []).append(value[state.frame])
+
+    def finish(self) -> Path | None:
+        """Write the open take (if it has rows) and return its folder."""
+        started, rows = self._started, self._rows
+        self._started, self._rows = None, {}
+        if started is None or not rows:
+            return None
+        arrays = {name: np.stack(values) for name, values in rows.items()}
+        frames = next(iter(arrays.values())).shape[0]
+        if any(a.shape[0] != frames for a in arrays.values()):  # a field the stream dropped mid-take
+            frames = min(a.shape[0] for a in arrays.values())
+            arrays = {n: a[:frames] for n, a in arrays.items()}
+        zeros = np.zeros((frames, 1, 3))
+        motion = Motion(STREAMED_NAME, body_lin_vel=zeros, body_ang_vel=zeros, body_indexes=list(RECORDED_BODY_INDEXES),
+                        info={"recorded_from": "pose stream", "recorded_frames": f"{frames} frames"}, **arrays)
+        folder = unique_folder(take_folder(self.base_dir, STREAMED_NAME, started))
+        save_recorded_motion(motion, folder, precision=self.precision)
+        self.saved.append(folder)
+        return folder
+
+    def close(self) -> list[Path]:
+        self.finish()
+        return list(self.saved)

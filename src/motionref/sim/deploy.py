@@ -55,6 +55,13 @@ from motionref.runtime.play import (
 )
 from motionref.runtime.player import TickState
 from motionref.runtime.policy import PolicyInputError, PolicyStep, TrackingPolicy
+from motionref.runtime.pose_input import (
+    PoseSubscriber,
+    StreamedMotion,
+    StreamPlayer,
+    StreamProtocolError,
+)
+from motionref.runtime.recorder import StreamRecorder
 from motionref.runtime.robot_state import RobotState
 from motionref.runtime.states_csv import StateRow, read_states
 from motionref.sim.play import BAND_KEY
@@ -99,6 +106,10 @@ class DeployOptions:
         encoder_mode: ``stack`` (every motion starts in mode 0), ``auto`` (motions with SMPL data
             in mode 2), a mode name (``g1``, ``teleop``, ``smpl``) or id; failing modes fall back.
         compliance: ``vr_3point_compliance`` [left, right, head] (default 0.5, 0.5, 0).
+        input: play the stack's ZMQ pose stream from this address (``zmq://HOST:PORT``) instead
+            of a dataset (`motionref.runtime.pose_input`); ticks are then paced at 50 Hz and
+            ``record`` records the streamed motion (no ``sim`` needed).
+        input_timeout: seconds to wait for the first pose message (s).
     """
 
     decoder: PathArg
@@ -118,6 +129,8 @@ class DeployOptions:
     realtime: bool = False
     encoder_mode: str = "stack"
     compliance: tuple[float, float, float] = (0.5, 0.5, 0.0)
+    input: str | None = None
+    input_timeout: float = 10.0
 
 
 # ---- log ---------------------------------------------------------------------------------------
@@ -262,6 +275,8 @@ class DeployRuntime(PlayerLoop):
         policy: the tracking policy on ``motions``.
         log: per-tick log; publisher: ``g1_debug``; recorder: simulated takes (sim only).
         autoplay: press T at the first tick and, when a motion completes, N then T.
+        stream: the pose stream whose newest message is merged before each tick (its player
+            replaces the keyboard player; the streamed motion is motion 0).
     """
 
     recorder: SimRecorder | None
@@ -275,8 +290,13 @@ class DeployRuntime(PlayerLoop):
         publisher: object | None = None,
         recorder: SimRecorder | None = None,
         autoplay: bool = False,
+        stream: StreamedMotion | None = None,
     ) -> None:
         super().__init__(motions, publisher=publisher, recorder=recorder)
+        self.stream = stream
+        self.stream_recorder: StreamRecorder | None = None
+        if stream is not None and stream.player is not None:
+            self.player = stream.player
         self.policy = policy
         self.log = log
         self.summary = TrackingSummary(self.motions)
@@ -290,6 +310,8 @@ class DeployRuntime(PlayerLoop):
     ) -> tuple[TickState, PolicyStep] | None:
         """Press ``keys``, tick with ``robot`` (read at this tick); None once O was pressed."""
         player = self.player
+        if self.stream is not None:
+            self._merge_stream()
         keys = self._pending + keys
         self._pending = ""
         if "Z" in keys.upper():  # the stack's key Z: the current motion's encoder mode 0 -> 1, else -> 0
@@ -301,6 +323,10 @@ class DeployRuntime(PlayerLoop):
         reinit = self.last_reinit = player.reinit_heading
         state = player.tick(robot.imu_quat)
         step = self.policy.step(state, robot)
+        if isinstance(player, StreamPlayer):
+            player.advance(self.policy.window_span)
+        if self.stream_recorder is not None:
+            self.stream_recorder.record(self.motions[state.motion_index], state)
         if self.log is not None:
             self.log.append(state, step)
         self.summary.update(state, robot, base_pos, reinit, step.encoder_mode)
@@ -309,6 +335,15 @@ class DeployRuntime(PlayerLoop):
             if self.autoplay:
                 self._pending = "NT" if len(self.motions) > 1 else "T"
         return state, step
+
+    def _merge_stream(self) -> None:
+        """The newest pose message, merged: the streamed motion's new window everywhere."""
+        assert self.stream is not None
+        result = self.stream.update(0)
+        if result is None:
+            return
+        self.motions[0] = self.summary.motions[0] = result.motion
+        self.policy.replace_motion(0, result.motion, result.encoder_mode)
 
 
 @dataclass(frozen=True)
@@ -339,9 +374,14 @@ class DeployResult:
 
 
 def run_replay(runtime: DeployRuntime, rows: Sequence[StateRow]) -> int:
-    """Feed recorded states tick by tick (keys, then the state read at the tick); returns ticks."""
+    """Feed recorded states tick by tick (keys, then the state read at the tick); returns ticks.
+
+    As fast as possible, or at 50 Hz when the motion is streamed."""
     ticks = 0
+    pacer = Pacer(g1.CONTROL_FREQUENCY) if runtime.stream is not None else None
     for row in rows:
+        if pacer is not None:
+            pacer.wait()
         result = runtime.control_tick(row.keys, row.state)
         if result is None:
             break
@@ -468,41 +508,85 @@ def deploy(
         raise UsageError("choose the robot states: --replay-states STATES.csv or --sim")
     if o.harness not in HARNESSES:
         raise UsageError(f"--harness must be one of {', '.join(HARNESSES)}, got {o.harness!r}")
-    if not o.sim and (o.record or o.viewer or o.harness != "none" or o.model_path is not None):
-        raise UsageError("--record, --viewer, --harness and --model need --sim")
+    if not o.sim and (o.record and o.input is None or o.viewer or o.harness != "none" or o.model_path is not None):
+        raise UsageError("--record (without --input), --viewer, --harness and --model need --sim")
     if o.seconds is not None and o.seconds <= 0:
         raise UsageError(f"--seconds must be positive, got {o.seconds}")
     rows = read_states(o.replay_states) if o.replay_states is not None else None
-    all_motions = load_motions(dataset_path, motions)
-    policy = TrackingPolicy(all_motions, o.obs_config, o.decoder, o.encoder, o.encoder_mode, o.compliance)
+    with contextlib.ExitStack() as resources:
+        stream = None
+        if o.input is not None:
+            if dataset_path is not None or motions is not None:
+                raise UsageError("--input plays the streamed motion: give no DATASET with it")
+            stream = _open_stream(o, resources, say)
+            assert stream.player is not None
+            all_motions = [stream.player.motion]
+        else:
+            if dataset_path is None and motions is None:
+                raise UsageError("give a DATASET to play, or --input zmq://HOST:PORT")
+            all_motions = load_motions(dataset_path, motions)
+        policy = TrackingPolicy(all_motions, o.obs_config, o.decoder, o.encoder, o.encoder_mode, o.compliance)
+        if stream is not None:
+            policy.replace_motion(0, all_motions[0], 0 if stream.merger.protocol == 1 else 2)
+        return _deploy(policy, rows, stream, o, say)
 
+
+def _open_stream(o: DeployOptions, resources: contextlib.ExitStack, say: Reporter) -> StreamedMotion:
+    """Subscribe to ``o.input`` and wait for the first message that merges."""
+    if o.input_timeout <= 0:
+        raise UsageError(f"--input-timeout must be positive, got {o.input_timeout}")
+    if o.sim and o.seconds is None and not sys.stdin.isatty():
+        raise UsageError("headless --sim with --input needs --seconds S (a streamed motion never ends)")
+    subscriber = resources.enter_context(PoseSubscriber(o.input))  # type: ignore[arg-type]
+    stream = StreamedMotion(subscriber)
+    say.message(f"waiting for the pose stream on {subscriber.endpoint}")
+    stream.wait_first(o.input_timeout)
+    return stream
+
+
+def _deploy(
+    policy: TrackingPolicy, rows: Sequence[StateRow] | None, stream: StreamedMotion | None, o: DeployOptions,
+    say: Reporter,
+) -> DeployResult:
+    """The run of `deploy` once the motions and the policy are there."""
+    all_motions = list(policy.motions)
     deploy_log = DeployLog() if o.log is not None else None
-    recorder = SimRecorder(o.record_dir, info={"policy": str(o.decoder), "harness": o.harness}) if o.record else None
+    recorder = stream_recorder = None
+    if o.record and stream is not None:
+        stream_recorder = StreamRecorder(o.record_dir)
+    elif o.record:
+        recorder = SimRecorder(o.record_dir, info={"policy": str(o.decoder), "harness": o.harness})
     driver: SimDeploy | None = None
     interrupted = False
     t0 = time.perf_counter()
-    failure: PolicyInputError | None = None
+    failure: PolicyInputError | StreamProtocolError | None = None
     ticks = 0
     with run_outputs(o.zmq_out, recorder) as outputs:
         runtime = DeployRuntime(all_motions, policy, log=deploy_log, publisher=outputs.publisher, recorder=recorder,
-                                autoplay=o.autoplay)
+                                autoplay=o.autoplay and stream is None, stream=stream)
+        runtime.stream_recorder = stream_recorder
         try:
             if rows is not None:
                 ticks = run_replay(runtime, rows)
             else:
                 interrupted, driver = _run_sim(runtime, o, say)
                 ticks = driver.control_ticks
-        except PolicyInputError as exc:  # every encoder mode failed: the stack stops control
+        except (PolicyInputError, StreamProtocolError) as exc:  # the stack stops control / leaves ZMQ mode
             failure = exc
             ticks = len(deploy_log) if deploy_log is not None else runtime.player.ticks
     elapsed = time.perf_counter() - t0
+    saved = list(outputs.saved) + (stream_recorder.close() if stream_recorder is not None else [])
     say.message(f"{ticks} control ticks in {elapsed:.2f} s")
+    if stream is not None:
+        say.message(f"pose stream: {stream.merged} messages merged ({stream.merger.resets} window resets), "
+                    f"{stream.merger.rejected + stream.malformed} refused"
+                    + (f" (last: {stream.last_error})" if stream.last_error else ""))
     for line in runtime.summary.lines():
         say.message(line)
     if deploy_log is not None and o.log is not None:
         deploy_log.save(o.log)
         say.message(f"log written to {o.log}")
-    report_recorded(say, outputs.saved)
+    report_recorded(say, saved)
     if failure is not None:
         raise failure
     return DeployResult(
@@ -513,7 +597,7 @@ def deploy(
         simulated_s=None if driver is None else driver.ticks / g1.CONTROL_FREQUENCY,
         pelvis_height_m=None if driver is None else float(driver.sim.base_pos[2]),
         interrupted=interrupted,
-        recorded=tuple(outputs.saved),
+        recorded=tuple(saved),
     )
 
 
@@ -548,7 +632,8 @@ def _run_sim(runtime: DeployRuntime, options: DeployOptions, say: Reporter) -> t
             read_keys: Callable[[], str] = lambda: ""  # noqa: E731
             if interactive and sys.stdin.isatty():
                 read_keys = stack.enter_context(RawKeyboard()).read
-            pacer = Pacer(g1.CONTROL_FREQUENCY, realtime=options.realtime) if interactive else None
+            paced = interactive or runtime.stream is not None
+            pacer = Pacer(g1.CONTROL_FREQUENCY, realtime=options.realtime) if paced else None
             if pacer is not None:
                 pacer.start()
                 stack.callback(pacer.stop)

@@ -284,3 +284,45 @@ def test_input_addresses():
     for bad in ("zmq://host", "zmq://:5", "http://x:1", "zmq://h:99999"):
         with pytest.raises(UsageError, match="--input"):
             pi.zmq_endpoint(bad)
+
+
+def test_the_stream_recorder_writes_a_row_per_playing_tick_in_the_recorder_layout(tmp_path):
+    from datetime import datetime
+
+    from motionref.io import load_motion
+    from motionref.runtime.recorder import StreamRecorder
+
+    s = StreamedMotion(Messages([chunk(range(0, 6), v=3)]))
+    s.wait_first(1.0)
+    player = s.player
+    rec = StreamRecorder(tmp_path, clock=lambda: datetime(2026, 1, 2, 3, 4, 5))
+    played = []
+    for tick in range(8):
+        if tick == 5:
+            s.feed(chunk(range(6, 9), v=3))  # g = 0: the window grows to 9, the frame stays
+        state = player.tick([1, 0, 0, 0])
+        rec.record(player.motion, state)
+        played.append(state.frame)
+        player.advance(4)  # W = 4: held at frame 1 while T = 6 (frame 2 >= T - W)
+    assert played == [0, 1, 1, 1, 1, 1, 2, 3]
+    (folder,) = rec.close()
+    assert folder == tmp_path / "recorded_motion" / "20260102" / "streamed_030405"
+    take = load_motion(folder)
+    assert take.body_indexes == [0] and take.frames == 8
+    np.testing.assert_allclose(take.joint_pos[:, 0], played)  # held frames repeat
+    np.testing.assert_allclose(take.smpl_joint.reshape(8, -1)[:, 0], played)
+    np.testing.assert_allclose(take.smpl_pose.reshape(8, -1)[:, 0], played)
+    assert {"smpl_joint.csv", "smpl_pose.csv", "body_lin_vel.csv", "metadata.txt"} <= {p.name for p in folder.iterdir()}
+
+
+def test_the_stream_recorder_starts_only_at_frame_0():
+    from motionref.runtime.recorder import StreamRecorder
+
+    s = StreamedMotion(Messages([chunk(range(0, 9))]))
+    s.wait_first(1.0)
+    player = s.player
+    player.tick([1, 0, 0, 0])
+    player.advance(1)
+    rec = StreamRecorder("unused")
+    rec.record(player.motion, player.tick([1, 0, 0, 0]))  # frame 1: no take starts
+    assert not rec.recording and rec.close() == []

@@ -181,3 +181,33 @@ def test_stream_to_deploy_input_zmq_plays_and_records_the_streamed_motion(setup)
     np.testing.assert_allclose(take.smpl_joint, motion.smpl_joint[idx], atol=1e-8)
     np.testing.assert_allclose(take.body_quat[:, 0], motion.body_quat[idx, 0], atol=1e-8)
     assert not take.body_pos.any()
+
+
+def test_compliance_keys_move_each_arm_by_a_tenth_within_0_and_half():
+    from motionref.runtime.policy import TrackingPolicy
+    from motionref.sim.deploy import DeployLog, DeployRuntime
+    from tests.runtime.test_released_stack import Linear
+
+    motions = dataset()
+    cfg = load_observation_config(RELEASE)
+    policy = TrackingPolicy(motions, cfg, Linear("decoder", np.zeros((29, 994))), Linear("encoder", np.zeros((64, 1762))),
+                            encoder_mode="teleop", compliance=(0.2, 0.3, 0.0))
+    runtime = DeployRuntime(motions, policy, log=DeployLog())
+    state = RobotState.of([1, 0, 0, 0], np.zeros(3), np.zeros(29), np.zeros(29))
+    expected = []
+    left, right = 0.2, 0.3
+    for keys, dl, dr in (("", 0, 0), ("g", 0.1, 0), ("GG", 0.2, 0), ("h", -0.1, 0), ("b", 0, 0.1), ("vvvvvv", 0, -0.6)):
+        left = min(max(left + dl, 0), 0.5)
+        right = min(max(right + dr, 0), 0.5)
+        expected.append((left, right, 0.0))
+        assert runtime.control_tick(keys, state) is not None
+    assert expected[-1] == pytest.approx((0.4, 0.0, 0.0))
+    assert policy.compliance == pytest.approx(expected[-1])
+    # the terms read it: vr_3point_compliance computed by the policy's own observation computers
+    from motionref.runtime.observations import compute_term, parse_observation
+
+    state_now = runtime.player.tick(state.imu_quat)
+    for computer in (policy._decoder_motion, *policy._computers.values()):
+        value = compute_term(parse_observation("vr_3point_compliance"), computer._arrays[0], state_now, None,
+                             computer.compliance)
+        np.testing.assert_allclose(value, [0.4, 0.0, 0.0])

@@ -187,7 +187,8 @@ def deploy_command(
     """Run your tracking policy (ONNX) on a dataset, or on the stack's ZMQ pose stream (--input),
     as the deployment stack feeds it: sim2sim with --sim, or on recorded robot states with
     --replay-states. Keys: T play, N/P next/previous, R restart, Q/E heading, I re-init heading,
-    O quit (and 9 band with --sim); with --input only Q/E (0.1 rad) and O."""
+    Z encoder mode, G/H and B/V left/right compliance +-0.1, O quit (and 9 band with --sim); with
+    --input T/N/P/R/I do nothing and Q/E turn by 0.1 rad."""
     from motionref.sim.deploy import DeployOptions, deploy
 
     if dataset is not None:

@@ -330,6 +330,16 @@ class TrackingPolicy:
         SMPL terms read (a streamed motion holds back W frames from its end)."""
         return self._span
 
+    def adjust_compliance(self, side: int, delta: float) -> tuple[float, float, float]:
+        """The stack's keys G / H (left, ``side`` 0) and B / V (right, 1): that arm's
+        ``vr_3point_compliance`` ``+= delta``, clamped to [0, 0.5]; returns the new values."""
+        values = [float(c) for c in self.compliance]
+        values[side] = min(max(values[side] + delta, 0.0), 0.5)
+        self.compliance = (values[0], values[1], values[2])
+        for computer in (self._decoder_motion, *self._computers.values()):
+            computer.compliance = self.compliance
+        return self.compliance
+
     def toggle_mode(self, motion_index: int) -> None:
         """The stack's key Z: the motion's encoder mode 0 becomes 1, any other becomes 0."""
         if self.config.encoder is not None:

@@ -76,6 +76,10 @@ SAFETY_JOINT_SPEED = 35.0
 RAMP_SECONDS = 3.0
 """Duration (s) of the ramp from the measured pose to the default pose before control starts."""
 
+COMPLIANCE_KEYS = {"G": (0, 0.1), "H": (0, -0.1), "B": (1, 0.1), "V": (1, -0.1)}
+"""The stack's compliance keys: G / H raise / lower the left arm's ``vr_3point_compliance`` by
+0.1, B / V the right arm's (clamped to [0, 0.5])."""
+
 LOG_KEYS = ("encoder_input", "policy_input", "action", "q_target", "motion_index", "frame", "playing", "encoder_mode")
 
 
@@ -318,6 +322,12 @@ class DeployRuntime(PlayerLoop):
             for _ in range(keys.upper().count("Z")):
                 self.policy.toggle_mode(player.motion_index)
             keys = keys.replace("Z", "").replace("z", "")
+        for key, (side, delta) in COMPLIANCE_KEYS.items():  # the stack's compliance keys, +-0.1
+            count = keys.upper().count(key)
+            for _ in range(count):
+                self.policy.adjust_compliance(side, delta)
+            if count:
+                keys = keys.replace(key, "").replace(key.lower(), "")
         if not self.press(keys, robot.imu_quat):
             return None
         reinit = self.last_reinit = player.reinit_heading
@@ -624,7 +634,8 @@ def _run_sim(runtime: DeployRuntime, options: DeployOptions, say: Reporter) -> t
         return seconds is None and runtime.autoplay and runtime.completed_motions >= len(runtime.motions)
 
     say.message(f"ramping to the default pose for {RAMP_SECONDS:g} s, then control "
-                "(keys: T play, N/P next/prev, R restart, Q/E heading, I re-init, 9 band, O quit)")
+                "(keys: T play, N/P next/prev, R restart, Q/E heading, I re-init, Z encoder mode, G/H B/V "
+                "compliance, 9 band, O quit)")
     interrupted = False
     try:
         with contextlib.ExitStack() as stack:

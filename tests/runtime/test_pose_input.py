@@ -326,3 +326,41 @@ def test_the_stream_recorder_starts_only_at_frame_0():
     rec = StreamRecorder("unused")
     rec.record(player.motion, player.tick([1, 0, 0, 0]))  # frame 1: no take starts
     assert not rec.recording and rec.close() == []
+
+
+def test_stream_to_play_input_zmq_logs_the_streamed_frames(tmp_path):
+    pytest.importorskip("zmq")
+    import threading
+
+    from typer.testing import CliRunner
+
+    from motionref.cli import app
+    from motionref.motion import Motion
+    from motionref.runtime.pose_stream import StreamOptions, stream_motions
+    from motionref.runtime.session import SessionRow, write_session
+
+    rng = np.random.default_rng(5)
+    t = 40
+    motion = Motion("m", joint_pos=rng.normal(size=(t, 29)), joint_vel=rng.normal(size=(t, 29)),
+                    body_pos=np.zeros((t, 1, 3)), body_quat=np.tile([1.0, 0, 0, 0], (t, 1, 1)), body_indexes=[0])
+    port = free_port()
+    options = StreamOptions(address=f"tcp://127.0.0.1:{port}", protocol=1, wait_for_subscriber=True)
+    publisher = threading.Thread(target=stream_motions, args=([motion], options), daemon=True)
+    publisher.start()
+    session = tmp_path / "session.csv"
+    write_session(session, [SessionRow(i, "", (1.0, 0.0, 0.0, 0.0)) for i in range(25)])
+    log = tmp_path / "obs.npz"
+    result = CliRunner().invoke(app, [
+        "play", "--input", f"zmq://127.0.0.1:{port}", "--playback-input", str(session), "--observations",
+        "motion_joint_positions_3frame_step1", "--log-observations", str(log), "--record", "--record-dir",
+        str(tmp_path / "rec"), "--input-timeout", "30"])
+    publisher.join(timeout=30)
+    assert result.exit_code == 0, result.output
+    got = dict(np.load(log))
+    assert got["playing"].all() and len(got["frame"]) == 25
+    for values in got["motion_joint_positions_3frame_step1"]:
+        frames = [int(np.argmin(np.abs(motion.joint_pos - v).max(axis=1))) for v in values.reshape(3, 29)]
+        np.testing.assert_allclose(values.reshape(3, 29), motion.joint_pos[frames], atol=1e-12)
+        assert frames == sorted(frames) and frames[-1] - frames[0] <= 2
+    (folder,) = (tmp_path / "rec" / "recorded_motion").glob("*/streamed_*")
+    assert (folder / "joint_pos.csv").read_text().count("\n") == 1 + 25  # the header, a row per tick

@@ -84,7 +84,7 @@ def _run_and_exit(run: Callable[[], PlayResult | SimPlayResult | DeployResult]) 
 
 
 def play(
-    dataset: Annotated[Path, typer.Argument(help="The dataset folder to play (motions sorted by name).")],
+    dataset: Annotated[Path | None, typer.Argument(help="The dataset folder to play (motions sorted by name); none with --input.")] = None,
     base_quat: Annotated[str, typer.Option("--base-quat", help="Robot base orientation w,x,y,z (until a simulator provides it).")] = "1,0,0,0",
     record_input: Annotated[Path | None, typer.Option("--record-input", help="Write the session (keys per tick) as CSV.")] = None,
     playback_input: Annotated[Path | None, typer.Option("--playback-input", help="Replay a session CSV headless, as fast as possible.")] = None,
@@ -99,17 +99,25 @@ def play(
     harness: Harness = None,
     feedforward: Feedforward = "bias",
     model: Model = None,
+    input_address: Annotated[str | None, typer.Option("--input", help="Play the stack's ZMQ pose stream (zmq://HOST:PORT, as motionref stream publishes it) instead of a dataset.")] = None,
+    input_timeout: Annotated[float, typer.Option("--input-timeout", min=0.1, max=3600.0, help="With --input: seconds to wait for the first pose message.")] = 10.0,
 ) -> None:
-    """Play a dataset at 50 Hz with the stack's keys: T play, N/P next/previous, R restart, Q/E heading, I re-init, O quit."""
+    """Play a dataset (or the ZMQ pose stream, --input) at 50 Hz with the stack's keys: T play, N/P next/previous, R restart, Q/E heading, I re-init, O quit."""
     from motionref.runtime.play import PlayOptions
     from motionref.runtime.play import play as run_play
 
-    require_dir(dataset)
+    if dataset is not None:
+        require_dir(dataset)
+    elif input_address is None:
+        fail("give a DATASET folder, or --input zmq://HOST:PORT")
+    if input_address is not None and sim:
+        fail("--input plays the stream without --sim (deploy --input --sim runs a policy on it)")
     options = PlayOptions(
         playback_input=playback_input, record_input=record_input, zmq_out=zmq_out, record=record,
         record_dir=record_dir, realtime=realtime, base_quat=base_quat, observations=observations,
         log_observations=log_observations, harness=harness_or_default(harness, with_policy=False),
-        feedforward=feedforward, model_path=model, viewer=viewer,
+        feedforward=feedforward, model_path=model, viewer=viewer, input=input_address,
+        input_timeout=input_timeout,
     )
     if not sim:
         _run_and_exit(lambda: run_play(dataset, options, reporter=ConsoleReporter()))

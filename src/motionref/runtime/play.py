@@ -38,7 +38,8 @@ from motionref.motion import Motion
 from motionref.runtime import _fastquat as fq
 from motionref.runtime.observations import ObservationComputer
 from motionref.runtime.player import KEYS, Player, TickState
-from motionref.runtime.recorder import Recorder
+from motionref.runtime.pose_input import PoseSubscriber, StreamedMotion, StreamPlayer
+from motionref.runtime.recorder import Recorder, StreamRecorder
 from motionref.runtime.session import (
     ObservationLog,
     SessionRow,
@@ -89,6 +90,10 @@ class PlayOptions:
             ``none``.
         model_path: ``--sim``: a G1 MJCF instead of the bundled model (None: bundled).
         viewer: ``--sim``: show the MuJoCo viewer in an interactive run when a display exists.
+        input: without ``--sim``: play the stack's ZMQ pose stream from this address
+            (``zmq://HOST:PORT``, `motionref.runtime.pose_input`) instead of a dataset; a
+            replayed session is then paced at 50 Hz and ``record`` records the streamed motion.
+        input_timeout: seconds to wait for the first pose message (s).
     """
 
     playback_input: PathArg | None = None
@@ -106,6 +111,8 @@ class PlayOptions:
     feedforward: str = "bias"
     model_path: PathArg | None = None
     viewer: bool = False
+    input: str | None = None
+    input_timeout: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -373,9 +380,11 @@ class PlaybackRuntime(PlayerLoop):
         observation_names: terms to compute each tick (needed for ``log``).
         publisher, recorder (a `Recorder`), input_writer: as `PlayerLoop`.
         log: an `ObservationLog` (state and observations per tick).
+        stream: the pose stream whose newest message is merged before each tick (its player
+            plays the streamed motion, motion 0).
     """
 
-    recorder: Recorder | None
+    recorder: Recorder | StreamRecorder | None
 
     def __init__(
         self,
@@ -386,20 +395,32 @@ class PlaybackRuntime(PlayerLoop):
         recorder: Recorder | None = None,
         input_writer: SessionWriter | None = None,
         log: ObservationLog | None = None,
+        stream: StreamedMotion | None = None,
     ) -> None:
         super().__init__(motions, publisher=publisher, recorder=recorder, input_writer=input_writer)
         self.computer = ObservationComputer(self.motions, observation_names)
         self.computer.check()
         self.log = log
+        self.stream = stream
+        if stream is not None and stream.player is not None:
+            self.player = stream.player
 
     def step(self, keys: str, base_quat: Sequence[float] | np.ndarray) -> TickState | None:
         """Press ``keys``, then tick; returns the tick's state, or None once O was pressed."""
+        if self.stream is not None and (result := self.stream.update(0)) is not None:
+            self.motions[0] = result.motion
+            self.computer.replace_motion(0, result.motion)
         if not self.press(keys, base_quat):
             return None
         state = self.player.tick(base_quat)
         motion = self.motions[state.motion_index]
+        self.computer.span = 0
+        values = self.computer.compute(state) if self.log is not None and self.computer.names else {}
+        if isinstance(self.player, StreamPlayer):
+            if self.log is None and self.computer.names:
+                self.computer.compute(state)  # W: the widest window the terms read
+            self.player.advance(self.computer.span)
         if self.log is not None:
-            values = self.computer.compute(state) if self.computer.names else {}
             self.log.append(state.motion_index, state.frame, state.playing, values)
         if self.publisher is not None:
             self.publisher.publish(motion, state)  # type: ignore[attr-defined]
@@ -593,7 +614,7 @@ def report_recorded(reporter: Reporter, saved: Sequence[Path], record_input: Pat
 
 
 def play(
-    dataset_path: PathArg,
+    dataset_path: PathArg | None,
     options: PlayOptions | None = None,
     *,
     motions: Sequence[Motion] | None = None,
@@ -602,7 +623,8 @@ def play(
     """Play a dataset interactively (keyboard, 50 Hz) or replay a session headlessly.
 
     Args:
-        dataset_path: dataset folder (motion folders), played sorted by name.
+        dataset_path: dataset folder (motion folders), played sorted by name (None with
+            ``options.input``: the streamed motion).
         options: how (`PlayOptions`; None: the defaults; its ``--sim`` fields are not used here).
         motions: already loaded motions (skips loading ``dataset_path``).
         reporter: where the messages go (the status line, the summary); default none.
@@ -616,9 +638,31 @@ def play(
     names = parse_observation_names(options.observations)
     quat = parse_base_quat(options.base_quat)
     rows = read_session(options.playback_input) if options.playback_input is not None else None
-    motions = load_motions(dataset_path, motions)
+    tty_error = "interactive play needs a terminal on stdin (or use --playback-input FILE)"
+    if options.input is None:
+        motions = load_motions(dataset_path, motions)
+        if rows is None and not sys.stdin.isatty():
+            raise UsageError(tty_error)
+        return _play(motions, names, quat, rows, options, say)
     if rows is None and not sys.stdin.isatty():
-        raise UsageError("interactive play needs a terminal on stdin (or use --playback-input FILE)")
+        raise UsageError(tty_error)
+    if dataset_path is not None or motions is not None:
+        raise UsageError("--input plays the streamed motion: give no DATASET with it")
+    if options.input_timeout <= 0:
+        raise UsageError(f"--input-timeout must be positive, got {options.input_timeout}")
+    with PoseSubscriber(options.input) as subscriber:
+        stream = StreamedMotion(subscriber)
+        say.message(f"waiting for the pose stream on {subscriber.endpoint}")
+        stream.wait_first(options.input_timeout)
+        assert stream.player is not None
+        return _play([stream.player.motion], names, quat, rows, options, say, stream)
+
+
+def _play(
+    motions: list[Motion], names: list[str], quat: fq.Quat, rows: list[SessionRow] | None, options: PlayOptions,
+    say: Reporter, stream: StreamedMotion | None = None,
+) -> PlayResult:
+    """The run of `play` once the motions are there."""
     computer = ObservationComputer(motions, names)
     computer.check()  # every motion has the data the terms need
     log = ObservationLog(computer.dimensions) if options.log_observations else None
@@ -626,14 +670,20 @@ def play(
     pacer: Pacer | None = None
     interrupted = False
     t0 = time.perf_counter()
-    recorder = Recorder(options.record_dir) if options.record else None
+    recorder: Recorder | StreamRecorder | None = None
+    if options.record:
+        recorder = Recorder(options.record_dir) if stream is None else StreamRecorder(options.record_dir)
     with run_outputs(options.zmq_out, recorder, say.message) as outputs, \
             open_session_writer(options.record_input) as writer:
         runtime = PlaybackRuntime(
-            motions, names, publisher=outputs.publisher, recorder=recorder, input_writer=writer, log=log
+            motions, names, publisher=outputs.publisher, recorder=recorder, input_writer=writer, log=log,
+            stream=stream,
         )
         if rows is not None:
+            paced = Pacer(options.rate_hz) if stream is not None else None
             for row in rows:
+                if paced is not None:
+                    paced.wait()
                 if runtime.step(row.keys, row.base_quat) is None:
                     break
         else:

@@ -463,6 +463,7 @@ class StreamedMotion:
         self.malformed = 0
         self.last_error = ""
         self.merged = 0
+        self._held: bytes | None = None
 
     def wait_first(self, timeout_s: float, stop: Callable[[], bool] = lambda: False) -> MergeResult:
         """Block (polling every 100 ms) until a message merges; `InputError` after ``timeout_s``."""
@@ -479,8 +480,19 @@ class StreamedMotion:
         """Merge the newest waiting message (None when there is none or it was dropped)."""
         data = self.subscriber.newest(timeout_ms)
         if data is None:
+            data = self._held
+        self._held = None
+        if data is None:
             return None
         return self.feed(data)
+
+    def hold(self) -> None:
+        """Read what is waiting and keep only the newest message for the next `update` (while
+        nothing plays, e.g. the ramp before control, so that no backlog builds up: the stack's
+        subscriber thread reads all the time)."""
+        data = self.subscriber.newest(0)
+        if data is not None:
+            self._held = data
 
     def feed(self, data: bytes) -> MergeResult | None:
         """Decode and merge one message into the playback (malformed ones are counted)."""

@@ -454,6 +454,8 @@ class SimDeploy:
         """One 50 Hz tick (ramp, control or damping); False once O was pressed."""
         sim = self.sim
         keys = self._band_key(keys)
+        if self.runtime.stream is not None and (self.ramping or self.stopped):
+            self.runtime.stream.hold()  # keep reading: no stale backlog when control starts
         if self.ramping:
             if "O" in keys.upper():
                 return False

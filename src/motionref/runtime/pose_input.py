@@ -5,9 +5,9 @@ What ``motionref deploy --input zmq://HOST:PORT`` (and ``play --input``) do with
 (``OBSERVATIONS_EXTRA.md`` section 4):
 
 - `PoseSubscriber`: a SUB socket connected to the address, topic prefix ``pose``, receive
-  high-water mark 3 and a bound on the message size; it never blocks longer than the timeout
-  it is given (polls), and `PoseSubscriber.newest` returns only the newest waiting message, as
-  the stack's input thread keeps only the last one it received.
+  high-water mark 3 and a bound on the message size, read by a background thread that keeps
+  only the newest message (as the stack's subscriber thread does); `PoseSubscriber.newest`
+  never waits longer than the timeout it is given.
 - `decode_pose_message`: one single-part message, the topic bytes, a 1280-byte NUL-padded JSON
   header ``{"v", "endian", "count", "fields": [{"name", "dtype", "shape"}]}``, then each field's
   raw C-order array in field order (``f32``/``f64``/``i32``/``i64``; little endian unless
@@ -40,6 +40,7 @@ pyzmq is imported by `PoseSubscriber`, not with the module.
 from __future__ import annotations
 
 import json
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -399,46 +400,60 @@ def zmq_endpoint(address: str) -> str:
 
 class PoseSubscriber:
     """A SUB socket on the pose topic (receive high-water mark 3, messages above
-    `MAX_MESSAGE_BYTES` dropped by ZMQ). Use as a context manager or call `close`."""
+    `MAX_MESSAGE_BYTES` dropped by ZMQ), read by a background thread that keeps only the newest
+    message, as the stack's subscriber thread does (so a loop that is busy, e.g. during the ramp,
+    never plays a backlog later). Use as a context manager or call `close`."""
 
     def __init__(self, address: str, topic: bytes = POSE_TOPIC) -> None:
         import zmq  # pyzmq loads only when a stream is read
 
-        self._zmq = zmq
         self.endpoint = zmq_endpoint(address)
         self.topic = topic
-        self.socket = zmq.Context.instance().socket(zmq.SUB)
-        self.socket.setsockopt(zmq.LINGER, 0)
-        self.socket.setsockopt(zmq.RCVHWM, RECEIVE_HWM)
-        self.socket.setsockopt(zmq.MAXMSGSIZE, MAX_MESSAGE_BYTES)
-        self.socket.setsockopt(zmq.SUBSCRIBE, topic)
+        socket = zmq.Context.instance().socket(zmq.SUB)
+        socket.setsockopt(zmq.LINGER, 0)
+        socket.setsockopt(zmq.RCVHWM, RECEIVE_HWM)
+        socket.setsockopt(zmq.MAXMSGSIZE, MAX_MESSAGE_BYTES)
+        socket.setsockopt(zmq.SUBSCRIBE, topic)
         try:
-            self.socket.connect(self.endpoint)
+            socket.connect(self.endpoint)
         except zmq.ZMQError as exc:
-            self.socket.close()
+            socket.close()
             raise UsageError(f"--input {address}: {exc}") from None
         self.received = 0
+        self._latest: bytes | None = None
+        self._ready = threading.Condition()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(socket, zmq.POLLIN), name="pose-subscriber",
+                                        daemon=True)
+        self._thread.start()
 
-    def receive(self, timeout_ms: int) -> bytes | None:
-        """One message, waiting at most ``timeout_ms`` (None if none came)."""
-        if not self.socket.poll(max(0, int(timeout_ms)), self._zmq.POLLIN):
-            return None
-        self.received += 1
-        return self.socket.recv(copy=True)
+    def _run(self, socket: object, pollin: int) -> None:
+        try:
+            while not self._stop.is_set():
+                if socket.poll(100, pollin):  # type: ignore[attr-defined]
+                    data = socket.recv(copy=True)  # type: ignore[attr-defined]
+                    with self._ready:
+                        self._latest = data
+                        self.received += 1
+                        self._ready.notify_all()
+        finally:
+            socket.close()  # type: ignore[attr-defined]
 
     def newest(self, timeout_ms: int = 0) -> bytes | None:
-        """The newest waiting message (older waiting ones are skipped), waiting at most
-        ``timeout_ms`` for the first."""
-        data = self.receive(timeout_ms)
-        while data is not None:
-            nxt = self.receive(0)
-            if nxt is None:
-                break
-            data = nxt
+        """The newest message received since the last call (older ones are skipped), waiting at
+        most ``timeout_ms`` for one; None if none came."""
+        with self._ready:
+            if self._latest is None and timeout_ms > 0:
+                self._ready.wait(timeout_ms / 1000)
+            data, self._latest = self._latest, None
         return data
 
+    receive = newest
+
     def close(self) -> None:
-        self.socket.close()
+        """Stop the reading thread (within 100 ms) and close the socket."""
+        self._stop.set()
+        self._thread.join()
 
     def __enter__(self) -> PoseSubscriber:
         return self

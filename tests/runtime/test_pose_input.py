@@ -364,3 +364,35 @@ def test_stream_to_play_input_zmq_logs_the_streamed_frames(tmp_path):
         assert frames == sorted(frames) and frames[-1] - frames[0] <= 2
     (folder,) = (tmp_path / "rec" / "recorded_motion").glob("*/streamed_*")
     assert (folder / "joint_pos.csv").read_text().count("\n") == 1 + 25  # the header, a row per tick
+
+
+def test_vr_position_turns_the_vr_input_on_and_heading_increment_turns_the_heading():
+    from motionref.runtime.observations import ObservationComputer
+
+    default_orn = [.7295, .3145, .5533, -.2506, .7320, -.2639, .5395, .3217, .9991, .011, .0402, -.0002]  # spec II:206-217
+
+    base = decode_pose_message(chunk(range(0, 5)))
+    fields = [("frame_index", "i64", base.frame_index), ("joint_pos", "f64", base.joint_pos),
+              ("joint_vel", "f64", base.joint_vel), ("body_quat", "f64", base.body_quat[:, 0]),
+              ("vr_position", "f64", np.arange(9.0)), ("heading_increment", "f64", np.array([0.25])),
+              ("vr_compliance", "f64", np.array([0.1, 0.1, 0.1]))]
+    s = StreamedMotion(Messages([chunk(range(0, 5)), pack(fields)]))
+    s.wait_first(1.0)
+    assert s.vr is None
+    computer = ObservationComputer(s.player.motions, ["vr_3point_local_target", "vr_3point_local_orn_target",
+                                                      "vr_3point_compliance"])
+    state = s.player.tick([1, 0, 0, 0])
+    s.player.advance(0)
+    before = computer.compute(state)
+    np.testing.assert_allclose(before["vr_3point_local_target"],  # defaults: a stream has only the root
+                               [0.0903, 0.1615, -0.2411, 0.1280, -0.1522, -0.2461, 0.0241, -0.0081, 0.4028])
+    s.update()  # frames 0..4 again: a reset, but the VR input and the increment still apply
+    assert s.player.delta_heading == pytest.approx(0.25)
+    np.testing.assert_allclose(s.vr[0], np.arange(9.0))
+    np.testing.assert_allclose(s.vr[1], default_orn)
+    computer.vr_input = s.vr
+    computer.replace_motion(0, s.player.motion)
+    after = computer.compute(s.player.tick([1, 0, 0, 0]))
+    np.testing.assert_allclose(after["vr_3point_local_target"], np.arange(9.0))
+    np.testing.assert_allclose(after["vr_3point_local_orn_target"], default_orn)
+    np.testing.assert_allclose(after["vr_3point_compliance"], [0.5, 0.5, 0.0])  # the stream's is ignored

@@ -362,10 +362,15 @@ def _heading_diff(spec: ObservationSpec, arrays: _MotionArrays, state: TickState
     return fq.to_matrix(fq.normalize(q))[:, :2].reshape(-1)
 
 
-def _vr_values(spec: ObservationSpec, arrays: _MotionArrays, state: TickState) -> np.ndarray:
-    """VR points from the motion's bodies at ``frame % T`` in the pelvis frame (full rotation),
-    or the stack's defaults when the metadata lacks the bodies."""
+def _vr_values(
+    spec: ObservationSpec, arrays: _MotionArrays, state: TickState, vr_input: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
+    """VR points from the VR input (3-point terms, when there is one), else from the motion's
+    bodies at ``frame % T`` in the pelvis frame (full rotation), or the stack's defaults when
+    the metadata lacks the bodies."""
     bodies = spec.columns
+    if vr_input is not None and len(bodies) == 3:
+        return np.array(vr_input[0] if spec.quantity == "vr_position" else vr_input[1], dtype=np.float64)
     slots = arrays.body_slots(bodies)
     three = len(bodies) == 3
     if slots is None:
@@ -397,8 +402,10 @@ def compute_term(
     state: TickState,
     left_mats: dict | None = None,
     compliance: tuple[float, float, float] = DEFAULT_COMPLIANCE,
+    vr_input: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
-    """The (dimension,) value of one term at one tick (float64)."""
+    """The (dimension,) value of one term at one tick (float64); ``vr_input`` (9 positions, 12
+    orientation values) replaces the motion's VR 3-point targets."""
     if state.playing:
         idx = np.minimum(state.frame + spec.offsets, state.num_frames - 1)
     else:
@@ -418,7 +425,7 @@ def compute_term(
     if q == "heading_diff":
         return _heading_diff(spec, arrays, state)
     if q in ("vr_position", "vr_orientation"):
-        return _vr_values(spec, arrays, state)
+        return _vr_values(spec, arrays, state, vr_input)
     if q == "vr_compliance":
         return np.array([min(max(float(c), 0.0), 0.5) for c in compliance])
     return _anchor_values(spec, arrays, state, idx, {} if left_mats is None else left_mats)
@@ -452,6 +459,9 @@ class ObservationComputer:
         self.compliance = tuple(float(c) for c in compliance)
         self.span = 0
         """The widest `ObservationSpec.span` computed since the caller last set it to 0."""
+        self.vr_input: tuple[np.ndarray, np.ndarray] | None = None
+        """VR 3-point input (9 positions, 12 orientation values) the ``vr_3point_*`` targets
+        read instead of the motion's bodies (a stream's ``vr_position``); None: from the motion."""
 
     def replace_motion(self, index: int, motion: Motion) -> None:
         """Motion ``index`` is now ``motion`` (a streamed motion's new window)."""
@@ -492,7 +502,7 @@ class ObservationComputer:
         left_mats: dict = {}
         out: dict[str, np.ndarray] = {}
         for s in self.specs:
-            out[s.name] = compute_term(s, arrays, state, left_mats, self.compliance)  # type: ignore[arg-type]
+            out[s.name] = compute_term(s, arrays, state, left_mats, self.compliance, self.vr_input)  # type: ignore[arg-type]
             if s.span > self.span:
                 self.span = s.span
         return out

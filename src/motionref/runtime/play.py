@@ -404,12 +404,14 @@ class PlaybackRuntime(PlayerLoop):
         self.stream = stream
         if stream is not None and stream.player is not None:
             self.player = stream.player
+            self.computer.vr_input = stream.vr
 
     def step(self, keys: str, base_quat: Sequence[float] | np.ndarray) -> TickState | None:
         """Press ``keys``, then tick; returns the tick's state, or None once O was pressed."""
         if self.stream is not None and (result := self.stream.update(0)) is not None:
             self.motions[0] = result.motion
             self.computer.replace_motion(0, result.motion)
+            self.computer.vr_input = self.stream.vr
         if not self.press(keys, base_quat):
             return None
         state = self.player.tick(base_quat)

@@ -266,6 +266,7 @@ class TrackingPolicy:
         self._decoder_motion.check()
         self._motion_mode: list[int] = []
         self._span = 0
+        self._vr: tuple[np.ndarray, np.ndarray] | None = None
         self._slots: dict[str, slice] = {}
         if enc_cfg is not None:
             self._setup_encoder(enc_cfg)
@@ -296,6 +297,7 @@ class TrackingPolicy:
             kinds = {t.name: t.kind for t in cfg.observations}
             names = [n for n in mode.required if kinds[n] == "motion"]
             computer = self._computers[mode_id] = ObservationComputer(self.motions, names, self.compliance)
+            computer.vr_input = self._vr
         return mode, computer
 
     # ---- per tick ----------------------------------------------------------------------------
@@ -329,6 +331,13 @@ class TrackingPolicy:
         """W of the last tick: the widest window (``(N-1)K+1`` frames) its joint, root-z and
         SMPL terms read (a streamed motion holds back W frames from its end)."""
         return self._span
+
+    def set_vr_input(self, vr: tuple[np.ndarray, np.ndarray] | None) -> None:
+        """The VR 3-point input (9 positions, 12 orientation values) the ``vr_3point_*`` terms
+        read from now on (a stream's ``vr_position``); None: from the motion's bodies."""
+        self._vr = vr
+        for computer in (self._decoder_motion, *self._computers.values()):
+            computer.vr_input = vr
 
     def adjust_compliance(self, side: int, delta: float) -> tuple[float, float, float]:
         """The stack's keys G / H (left, ``side`` 0) and B / V (right, 1): that arm's

@@ -29,6 +29,12 @@ What ``motionref deploy --input zmq://HOST:PORT`` (and ``play --input``) do with
   one), keys T/R/N/P/I do nothing (the stack skips them in ZMQ mode), Q/E turn the heading by
   0.1 rad.
 
+Optional fields: ``heading_increment`` is added to the heading offset when its message arrives;
+``vr_position`` (with ``vr_orientation``, else the stack's default orientations) in a merged
+message becomes the VR 3-point input (`StreamedMotion.vr`) that the ``vr_3point_*`` targets read
+from then on instead of the motion's bodies; a ``vr_compliance`` field is ignored, as the stack
+ignores it.
+
 The streamed motion is a `Motion` named ``streamed`` with body indexes ``[0]``, the chunk's
 ``joint_pos`` / ``joint_vel`` / ``body_quat`` / ``smpl_joint`` / ``smpl_pose`` and zero root
 positions (the stack keeps no root position for a streamed motion). Each merged message is a new
@@ -48,6 +54,7 @@ import numpy as np
 
 from motionref.errors import InputError, UsageError
 from motionref.motion import Motion
+from motionref.runtime.observations import VR3_DEFAULT_ORIENTATION
 from motionref.runtime.player import Player
 from motionref.runtime.pose_stream import HEADER_SIZE, POSE_TOPIC
 
@@ -98,6 +105,12 @@ class PoseChunk:
         body_quat: (N, B, 4) quaternions (w, x, y, z), group 0 the root.
         joint_pos, joint_vel: (N, J) (protocols 1 and 3), else None.
         smpl_joints: (N, 24, 3), smpl_pose: (N, 21, 3) (protocols 2 and 3), else None.
+        vr_position: the optional ``vr_position`` (9: left wrist, right wrist, head xyz; it turns
+            the VR 3-point input on), None when absent or not 9 values.
+        vr_orientation: the optional ``vr_orientation`` (12: three w x y z quaternions), None
+            when absent or not 12 values (the stack's defaults are used then).
+        heading_increment: the optional ``heading_increment`` (rad, added to the heading offset
+            when the message arrives), 0 when absent.
     """
 
     protocol: int
@@ -107,6 +120,9 @@ class PoseChunk:
     joint_vel: np.ndarray | None = None
     smpl_joints: np.ndarray | None = None
     smpl_pose: np.ndarray | None = None
+    vr_position: np.ndarray | None = None
+    vr_orientation: np.ndarray | None = None
+    heading_increment: float = 0.0
 
     @property
     def frames(self) -> int:
@@ -204,7 +220,14 @@ def _chunk(version: int, fields: dict[str, np.ndarray]) -> PoseChunk:
     jp, jv = arrays["joint_pos"], arrays["joint_vel"]
     if (jp is None) != (jv is None) or (jp is not None and jv is not None and jp.shape != jv.shape):
         raise PoseMessageError("joint_pos and joint_vel must come together with the same shape")
-    return PoseChunk(version, index.astype(np.int64), quat, jp, jv, arrays["smpl_joints"], arrays["smpl_pose"])
+    vr_pos, vr_orn = fields.get("vr_position"), fields.get("vr_orientation")
+    increment = fields.get("heading_increment")
+    return PoseChunk(
+        version, index.astype(np.int64), quat, jp, jv, arrays["smpl_joints"], arrays["smpl_pose"],
+        vr_position=None if vr_pos is None or vr_pos.size != 9 else vr_pos.reshape(9).astype(np.float64),
+        vr_orientation=None if vr_orn is None or vr_orn.size != 12 else vr_orn.reshape(12).astype(np.float64),
+        heading_increment=float(increment.reshape(-1)[0]) if increment is not None and increment.size else 0.0,
+    )
 
 
 # ---- merging -----------------------------------------------------------------------------------
@@ -479,6 +502,9 @@ class StreamedMotion:
         self.last_error = ""
         self.merged = 0
         self._held: bytes | None = None
+        self.vr: tuple[np.ndarray, np.ndarray] | None = None
+        """The VR 3-point input (9 positions, 12 orientation values) once a merged message
+        carried ``vr_position``; None before (the VR terms then come from the motion)."""
 
     def wait_first(self, timeout_s: float, stop: Callable[[], bool] = lambda: False) -> MergeResult:
         """Block (polling every 100 ms) until a message merges; `InputError` after ``timeout_s``."""
@@ -517,6 +543,8 @@ class StreamedMotion:
             self.malformed += 1
             self.last_error = str(exc)
             return None
+        if self.player is not None and chunk.heading_increment:
+            self.player.delta_heading += chunk.heading_increment  # on arrival, merged or not
         frame = 0 if self.player is None else self.player.frame
         result = self.merger.merge(chunk, frame)
         if result is None:
@@ -526,4 +554,7 @@ class StreamedMotion:
         if self.player is None:
             self.player = StreamPlayer(result.motion)
         self.player.apply(result)
+        if chunk.vr_position is not None:
+            orientation = chunk.vr_orientation if chunk.vr_orientation is not None else np.array(VR3_DEFAULT_ORIENTATION)
+            self.vr = (chunk.vr_position, orientation)
         return result

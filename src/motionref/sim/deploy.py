@@ -354,6 +354,8 @@ class DeployRuntime(PlayerLoop):
             return
         self.motions[0] = self.summary.motions[0] = result.motion
         self.policy.replace_motion(0, result.motion, result.encoder_mode)
+        if self.stream.vr is not None:
+            self.policy.set_vr_input(self.stream.vr)
 
 
 @dataclass(frozen=True)
@@ -540,6 +542,7 @@ def deploy(
         policy = TrackingPolicy(all_motions, o.obs_config, o.decoder, o.encoder, o.encoder_mode, o.compliance)
         if stream is not None:
             policy.replace_motion(0, all_motions[0], 0 if stream.merger.protocol == 1 else 2)
+            policy.set_vr_input(stream.vr)
         return _deploy(policy, rows, stream, o, say)
 
 

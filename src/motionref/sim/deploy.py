@@ -5,6 +5,12 @@ robot state (IMU quaternion, gyro, joints) -> `Player` tick with the IMU orienta
 update) -> observations and encoder -> decoder -> joint targets ``q_target`` (MuJoCo order) ->
 advance the motion frame (`motionref.runtime.policy.TrackingPolicy`).
 
+The motions come from a dataset, or (``--input zmq://HOST:PORT``) from the stack's ZMQ pose
+stream (`motionref.runtime.pose_input`): the newest message is merged into the streamed motion
+before each tick, ticks are paced at 50 Hz, the stream is read during the ramp too, and
+``--record`` records the streamed motion as the stack's recorder does. Keys G/H and B/V change
+the left / right arm's ``vr_3point_compliance`` by 0.1 (`COMPLIANCE_KEYS`).
+
 Robot states come from
 
 - ``--replay-states STATES.csv`` (`motionref.runtime.states_csv`): recorded states and keys, as

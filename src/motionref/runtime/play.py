@@ -392,7 +392,7 @@ class PlaybackRuntime(PlayerLoop):
         observation_names: Sequence[str] = (),
         *,
         publisher: object | None = None,
-        recorder: Recorder | None = None,
+        recorder: Recorder | StreamRecorder | None = None,
         input_writer: SessionWriter | None = None,
         log: ObservationLog | None = None,
         stream: StreamedMotion | None = None,

@@ -84,7 +84,7 @@ def _run_and_exit(run: Callable[[], PlayResult | SimPlayResult | DeployResult]) 
 
 
 def play(
-    dataset: Annotated[Path, typer.Argument(help="The dataset folder to play (motions sorted by name).")],
+    dataset: Annotated[Path | None, typer.Argument(help="The dataset folder to play (motions sorted by name); none with --input.")] = None,
     base_quat: Annotated[str, typer.Option("--base-quat", help="Robot base orientation w,x,y,z (until a simulator provides it).")] = "1,0,0,0",
     record_input: Annotated[Path | None, typer.Option("--record-input", help="Write the session (keys per tick) as CSV.")] = None,
     playback_input: Annotated[Path | None, typer.Option("--playback-input", help="Replay a session CSV headless, as fast as possible.")] = None,
@@ -99,17 +99,25 @@ def play(
     harness: Harness = None,
     feedforward: Feedforward = "bias",
     model: Model = None,
+    input_address: Annotated[str | None, typer.Option("--input", help="Play the stack's ZMQ pose stream (zmq://HOST:PORT, as motionref stream publishes it) instead of a dataset.")] = None,
+    input_timeout: Annotated[float, typer.Option("--input-timeout", min=0.1, max=3600.0, help="With --input: seconds to wait for the first pose message.")] = 10.0,
 ) -> None:
-    """Play a dataset at 50 Hz with the stack's keys: T play, N/P next/previous, R restart, Q/E heading, I re-init, O quit."""
+    """Play a dataset (or the ZMQ pose stream, --input) at 50 Hz with the stack's keys: T play, N/P next/previous, R restart, Q/E heading, I re-init, O quit."""
     from motionref.runtime.play import PlayOptions
     from motionref.runtime.play import play as run_play
 
-    require_dir(dataset)
+    if dataset is not None:
+        require_dir(dataset)
+    elif input_address is None:
+        fail("give a DATASET folder, or --input zmq://HOST:PORT")
+    if input_address is not None and sim:
+        fail("--input plays the stream without --sim (deploy --input --sim runs a policy on it)")
     options = PlayOptions(
         playback_input=playback_input, record_input=record_input, zmq_out=zmq_out, record=record,
         record_dir=record_dir, realtime=realtime, base_quat=base_quat, observations=observations,
         log_observations=log_observations, harness=harness_or_default(harness, with_policy=False),
-        feedforward=feedforward, model_path=model, viewer=viewer,
+        feedforward=feedforward, model_path=model, viewer=viewer, input=input_address,
+        input_timeout=input_timeout,
     )
     if not sim:
         _run_and_exit(lambda: run_play(dataset, options, reporter=ConsoleReporter()))
@@ -162,7 +170,8 @@ def _print_demo_table(check: DemoCheck) -> None:
 
 # ---- deploy ----------------------------------------------------------------------------------------
 def deploy_command(
-    dataset: Annotated[Path, typer.Argument(help="The dataset folder (motions sorted by name).")],
+    dataset: Annotated[Path | None, typer.Argument(help="The dataset folder (motions sorted by name); none with --input.")] = None,
+    *,
     policy: Annotated[Path, typer.Option("--policy", help="The decoder ONNX model (input obs_dict, output action).")],
     obs_config: Annotated[Path, typer.Option("--obs-config", help="The observation config YAML of the policy.")],
     encoder: Annotated[Path | None, typer.Option("--encoder", help="The encoder ONNX model (needed when token_state is enabled).")] = None,
@@ -180,13 +189,20 @@ def deploy_command(
     realtime: Realtime = True,
     encoder_mode: Annotated[str, typer.Option("--encoder-mode", help="Mode each motion starts in: stack (0, the stack's choice), auto (2 for motions with SMPL data), g1, teleop, smpl or a mode id; a failing mode falls back to the others in file order.")] = "stack",
     compliance: Annotated[tuple[float, float, float], typer.Option("--compliance", help="vr_3point_compliance: left, right, head (clamped to 0..0.5).")] = (0.5, 0.5, 0.0),
+    input_address: Annotated[str | None, typer.Option("--input", help="Play the stack's ZMQ pose stream (zmq://HOST:PORT, as motionref stream publishes it) instead of a dataset.")] = None,
+    input_timeout: Annotated[float, typer.Option("--input-timeout", min=0.1, max=3600.0, help="With --input: seconds to wait for the first pose message.")] = 10.0,
 ) -> None:
-    """Run your tracking policy (ONNX) on a dataset as the deployment stack feeds it: sim2sim with
-    --sim, or on recorded robot states with --replay-states. Keys: T play, N/P next/previous,
-    R restart, Q/E heading, I re-init heading, O quit (and 9 band with --sim)."""
+    """Run your tracking policy (ONNX) on a dataset, or on the stack's ZMQ pose stream (--input),
+    as the deployment stack feeds it: sim2sim with --sim, or on recorded robot states with
+    --replay-states. Keys: T play, N/P next/previous, R restart, Q/E heading, I re-init heading,
+    Z encoder mode, G/H and B/V left/right compliance +-0.1, O quit (and 9 band with --sim); with
+    --input T/N/P/R/I do nothing and Q/E turn by 0.1 rad."""
     from motionref.sim.deploy import DeployOptions, deploy
 
-    require_dir(dataset)
+    if dataset is not None:
+        require_dir(dataset)
+    elif input_address is None:
+        fail("give a DATASET folder, or --input zmq://HOST:PORT")
     for path, option in ((policy, "--policy"), (encoder, "--encoder"), (obs_config, "--obs-config"),
                          (replay_states, "--replay-states"), (model, "--model")):
         if path is not None and not path.is_file():
@@ -196,6 +212,7 @@ def deploy_command(
         harness=harness_or_default(harness, with_policy=True), model_path=model, viewer=viewer,
         zmq_out=zmq_out, record=record, record_dir=record_dir, log=log, seconds=seconds,
         autoplay=autoplay, realtime=realtime, encoder_mode=encoder_mode, compliance=compliance,
+        input=input_address, input_timeout=input_timeout,
     )
     _run_and_exit(lambda: deploy(dataset, options, reporter=ConsoleReporter()))
 

@@ -265,6 +265,8 @@ class TrackingPolicy:
         self._decoder_motion = ObservationComputer(self.motions, motion_terms, compliance)
         self._decoder_motion.check()
         self._motion_mode: list[int] = []
+        self._span = 0
+        self._vr: tuple[np.ndarray, np.ndarray] | None = None
         self._slots: dict[str, slice] = {}
         if enc_cfg is not None:
             self._setup_encoder(enc_cfg)
@@ -295,6 +297,7 @@ class TrackingPolicy:
             kinds = {t.name: t.kind for t in cfg.observations}
             names = [n for n in mode.required if kinds[n] == "motion"]
             computer = self._computers[mode_id] = ObservationComputer(self.motions, names, self.compliance)
+            computer.vr_input = self._vr
         return mode, computer
 
     # ---- per tick ----------------------------------------------------------------------------
@@ -310,6 +313,41 @@ class TrackingPolicy:
         if self.config.encoder is None:
             return -1
         return self._motion_mode[motion_index]
+
+    def replace_motion(self, index: int, motion: Motion, mode: int | None = None) -> None:
+        """Motion ``index`` is now ``motion`` (a streamed motion's new window), starting in encoder
+        mode ``mode`` (None: keep the motion's mode)."""
+        self.motions[index] = motion
+        self._decoder_motion.replace_motion(index, motion)
+        for computer in self._computers.values():
+            computer.replace_motion(index, motion)
+        if self.config.encoder is not None and mode is not None:
+            if self.encoder_mode != "stack":  # an explicit --encoder-mode wins over the stream's
+                mode = start_mode(self.config.encoder, motion, self.encoder_mode)
+            self._motion_mode[index] = mode
+
+    @property
+    def window_span(self) -> int:
+        """W of the last tick: the widest window (``(N-1)K+1`` frames) its joint, root-z and
+        SMPL terms read (a streamed motion holds back W frames from its end)."""
+        return self._span
+
+    def set_vr_input(self, vr: tuple[np.ndarray, np.ndarray] | None) -> None:
+        """The VR 3-point input (9 positions, 12 orientation values) the ``vr_3point_*`` terms
+        read from now on (a stream's ``vr_position``); None: from the motion's bodies."""
+        self._vr = vr
+        for computer in (self._decoder_motion, *self._computers.values()):
+            computer.vr_input = vr
+
+    def adjust_compliance(self, side: int, delta: float) -> tuple[float, float, float]:
+        """The stack's keys G / H (left, ``side`` 0) and B / V (right, 1): that arm's
+        ``vr_3point_compliance`` ``+= delta``, clamped to [0, 0.5]; returns the new values."""
+        values = [float(c) for c in self.compliance]
+        values[side] = min(max(values[side] + delta, 0.0), 0.5)
+        self.compliance = (values[0], values[1], values[2])
+        for computer in (self._decoder_motion, *self._computers.values()):
+            computer.compliance = self.compliance
+        return self.compliance
 
     def toggle_mode(self, motion_index: int) -> None:
         """The stack's key Z: the motion's encoder mode 0 becomes 1, any other becomes 0."""
@@ -367,6 +405,8 @@ class TrackingPolicy:
         at the start of this tick. The action is remembered as the next tick's ``last_actions``.
         """
         self.history.push(robot, self.last_action)
+        for computer in (self._decoder_motion, *self._computers.values()):
+            computer.span = 0
         mode_id = -1
         enc_in = np.zeros(0, dtype=np.float32)
         token: np.ndarray | None = None
@@ -388,6 +428,7 @@ class TrackingPolicy:
                 parts.append(v)
             else:
                 parts.append(self._robot_term(term))
+        self._span = max([self._decoder_motion.span, *(c.span for c in self._computers.values())])
         policy_in = np.concatenate(parts).astype(np.float32)
         action = self.decoder.run(policy_in)
         self.last_action = action

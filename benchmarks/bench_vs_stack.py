@@ -1,6 +1,6 @@
 """motionref against the deployment stack's own C++ (reader, FK, velocities), side by side.
 
-    python benchmarks/bench_vs_stack.py --stack DIR [--motions 100] [--repeat 3] [--dataset DS]
+    python benchmarks/bench_vs_stack.py --oracle-dir DIR [--motions 100] [--repeat 3] [--dataset DS]
                                         [--xml MODEL] [--check]
 
 ``DIR`` holds the two small programs of ``../shared/tools/oracle/`` built against the stack's
@@ -65,7 +65,7 @@ Build them (about 35 s, C++17 standard library only) from {ORACLE}:
     g++ -O2 -std=c++17 -IU/include -o DIR/oracle {ORACLE}/oracle.cpp
     g++ -O2 -std=c++17 -IU/include -IU/src -o DIR/fkbench {ORACLE}/fkbench.cpp U/src/fk.cpp
 
-then run: python benchmarks/bench_vs_stack.py --stack DIR
+then run: python benchmarks/bench_vs_stack.py --oracle-dir DIR
 (nothing of the stack goes into motionref; the programs are a yardstick only)"""
 
 
@@ -152,7 +152,8 @@ def check_exact(dataset: Path, dump: Path, tree: KinematicTree) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--stack", type=Path, help="folder with the built oracle and fkbench programs")
+    parser.add_argument("--stack", "--oracle-dir", dest="stack", type=Path,
+                        help="folder with the built oracle and fkbench programs")
     parser.add_argument("--dataset", type=Path, help="a dataset folder (default: synthetic motions)")
     parser.add_argument("--motions", type=int, default=100)
     parser.add_argument("--repeat", type=int, default=3)

@@ -9,6 +9,9 @@ held-out FK fixture.
 from __future__ import annotations
 
 import math
+import os
+import shutil
+import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -16,6 +19,7 @@ import mujoco
 import numpy as np
 import pytest
 
+import motionref
 from motionref import quat
 from motionref.robot import g1
 from motionref.robot.kinematics import (
@@ -23,10 +27,12 @@ from motionref.robot.kinematics import (
     body_velocities,
     forward_kinematics,
     forward_kinematics_many,
+    motion_from_root_and_joints,
     recompute_bodies,
 )
 from motionref.robot.model import BUNDLED_MODEL_PATH, KinematicTree, default_tree, load_model
 from tests.robot.test_kinematics import (
+    FK_FIXTURE,
     SONIC_XML,
     assert_quat_close,
     mujoco_poses,
@@ -240,3 +246,44 @@ def test_forward_kinematics_many_equals_one_motion_at_a_time():
         forward_kinematics_many([motions[0], (root_pos, root_quat[:3], joints)])
     with pytest.raises(KinematicsError, match="joint_pos_isaaclab must be"):
         forward_kinematics_many([(root_pos, root_quat, joints[:, :23])])
+
+
+# ---- the stack's own program -------------------------------------------------------------------
+STACK_FK = os.environ.get("MOTIONREF_STACK_FK")
+"""Path of the stack's ``fkbench`` program (``../shared/tools/oracle/``, built against the stack's
+headers); the test below runs only when it is given."""
+
+DUMP_TOLERANCE = 2e-9
+"""The stack's dump is written with ``%.9f``: within 5e-10 of its doubles; 2e-9 is the issue's bound."""
+
+
+@pytest.mark.skipif(not STACK_FK, reason="MOTIONREF_STACK_FK (the stack's built fkbench) is not set")
+def test_fk_and_velocities_equal_the_stack_program_output(tmp_path):
+    """The held-out FK fixture and 100 random motions through the stack's RobotFK and
+    ComputeGlobalVelocities (its ``%.9f`` dump) and through motionref, from the same CSVs."""
+    xml = SONIC_XML if SONIC_XML.is_file() else BUNDLED_MODEL_PATH
+    dataset = tmp_path / "dataset"
+    rng = np.random.default_rng(2025)
+    motions = []
+    for i in range(100):
+        frames = int(rng.integers(2, 120))
+        root_pos, root_quat, joints = random_motion(rng, frames)
+        bodies = list(g1.TRACKING_BODIES) if i % 3 else list(range(30))
+        motions.append(motion_from_root_and_joints(f"random_{i:03d}", root_pos, quat.normalize(root_quat), joints, bodies=bodies))
+    motionref.save_dataset(motions, dataset, summary=False)
+    if FK_FIXTURE.is_dir():
+        shutil.copytree(FK_FIXTURE / "in" / "synthetic_0001", dataset / "synthetic_0001")
+    dump = tmp_path / "dump"
+    done = subprocess.run([STACK_FK, str(dataset), str(xml), str(dump)], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    tree = KinematicTree.from_model(load_model(xml))
+    loaded = motionref.load_dataset(dataset)
+    assert len(loaded) == 100 + FK_FIXTURE.is_dir()
+    worst = 0.0
+    for motion in loaded:
+        pos, rot = forward_kinematics(motion.root_pos, motion.root_quat, motion.joint_pos, motion.body_indexes, tree)
+        lin, ang = body_velocities(pos, rot, "filtered")
+        for name, ours in (("body_pos", pos), ("body_quat", rot), ("body_lin_vel", lin), ("body_ang_vel", ang)):
+            theirs = np.loadtxt(dump / motion.name / f"{name}.csv", delimiter=",", ndmin=2).reshape(ours.shape)
+            worst = max(worst, float(np.abs(ours - theirs).max()))
+    assert worst <= DUMP_TOLERANCE, worst

@@ -44,8 +44,9 @@ _AXIS_EPS = float(np.float32(1e-9))
 """The stack's ``normalize_vector`` floor for the rotation axis length (a float 1e-9)."""
 
 _CHUNK_FRAMES = 2500
-"""Frames per FK block: keeps the working set in cache (not a power of two, which would make the
-rows of the (component, frame) buffers alias in the cache)."""
+"""Frames per FK block: large enough that the ~70 numpy calls of a block cost little per frame,
+small enough that one tree level's arrays stay in cache (not a power of two, which would make
+the rows of the (component, frame) buffers alias in the cache)."""
 
 
 class KinematicsError(InputError):
@@ -53,26 +54,29 @@ class KinematicsError(InputError):
 
 
 # ---- forward kinematics ------------------------------------------------------------------------
-# Layout: per block of n frames, body orientations q (slots, 4, n), positions p (slots, 3, n) and
-# position features f (slots, 11, n), components first so that every elementwise operation runs
-# over n contiguous frames and the outputs leave by 2-D transposes of (slots * 4, n) / (slots * 3,
-# n). Slots are the bodies sorted by depth and parent, so each tree level and each parent's
-# children are contiguous slices (for the G1 tree the slot order is the IsaacLab body order).
+# Layout: per block of n frames, body orientations q (slots, 4, n) and features f (slots, 20, n),
+# components first so that every elementwise operation runs over n contiguous frames and the
+# outputs leave by 2-D transposes. A slot's features are the 16 products q_i q_j of its
+# quaternion, a constant 1 and its position (rows 17..19: the position array is a view of them).
+# Slots are the bodies sorted by depth and parent, so each tree level is a contiguous slice (for
+# the G1 tree the slot order is the IsaacLab body order), and a level is computed in a few numpy
+# calls whatever its width: batched matrix products over its slots.
 # Per child c of parent p (joint angle a, ch = cos(a/2), sh = sin(a/2)), the stack's RobotFK:
-#   quat[c] = quat[p] * (ch, sh n_c) * rest[c] = ch (quat[p] * A_c) + sh (quat[p] * B_c)
-#     with n_c = normalize(rotate(rest[c], axis[c])), A_c = rest[c], B_c = (0, n_c) * rest[c]
-#     (rest as the MJCF writes it, not normalised): a matrix product with quat[p], then a blend;
+#   quat[c] = quat[p] * (ch, sh n_c) * rest[c] = A_c (ch quat[p]) + B_c (sh quat[p])
+#     with n_c = normalize(rotate(rest[c], axis[c])), A_c / B_c the matrices of the right
+#     products by rest[c] and (0, n_c) * rest[c] (rest as the MJCF writes it, not normalised);
 #   pos[c] = pos[p] + rotate(quat[p], offset[c]); the stack's rotate is quadratic in quat[p], so
-#     pos[c] = pos[p] + W_c @ f[p] with f[p] = [10 monomials q_i q_j of quat[p], 1].
-_QUAD_I = np.array([0, 0, 0, 0, 1, 1, 1, 2, 2, 3])
-_QUAD_J = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])
-"""The 10 quadratic monomials q_i q_j (i <= j) of a quaternion: ww wx wy wz xx xy xz yy yz zz."""
+#     pos[c] = W_c @ f[p] with W_c = [weights of the products q_i q_j, rotate's constant, I3].
+_PRODUCTS = 16
+"""Feature rows 0..15: q_i q_j (row 4 i + j) of the slot's quaternion."""
+
+_FEATURES = 20
+"""Feature rows: 16 products, a constant 1 (row 16), the position (rows 17..19)."""
+
+_POS = slice(17, 20)
 
 _TRANSPOSE_FRAMES = 250
 """Frames per sub-block of the final transposition to (frames, bodies, xyz)."""
-
-_FEATURES = 11
-"""Rows of a parent's position features: 10 monomials and a constant 1."""
 
 
 def _right_mul_matrix(a: np.ndarray) -> np.ndarray:
@@ -96,17 +100,21 @@ def _stack_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _position_weights(offset: np.ndarray) -> np.ndarray:
-    """(3, 11) W with ``_stack_rotate(q, offset) == W @ features(q)``."""
+    """(3, 20) W with ``pos[p] + _stack_rotate(q, offset) == W @ features(q, pos[p])``.
+
+    The product q_i q_j (i <= j) gets the whole weight of the monomial, q_j q_i none."""
     const = _stack_rotate(np.zeros(4), offset)
     eye = np.eye(4)
     square = {i: _stack_rotate(eye[i], offset) - const for i in range(4)}
     weights = np.zeros((3, _FEATURES))
-    for row, (i, j) in enumerate(zip(_QUAD_I, _QUAD_J, strict=True)):
-        if i == j:
-            weights[:, row] = square[i]
-        else:
-            weights[:, row] = _stack_rotate(eye[i] + eye[j], offset) - const - square[i] - square[j]
-    weights[:, 10] = const
+    for i in range(4):
+        for j in range(i, 4):
+            if i == j:
+                weights[:, 4 * i + j] = square[i]
+            else:
+                weights[:, 4 * i + j] = _stack_rotate(eye[i] + eye[j], offset) - const - square[i] - square[j]
+    weights[:, _PRODUCTS] = const
+    weights[:, _POS] = np.eye(3)
     return weights
 
 
@@ -119,24 +127,15 @@ def _world_axis(tree: KinematicTree, body: int) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class _Family:
-    """The children of one parent: slots [first, stop) computed from slot ``parent``."""
-
-    parent: int
-    first: int
-    stop: int
-    quat_weights: np.ndarray  # (8k, 4): rows 8j..8j+3 -> quat[p] * A_j, 8j+4..8j+7 -> quat[p] * B_j
-    pos_weights: np.ndarray  # (k, 3, 11)
-
-
-@dataclass(frozen=True)
 class _Level:
-    """One tree depth: slots [first, stop), their families, whether their features are needed."""
+    """One tree depth: slots [first, stop), computed from the slots ``parents``."""
 
     first: int
     stop: int
-    families: tuple[_Family, ...]
-    has_children: bool
+    parents: slice | np.ndarray  # a slice when the parents are one slot or a run of slots
+    quat_weights: np.ndarray  # (k, 4, 8): [A_c | B_c] per child
+    pos_weights: np.ndarray  # (k, 3, 20)
+    has_children: bool  # whether the level's products are needed
 
 
 @dataclass(frozen=True)
@@ -145,6 +144,15 @@ class _FKPlan:
     joint_columns: np.ndarray  # (slots - 1,) IsaacLab joint column of slots 1..
     levels: tuple[_Level, ...]
     num_slots: int
+
+
+def _parent_index(parents: list[int]) -> slice | np.ndarray:
+    """The slots ``parents`` (one per child) as a slice when they are one slot or a run."""
+    if all(p == parents[0] for p in parents):
+        return slice(parents[0], parents[0] + 1)  # broadcast over the children
+    if parents == list(range(parents[0], parents[0] + len(parents))):
+        return slice(parents[0], parents[0] + len(parents))
+    return np.array(parents, dtype=np.intp)
 
 
 @lru_cache(maxsize=16)
@@ -165,33 +173,29 @@ def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
     levels = []
     for d in range(1, int(depth.max(initial=0)) + 1):
         first = len(slots)
-        families = []
+        parent_slots, quat_rows, pos_rows = [], [], []
         parents = {int(tree.parent[b]) for b in range(tree.num_bodies) if required[b] and depth[b] == d}
         for p in sorted(parents, key=slot_of_body.__getitem__):
-            children = [c for c in range(tree.num_bodies) if required[c] and tree.parent[c] == p]
-            family_first = len(slots)
-            quat_rows, pos_rows = [], []
-            for c in children:
+            for c in range(tree.num_bodies):
+                if not (required[c] and tree.parent[c] == p):
+                    continue
                 slot_of_body[c] = len(slots)
                 slots.append(c)
+                parent_slots.append(int(slot_of_body[p]))
                 rest = tree.rest_quat[c]
-                quat_rows.append(_right_mul_matrix(rest).T)
-                quat_rows.append(_right_mul_matrix(quat.mul(np.r_[0.0, _world_axis(tree, c)], rest)).T)
+                spin = quat.mul(np.r_[0.0, _world_axis(tree, c)], rest)
+                quat_rows.append(np.concatenate([_right_mul_matrix(rest).T, _right_mul_matrix(spin).T], axis=1))
                 pos_rows.append(_position_weights(tree.offset_pos[c]))
-            families.append(
-                _Family(int(slot_of_body[p]), family_first, len(slots),
-                        np.concatenate(quat_rows), np.stack(pos_rows))
-            )  # fmt: skip
-        if families:
-            levels.append(_Level(first, len(slots), tuple(families), False))
-    # features (monomials, position) are needed for the levels holding parents
-    parent_slots = {f.parent for level in levels for f in level.families}
-    levels = [
-        _Level(lv.first, lv.stop, lv.families, any(s in parent_slots for s in range(lv.first, lv.stop)))
-        for lv in levels
-    ]
+        if parent_slots:
+            levels.append((first, len(slots), parent_slots, np.stack(quat_rows), np.stack(pos_rows)))
+    # the products are needed for the levels holding parents
+    all_parents = {s for level in levels for s in level[2]}
+    plan_levels = tuple(
+        _Level(a, b, _parent_index(ps), qw, pw, any(s in all_parents for s in range(a, b)))
+        for a, b, ps, qw, pw in levels
+    )
     joint_columns = tree.joint_index_isaaclab[np.array(slots[1:], dtype=np.intp)]
-    return _FKPlan(slot_of_body, joint_columns, tuple(levels), len(slots))
+    return _FKPlan(slot_of_body, joint_columns, plan_levels, len(slots))
 
 
 def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
@@ -207,40 +211,31 @@ def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
     return out
 
 
-def _write_monomials(features: np.ndarray, q: np.ndarray) -> None:
-    """features[:, 0:10] (k, 10, n) <- monomials ww wx wy wz xx xy xz yy yz zz of q (k, 4, n).
-
-    One product per monomial over (k, n): no broadcast axis, so numpy's inner loop runs over the
-    n contiguous frames."""
-    for row, (i, j) in enumerate(zip(_QUAD_I.tolist(), _QUAD_J.tolist(), strict=True)):
-        np.multiply(q[:, i], q[:, j], out=features[:, row])
-
-
 class _FKBuffers:
     """Work arrays of one FK block of ``frames`` frames (every array C-contiguous)."""
 
     def __init__(self, slots: int, frames: int) -> None:
         self.frames = frames
         self.quat = np.empty((slots, 4, frames))
-        self.pos = np.empty((slots, 3, frames))
         self.features = np.empty((slots, _FEATURES, frames))
-        self.features[:, 10] = 1.0
-        self.blend = np.empty((slots * 8, frames))  # slot s: rows 8s..8s+3 quat[p] A, 8s+4.. quat[p] B
-        self.half_cos = np.empty((max(slots - 1, 1), frames))
-        self.half_sin = np.empty((max(slots - 1, 1), frames))
+        self.features[:, _PRODUCTS] = 1.0
+        self.pos = self.features[:, _POS]  # a view: (slots, 3, frames)
+        self.products = self.features[:, :_PRODUCTS].reshape(slots, 4, 4, frames)  # a view
+        self.scaled = np.empty((slots, 2, 4, frames))  # per slot: ch quat[p], sh quat[p]
+        self.half = np.empty((max(slots - 1, 1), 2, frames))  # per joint: ch, sh
 
 
 def _fk_block(
     plan: _FKPlan, buffers: _FKBuffers, root_pos: np.ndarray, root_quat: np.ndarray, angles: np.ndarray
 ) -> None:
     """World poses of the plan's slots for one block: buffers.quat / buffers.pos (slots, k, n)."""
-    q, p, f, y = buffers.quat, buffers.pos, buffers.features, buffers.blend
-    n = buffers.frames
+    q, f, products, scaled = buffers.quat, buffers.features, buffers.products, buffers.scaled
     q[0] = root_quat.T
-    p[0] = root_pos.T
+    buffers.pos[0] = root_pos.T
     if not plan.levels:
         return
-    hc, hs = buffers.half_cos[: angles.shape[0]], buffers.half_sin[: angles.shape[0]]
+    half = buffers.half[: angles.shape[0]]
+    hc, hs = half[:, 0], half[:, 1]
     # cos / sin of half the angles from t = tan(angle / 4) (numpy's tan is much faster):
     # cos = (1 - t^2) / (1 + t^2) = 2 / (1 + t^2) - 1, sin = 2t / (1 + t^2)
     np.multiply(angles, 0.25, out=hs)
@@ -250,20 +245,15 @@ def _fk_block(
     np.divide(2.0, hc, out=hc)
     hs *= hc
     hc -= 1.0
-    _write_monomials(f[0:1], q[0:1])
+    np.multiply(q[0:1, :, None], q[0:1, None, :], out=products[0:1])
     for level in plan.levels:
-        a, b = level.first, level.stop
-        for family in level.families:
-            c0, c1 = family.first, family.stop
-            np.matmul(family.quat_weights, q[family.parent], out=y[8 * c0 : 8 * c1])
-            np.matmul(family.pos_weights, f[family.parent], out=p[c0:c1])
-            p[c0:c1] += p[family.parent]
-        yb = y[8 * a : 8 * b].reshape(b - a, 8, n)
-        np.multiply(yb[:, 0:4], hc[a - 1 : b - 1, None], out=q[a:b])
-        yb[:, 4:8] *= hs[a - 1 : b - 1, None]
-        q[a:b] += yb[:, 4:8]
+        a, b, parents = level.first, level.stop, level.parents
+        x = scaled[a:b]
+        np.multiply(q[parents, None], half[a - 1 : b - 1, :, None], out=x)
+        np.matmul(level.quat_weights, x.reshape(b - a, 8, -1), out=q[a:b])
+        np.matmul(level.pos_weights, f[parents], out=buffers.pos[a:b])
         if level.has_children:
-            _write_monomials(f[a:b], q[a:b])
+            np.multiply(q[a:b, :, None], q[a:b, None, :], out=products[a:b])
 
 
 def forward_kinematics(

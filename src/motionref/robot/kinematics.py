@@ -54,29 +54,35 @@ class KinematicsError(InputError):
 
 
 # ---- forward kinematics ------------------------------------------------------------------------
-# Layout: per block of n frames, body orientations q (slots, 4, n) and features f (slots, 20, n),
-# components first so that every elementwise operation runs over n contiguous frames and the
-# outputs leave by 2-D transposes. A slot's features are the 16 products q_i q_j of its
-# quaternion, a constant 1 and its position (rows 17..19: the position array is a view of them).
-# Slots are the bodies sorted by depth and parent, so each tree level is a contiguous slice (for
-# the G1 tree the slot order is the IsaacLab body order), and a level is computed in a few numpy
-# calls whatever its width: batched matrix products over its slots.
+# Layout: per block of n frames, body orientations q (slots, 4, n) and features f (slots, 14, n),
+# components first so that every elementwise operation runs over n contiguous frames. A slot's
+# features are the 10 monomials q_i q_j (i <= j) of its quaternion, a constant 1 and its position
+# (rows 11..13: the position array is a view of them). Slots are the bodies sorted by depth and
+# parent, so each tree level is a contiguous slice (for the G1 tree the slot order is the
+# IsaacLab body order), and a level is computed in a few numpy calls whatever its width: batched
+# matrix products over its slots. The outputs leave by 2-D transposes of (bodies * 4, n) /
+# (bodies * 3, n) rows.
 # Per child c of parent p (joint angle a, ch = cos(a/2), sh = sin(a/2)), the stack's RobotFK:
 #   quat[c] = quat[p] * (ch, sh n_c) * rest[c] = A_c (ch quat[p]) + B_c (sh quat[p])
 #     with n_c = normalize(rotate(rest[c], axis[c])), A_c / B_c the matrices of the right
 #     products by rest[c] and (0, n_c) * rest[c] (rest as the MJCF writes it, not normalised);
 #   pos[c] = pos[p] + rotate(quat[p], offset[c]); the stack's rotate is quadratic in quat[p], so
-#     pos[c] = W_c @ f[p] with W_c = [weights of the products q_i q_j, rotate's constant, I3].
-_PRODUCTS = 16
-"""Feature rows 0..15: q_i q_j (row 4 i + j) of the slot's quaternion."""
+#     pos[c] = W_c @ f[p] with W_c = [weights of the monomials, rotate's constant, I3].
+_MONOMIALS = 10
+"""Feature rows 0..9: ww wx wy wz xx xy xz yy yz zz (row i * 4 - i * (i - 1) / 2 + j - i)."""
 
-_FEATURES = 20
-"""Feature rows: 16 products, a constant 1 (row 16), the position (rows 17..19)."""
+_FEATURES = 14
+"""Feature rows: 10 monomials, a constant 1 (row 10), the position (rows 11..13)."""
 
-_POS = slice(17, 20)
+_POS = slice(11, 14)
 
 _TRANSPOSE_FRAMES = 250
 """Frames per sub-block of the final transposition to (frames, bodies, xyz)."""
+
+
+def _monomial_row(i: int, j: int) -> int:
+    """The feature row of q_i q_j, i <= j: rows of i = 0 (4), 1 (3), 2 (2), 3 (1)."""
+    return (0, 4, 7, 9)[i] + j - i
 
 
 def _right_mul_matrix(a: np.ndarray) -> np.ndarray:
@@ -100,9 +106,7 @@ def _stack_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _position_weights(offset: np.ndarray) -> np.ndarray:
-    """(3, 20) W with ``pos[p] + _stack_rotate(q, offset) == W @ features(q, pos[p])``.
-
-    The product q_i q_j (i <= j) gets the whole weight of the monomial, q_j q_i none."""
+    """(3, 14) W with ``pos[p] + _stack_rotate(q, offset) == W @ features(q, pos[p])``."""
     const = _stack_rotate(np.zeros(4), offset)
     eye = np.eye(4)
     square = {i: _stack_rotate(eye[i], offset) - const for i in range(4)}
@@ -110,10 +114,10 @@ def _position_weights(offset: np.ndarray) -> np.ndarray:
     for i in range(4):
         for j in range(i, 4):
             if i == j:
-                weights[:, 4 * i + j] = square[i]
+                weights[:, _monomial_row(i, j)] = square[i]
             else:
-                weights[:, 4 * i + j] = _stack_rotate(eye[i] + eye[j], offset) - const - square[i] - square[j]
-    weights[:, _PRODUCTS] = const
+                weights[:, _monomial_row(i, j)] = _stack_rotate(eye[i] + eye[j], offset) - const - square[i] - square[j]
+    weights[:, _MONOMIALS] = const
     weights[:, _POS] = np.eye(3)
     return weights
 
@@ -134,8 +138,8 @@ class _Level:
     stop: int
     parents: slice | np.ndarray  # a slice when the parents are one slot or a run of slots
     quat_weights: np.ndarray  # (k, 4, 8): [A_c | B_c] per child
-    pos_weights: np.ndarray  # (k, 3, 20)
-    has_children: bool  # whether the level's products are needed
+    pos_weights: np.ndarray  # (k, 3, 14)
+    has_children: bool  # whether the level's monomials are needed
 
 
 @dataclass(frozen=True)
@@ -168,12 +172,13 @@ def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
         if tree.parent[b] >= 0:
             depth[b] = depth[tree.parent[b]] + 1
     slots = [0]  # body index of each slot; the root first
+    parent_of_slot = [-1]
     slot_of_body = np.full(tree.num_bodies, -1, dtype=np.intp)
     slot_of_body[0] = 0
     levels = []
     for d in range(1, int(depth.max(initial=0)) + 1):
         first = len(slots)
-        parent_slots, quat_rows, pos_rows = [], [], []
+        quat_rows, pos_rows = [], []
         parents = {int(tree.parent[b]) for b in range(tree.num_bodies) if required[b] and depth[b] == d}
         for p in sorted(parents, key=slot_of_body.__getitem__):
             for c in range(tree.num_bodies):
@@ -181,18 +186,18 @@ def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
                     continue
                 slot_of_body[c] = len(slots)
                 slots.append(c)
-                parent_slots.append(int(slot_of_body[p]))
+                parent_of_slot.append(int(slot_of_body[p]))
                 rest = tree.rest_quat[c]
                 spin = quat.mul(np.r_[0.0, _world_axis(tree, c)], rest)
                 quat_rows.append(np.concatenate([_right_mul_matrix(rest).T, _right_mul_matrix(spin).T], axis=1))
                 pos_rows.append(_position_weights(tree.offset_pos[c]))
-        if parent_slots:
-            levels.append((first, len(slots), parent_slots, np.stack(quat_rows), np.stack(pos_rows)))
-    # the products are needed for the levels holding parents
-    all_parents = {s for level in levels for s in level[2]}
+        if quat_rows:
+            levels.append((first, len(slots), np.stack(quat_rows), np.stack(pos_rows)))
+    # the monomials are needed for the levels holding parents
+    all_parents = set(parent_of_slot)
     plan_levels = tuple(
-        _Level(a, b, _parent_index(ps), qw, pw, any(s in all_parents for s in range(a, b)))
-        for a, b, ps, qw, pw in levels
+        _Level(a, b, _parent_index(parent_of_slot[a:b]), qw, pw, any(s in all_parents for s in range(a, b)))
+        for a, b, qw, pw in levels
     )
     joint_columns = tree.joint_index_isaaclab[np.array(slots[1:], dtype=np.intp)]
     return _FKPlan(slot_of_body, joint_columns, plan_levels, len(slots))
@@ -218,18 +223,24 @@ class _FKBuffers:
         self.frames = frames
         self.quat = np.empty((slots, 4, frames))
         self.features = np.empty((slots, _FEATURES, frames))
-        self.features[:, _PRODUCTS] = 1.0
+        self.features[:, _MONOMIALS] = 1.0
         self.pos = self.features[:, _POS]  # a view: (slots, 3, frames)
-        self.products = self.features[:, :_PRODUCTS].reshape(slots, 4, 4, frames)  # a view
         self.scaled = np.empty((slots, 2, 4, frames))  # per slot: ch quat[p], sh quat[p]
         self.half = np.empty((max(slots - 1, 1), 2, frames))  # per joint: ch, sh
+
+
+def _write_monomials(features: np.ndarray, q: np.ndarray) -> None:
+    """features[:, 0:10] (k, 14, n) <- the monomials q_i q_j (i <= j) of q (k, 4, n): one
+    product per i, ``q_i * (q_i, ..., q_3)``."""
+    for i, row in enumerate((0, 4, 7, 9)):
+        np.multiply(q[:, i : i + 1], q[:, i:], out=features[:, row : row + 4 - i])
 
 
 def _fk_block(
     plan: _FKPlan, buffers: _FKBuffers, root_pos: np.ndarray, root_quat: np.ndarray, angles: np.ndarray
 ) -> None:
     """World poses of the plan's slots for one block: buffers.quat / buffers.pos (slots, k, n)."""
-    q, f, products, scaled = buffers.quat, buffers.features, buffers.products, buffers.scaled
+    q, f, scaled = buffers.quat, buffers.features, buffers.scaled
     q[0] = root_quat.T
     buffers.pos[0] = root_pos.T
     if not plan.levels:
@@ -245,7 +256,7 @@ def _fk_block(
     np.divide(2.0, hc, out=hc)
     hs *= hc
     hc -= 1.0
-    np.multiply(q[0:1, :, None], q[0:1, None, :], out=products[0:1])
+    _write_monomials(f[0:1], q[0:1])
     for level in plan.levels:
         a, b, parents = level.first, level.stop, level.parents
         x = scaled[a:b]
@@ -253,7 +264,7 @@ def _fk_block(
         np.matmul(level.quat_weights, x.reshape(b - a, 8, -1), out=q[a:b])
         np.matmul(level.pos_weights, f[parents], out=buffers.pos[a:b])
         if level.has_children:
-            np.multiply(q[a:b, :, None], q[a:b, None, :], out=products[a:b])
+            _write_monomials(f[a:b], q[a:b])
 
 
 def forward_kinematics(
@@ -319,9 +330,8 @@ def forward_kinematics(
         if stop - start != buffers.frames:
             buffers = _FKBuffers(plan.num_slots, stop - start)
         _fk_block(plan, buffers, root_pos[start:stop], root_quat[start:stop], angles[:, start:stop])
-        q, p = buffers.quat, buffers.pos
-        q_rows = q[out_index].reshape(-1, q.shape[-1])  # a view for a slice of slots
-        p_rows = p[out_index].reshape(-1, p.shape[-1])
+        q_rows = buffers.quat[out_index].reshape(-1, buffers.frames)  # a view for a slice of slots
+        p_rows = buffers.pos[out_index].reshape(-1, buffers.frames)
         # 2-D transposes to (frames, bodies * xyz), in sub-blocks that stay in cache
         for s0 in range(0, stop - start, _TRANSPOSE_FRAMES):
             s1 = min(s0 + _TRANSPOSE_FRAMES, stop - start)

@@ -23,10 +23,15 @@ import motionref
 from motionref import quat
 from motionref.robot import g1
 from motionref.robot.kinematics import (
+    FILTER_RADIUS,
     KinematicsError,
+    angular_velocity,
     body_velocities,
+    body_velocities_many,
     forward_kinematics,
     forward_kinematics_many,
+    gaussian_kernel,
+    linear_velocity,
     motion_from_root_and_joints,
     recompute_bodies,
 )
@@ -247,6 +252,88 @@ def test_forward_kinematics_many_equals_one_motion_at_a_time():
     with pytest.raises(KinematicsError, match="joint_pos_isaaclab must be"):
         forward_kinematics_many([(root_pos, root_quat, joints[:, :23])])
 
+
+def plain_fk(tree: KinematicTree, root_pos, root_quat, joints_il):
+    """The stack's recursion body by body, vectorized over frames only (no blocks, no plan):
+    what the batched FK computed before it was restructured, written plainly."""
+    frames = len(root_pos)
+    pos = np.empty((frames, tree.num_bodies, 3))
+    rot = np.empty((frames, tree.num_bodies, 4))
+    pos[:, 0], rot[:, 0] = root_pos, root_quat
+    for c in tree.topological_order():
+        p = int(tree.parent[c])
+        if p < 0:
+            continue
+        rest = tree.rest_quat[c]
+        axis = np.array(stack_quat_rotate(rest, tree.joint_axis[c]))
+        axis = axis / max(float(np.linalg.norm(axis)), _FLOAT_EPS)
+        half = joints_il[:, tree.joint_index_isaaclab[c]] / 2
+        local = np.concatenate([np.cos(half)[:, None], np.sin(half)[:, None] * axis], axis=1)
+        rot[:, c] = np.stack(stack_quat_mul(rot[:, p].T, stack_quat_mul(local.T, rest)), axis=1)
+        pos[:, c] = pos[:, p] + np.stack(stack_quat_rotate(rot[:, p].T, tree.offset_pos[c]), axis=1)
+    return pos, rot
+
+
+def test_batched_fk_equals_the_plain_recursion_across_blocks():
+    tree = default_tree()
+    rng = np.random.default_rng(11)
+    motions = [random_motion(rng, frames) for frames in (5200, 3, 1)]  # 5200: three FK blocks
+    for bodies in (None, list(g1.TRACKING_BODIES), [22, 0, 22]):
+        for motion, (pos, rot) in zip(motions, forward_kinematics_many(motions, bodies, tree), strict=True):
+            ref_pos, ref_rot = plain_fk(tree, *motion)
+            pick = list(range(30)) if bodies is None else bodies
+            np.testing.assert_allclose(pos, ref_pos[:, pick], atol=1e-12, rtol=0)
+            np.testing.assert_allclose(rot, ref_rot[:, pick], atol=1e-12, rtol=0)
+
+
+def previous_gaussian(raw: np.ndarray) -> np.ndarray:
+    """The Gaussian as motionref computed it before the banded products: clamped ends, one
+    multiply-add pass per pair of taps (the stack's order)."""
+    weights, r = gaussian_kernel(), FILTER_RADIUS
+    padded = np.concatenate([np.repeat(raw[:1], r, axis=0), raw, np.repeat(raw[-1:], r, axis=0)])
+    n = len(raw)
+    out = padded[r : r + n] * weights[r]
+    for k in range(1, r + 1):
+        out += (padded[r + k : r + k + n] + padded[r - k : r - k + n]) * weights[r + k]
+    return out
+
+
+def test_body_velocities_many_equals_each_motion_and_the_previous_filter():
+    rng = np.random.default_rng(12)
+    motions = []
+    for frames, bodies, quat_bodies in ((1, 14, 14), (2, 14, 14), (3, 30, 30), (17, 14, 14), (2100, 14, 14),
+                                        (40, 14, 9), (0, 14, 14), (600, 30, 30)):
+        root_pos, root_quat, joints = random_motion(rng, max(frames, 1))
+        pos, rot = forward_kinematics(root_pos, root_quat, joints, None)
+        motions.append((pos[:frames, :bodies], rot[:frames, :quat_bodies]))
+    for method in ("filtered", "central"):
+        results = body_velocities_many(motions, method)
+        assert len(results) == len(motions)
+        for (pos, rot), (lin, ang) in zip(motions, results, strict=True):
+            assert lin.shape == pos.shape and ang.shape == rot.shape[:-1] + (3,)
+            assert lin.flags.c_contiguous and ang.flags.c_contiguous
+            if not len(pos):
+                continue
+            raw_lin, raw_ang = linear_velocity(pos, "central"), angular_velocity(rot, "central")
+            if method == "central":  # the same arithmetic: equal bit for bit
+                np.testing.assert_array_equal(lin, raw_lin)
+                np.testing.assert_array_equal(ang, raw_ang)
+                continue
+            np.testing.assert_allclose(lin, previous_gaussian(raw_lin), atol=1e-12, rtol=0)
+            np.testing.assert_allclose(ang, previous_gaussian(raw_ang), atol=1e-12, rtol=0)
+            np.testing.assert_allclose(lin, linear_velocity(pos), atol=1e-12, rtol=0)
+            np.testing.assert_allclose(ang, angular_velocity(rot), atol=1e-12, rtol=0)
+            one_lin, one_ang = body_velocities(pos, rot)
+            np.testing.assert_allclose(one_lin, lin, atol=1e-12, rtol=0)
+            np.testing.assert_allclose(one_ang, ang, atol=1e-12, rtol=0)
+    assert body_velocities_many([]) == []
+    pos, rot = motions[3]
+    with pytest.raises(KinematicsError, match="motion 1: body_pos has 17 frames"):
+        body_velocities_many([motions[0], (pos, rot[:5])])
+    with pytest.raises(KinematicsError, match="motion 0: body_pos must be"):
+        body_velocities_many([(pos[:, 0], rot)])
+    with pytest.raises(KinematicsError, match="unknown velocity method"):
+        body_velocities_many(motions, "smooth")
 
 # ---- the stack's own program -------------------------------------------------------------------
 STACK_FK = os.environ.get("MOTIONREF_STACK_FK")

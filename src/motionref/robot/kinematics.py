@@ -377,6 +377,9 @@ def forward_kinematics_many(
 # Computed in blocks of frames (plus the filter's halo) so every temporary stays in cache.
 _VELOCITY_CHUNK_FRAMES = 1000
 
+_VELOCITY_PACK_ROWS = 2000
+"""Rows (frames and clamped ends) of the motions `body_velocities_many` computes together."""
+
 
 def gaussian_kernel(sigma: float = FILTER_SIGMA) -> np.ndarray:
     """Normalized Gaussian weights at offsets -r..r, r = int(4 sigma + 0.5) (sigma in frames)."""
@@ -402,29 +405,57 @@ def _filtered_blocks(
     radius = (len(weights) - 1) // 2
     step = max(_VELOCITY_CHUNK_FRAMES, radius)
     flat_out = out.reshape(frames, -1)
-    pair = None
     for start in range(0, frames, step):
         stop = min(start + step, frames)
         if not smooth:
             out[start:stop] = raw(start, stop)
             continue
-        n = stop - start
         lo, hi = max(start - radius, 0), min(stop + radius, frames)
         block = raw(lo, hi).reshape(hi - lo, -1)
         before, after = lo - (start - radius), (stop + radius) - hi
         if before or after:  # clamp at the ends of the motion
             index = np.clip(np.arange(start - radius, stop + radius), lo, hi - 1) - lo
             block = block[index]
-        if pair is None or pair.shape[0] < n:
-            pair = np.empty((step, block.shape[1]))
-        target = flat_out[start:stop]
-        tmp = pair[:n]
-        np.multiply(block[radius : radius + n], weights[radius], out=target)
-        for k in range(1, radius + 1):
-            np.add(block[radius + k : radius + k + n], block[radius - k : radius - k + n], out=tmp)
-            tmp *= weights[radius + k]
-            target += tmp
+        _smooth_into(block, weights, flat_out[start:stop])
     return out
+
+
+_SMOOTH_TILE = 16
+"""Output rows per matrix product of the Gaussian (a band of 16 x (16 + 2r) weights)."""
+
+
+@lru_cache(maxsize=8)
+def _band(weights: bytes, tile: int) -> np.ndarray:
+    """(tile, tile + taps - 1): row i holds the taps at columns i..i + taps - 1."""
+    taps = np.frombuffer(weights)
+    band = np.zeros((tile, tile + len(taps) - 1))
+    for i in range(tile):
+        band[i, i : i + len(taps)] = taps
+    return band
+
+
+def _smooth_into(source: np.ndarray, weights: np.ndarray, out: np.ndarray) -> None:
+    """out (n, W) <- ``sum_j weights[j] source[i + j]`` (source (n + taps - 1, W)): the Gaussian
+    along frames, as matrix products of a band of weights with overlapping tiles of 16 + taps - 1
+    rows (BLAS: several times faster than one pass per tap; equal to it to rounding, ~1e-16)."""
+    n, width = out.shape
+    taps, tile = len(weights), _SMOOTH_TILE
+    band = _band(np.asarray(weights, dtype=np.float64).tobytes(), tile)
+    if source.dtype != np.float64 or source.strides[1] != source.itemsize:
+        source = np.ascontiguousarray(source, dtype=np.float64)
+    target = out if out.flags.c_contiguous else np.empty((n, width))
+    full = n // tile
+    if full:
+        row = source.strides[0]
+        tiles = np.lib.stride_tricks.as_strided(
+            source, shape=(full, tile + taps - 1, width), strides=(tile * row, row, source.strides[1]), writeable=False
+        )
+        np.matmul(band, tiles, out=target[: full * tile].reshape(full, tile, width))
+    rest = n - full * tile
+    if rest:
+        np.matmul(band[:rest, : rest + taps - 1], source[full * tile :], out=target[full * tile :])
+    if target is not out:
+        out[...] = target
 
 
 def gaussian_smooth(values: np.ndarray, sigma: float = FILTER_SIGMA) -> np.ndarray:
@@ -462,6 +493,41 @@ def _difference_fn(values: np.ndarray, fps: float) -> RawFn:
     return raw
 
 
+def _pair_rates(comps: np.ndarray, fps: float) -> np.ndarray:
+    """(P, ..., 3) the stack's angular velocity of each consecutive pair of quaternions
+    ``comps`` (4, P + 1, ...) (components first): ``quat_to_angle_axis(q1 * conj(q0)) * fps``."""
+    w1, x1, y1, z1 = comps[:, 1:]
+    w0, x0, y0, z0 = comps[:, :-1]
+    # vector part of q1 * conj(q0) = w0 v1 - w1 v0 - v1 x v0
+    vx = w0 * x1
+    vx -= w1 * x0
+    vx -= y1 * z0
+    vx += z1 * y0
+    vy = w0 * y1
+    vy -= w1 * y0
+    vy -= z1 * x0
+    vy += x1 * z0
+    vz = w0 * z1
+    vz -= w1 * z0
+    vz -= x1 * y0
+    vz += y1 * x0
+    sin_half = vx * vx
+    sin_half += vy * vy
+    sin_half += vz * vz
+    np.sqrt(sin_half, out=sin_half)
+    # quat_to_angle_axis: angle = 2 asin(|v|), axis = v / max(|v|, 1e-9); ang = axis * angle * fps
+    scale = np.minimum(sin_half, 1.0)
+    np.arcsin(scale, out=scale)
+    scale *= 2.0 * fps
+    np.maximum(sin_half, _AXIS_EPS, out=sin_half)
+    scale /= sin_half
+    pairs = np.empty(vx.shape + (3,))
+    np.multiply(vx, scale, out=pairs[..., 0])
+    np.multiply(vy, scale, out=pairs[..., 1])
+    np.multiply(vz, scale, out=pairs[..., 2])
+    return pairs
+
+
 def _rotation_difference_fn(body_quat: np.ndarray, fps: float) -> RawFn:
     """raw(lo, hi): the stack's per-frame angular velocity (see `angular_velocity`)."""
     frames = body_quat.shape[0]
@@ -472,35 +538,7 @@ def _rotation_difference_fn(body_quat: np.ndarray, fps: float) -> RawFn:
         # frame f uses the pair (d, d + 1) with d = min(f, T - 2)
         first, last = min(lo, frames - 2), min(hi - 1, frames - 2)
         comps = np.moveaxis(body_quat[first : last + 2], -1, 0).copy()  # (4, pairs + 1, ...)
-        w1, x1, y1, z1 = comps[:, 1:]
-        w0, x0, y0, z0 = comps[:, :-1]
-        # vector part of q1 * conj(q0) = w0 v1 - w1 v0 - v1 x v0
-        vx = w0 * x1
-        vx -= w1 * x0
-        vx -= y1 * z0
-        vx += z1 * y0
-        vy = w0 * y1
-        vy -= w1 * y0
-        vy -= z1 * x0
-        vy += x1 * z0
-        vz = w0 * z1
-        vz -= w1 * z0
-        vz -= x1 * y0
-        vz += y1 * x0
-        sin_half = vx * vx
-        sin_half += vy * vy
-        sin_half += vz * vz
-        np.sqrt(sin_half, out=sin_half)
-        # quat_to_angle_axis: angle = 2 asin(|v|), axis = v / max(|v|, 1e-9); ang = axis * angle * fps
-        scale = np.minimum(sin_half, 1.0)
-        np.arcsin(scale, out=scale)
-        scale *= 2.0 * fps
-        np.maximum(sin_half, _AXIS_EPS, out=sin_half)
-        scale /= sin_half
-        pairs = np.empty(vx.shape + (3,))
-        np.multiply(vx, scale, out=pairs[..., 0])
-        np.multiply(vy, scale, out=pairs[..., 1])
-        np.multiply(vz, scale, out=pairs[..., 2])
+        pairs = _pair_rates(comps, fps)
         if first == lo and last == hi - 1:
             return pairs
         return pairs[np.minimum(np.arange(lo, hi), frames - 2) - first]
@@ -577,7 +615,108 @@ def body_velocities(
     and ``body_quat`` (T, B', 4) are world poses; the two body counts may differ. ``fps`` is the
     frame rate (the stack assumes 50).
     """
+    body_pos, body_quat = np.asarray(body_pos), np.asarray(body_quat)
+    if body_pos.ndim == 3 and body_quat.ndim == 3 and body_pos.shape[0] == body_quat.shape[0]:
+        return body_velocities_many([(body_pos, body_quat)], method, fps)[0]
     return linear_velocity(body_pos, method, fps), angular_velocity(body_quat, method, fps)
+
+
+def body_velocities_many(
+    motions: Sequence[tuple[np.ndarray, np.ndarray]],
+    method: VelocityMethod = "filtered",
+    fps: float = FPS,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """`body_velocities` of many motions ``(body_pos (T, B, 3), body_quat (T, B', 4))`` at once.
+
+    The numbers are `linear_velocity` / `angular_velocity`'s on each motion, bit for bit: the same
+    operations per element, but the motions of one shape are laid end to end (each with its own
+    clamped ends) and differenced and smoothed in a few large array operations, so many short
+    motions cost no per-motion overhead. Returns ``(lin, ang)`` per motion, views into one array
+    per shape.
+    """
+    _check_method(method)
+    groups: dict[tuple[int, int], list[int]] = {}
+    for index, (pos, rot) in enumerate(motions):
+        pos_shape, rot_shape = np.shape(pos), np.shape(rot)
+        if len(pos_shape) != 3 or pos_shape[2] != 3 or len(rot_shape) != 3 or rot_shape[2] != 4:
+            raise KinematicsError(
+                f"motion {index}: body_pos must be (T, B, 3) and body_quat (T, B', 4), got {pos_shape} and {rot_shape}"
+            )
+        if pos_shape[0] != rot_shape[0]:
+            raise KinematicsError(f"motion {index}: body_pos has {pos_shape[0]} frames, body_quat {rot_shape[0]}")
+        groups.setdefault((pos_shape[1], rot_shape[1]), []).append(index)
+    results: list[tuple[np.ndarray, np.ndarray]] = [None] * len(motions)  # type: ignore[list-item]
+    pad = FILTER_RADIUS if method == "filtered" else 0
+    for (bodies, quat_bodies), indexes in groups.items():
+        packs: list[list[int]] = [[]]
+        rows = 0
+        for i in indexes:  # packs of about _VELOCITY_PACK_ROWS rows: their arrays stay in cache
+            frames = int(np.shape(motions[i][0])[0]) + 2 * pad
+            if packs[-1] and rows + frames > _VELOCITY_PACK_ROWS:
+                packs.append([])
+                rows = 0
+            packs[-1].append(i)
+            rows += frames
+        for pack in packs:
+            chosen = [motions[i] for i in pack]
+            for i, pair in zip(pack, _velocities_of_shape(chosen, bodies, quat_bodies, pad > 0, fps), strict=True):
+                results[i] = pair
+    return results
+
+
+def _velocities_of_shape(
+    motions: Sequence[tuple[np.ndarray, np.ndarray]], bodies: int, quat_bodies: int, smooth: bool, fps: float
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """`body_velocities_many` for motions of one body count pair.
+
+    Rows of ``lin_raw`` / ``ang_raw``: per motion, ``pad`` copies of its first raw value, its T
+    raw values, ``pad`` copies of its last (the filter's clamped ends)."""
+    counts = [int(np.shape(pos)[0]) for pos, _ in motions]
+    pad = FILTER_RADIUS if smooth else 0
+    lin_width, ang_width = bodies * 3, quat_bodies * 3
+    total = sum(counts)
+    lin_out, ang_out = np.empty((total, bodies, 3)), np.empty((total, quat_bodies, 3))
+    flat_lin, flat_ang = lin_out.reshape(total, lin_width), ang_out.reshape(total, ang_width)
+    if smooth:
+        rows = total + 2 * pad * len(motions)
+        lin_raw, ang_raw = np.empty((rows, lin_width)), np.empty((rows, ang_width))
+    else:  # the raw values are the output
+        lin_raw, ang_raw = flat_lin, flat_ang
+    rotations = np.concatenate([np.asarray(rot, dtype=np.float64) for _, rot in motions])
+    pairs = np.empty((max(total - 1, 0), quat_bodies, 3))
+    for start in range(0, pairs.shape[0], _VELOCITY_CHUNK_FRAMES):  # pairs across two motions are unused
+        stop = min(start + _VELOCITY_CHUNK_FRAMES, pairs.shape[0])
+        pairs[start:stop] = _pair_rates(np.moveaxis(rotations[start : stop + 1], -1, 0).copy(), fps)
+    pairs = pairs.reshape(-1, ang_width)
+    first, row = 0, 0  # the motion's first frame in rotations / the outputs, its first row in the raw arrays
+    for (pos, _), frames in zip(motions, counts, strict=True):
+        lo, hi = row + pad, row + pad + frames
+        lin, ang = lin_raw[lo:hi], ang_raw[lo:hi]
+        x = np.asarray(pos, dtype=np.float64).reshape(frames, lin_width)
+        # the stack's (x[f1] - x[f0]) * fps / (f1 - f0): central inside, one-frame at the ends
+        if frames >= 3:
+            np.subtract(x[2:], x[:-2], out=lin[1:-1])
+            lin[1:-1] *= fps
+            lin[1:-1] /= 2.0
+        if frames >= 2:
+            np.subtract(x[1], x[0], out=lin[0])
+            np.subtract(x[-1], x[-2], out=lin[-1])
+            lin[0] *= fps
+            lin[-1] *= fps
+            ang[: frames - 1] = pairs[first : first + frames - 1]  # frame f uses the pair min(f, T - 2)
+            ang[frames - 1] = pairs[first + frames - 2]
+        elif frames == 1:
+            lin[0] = (x[0] - x[0]) * fps
+            ang[0] = 0.0
+        if smooth and frames:
+            for raw in (lin_raw, ang_raw):
+                raw[row:lo] = raw[lo]
+                raw[hi : hi + pad] = raw[hi - 1]
+            _smooth_into(lin_raw[row : hi + pad], _KERNEL, flat_lin[first : first + frames])
+            _smooth_into(ang_raw[row : hi + pad], _KERNEL, flat_ang[first : first + frames])
+        first, row = first + frames, hi + pad
+    bounds = np.cumsum(counts)[:-1]
+    return list(zip(np.split(lin_out, bounds), np.split(ang_out, bounds), strict=True))
 
 
 def joint_velocities(

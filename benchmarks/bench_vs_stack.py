@@ -14,7 +14,8 @@ compared:
 - FK: ``MotionSequence::ComputeFK`` with ``RobotFK`` on every motion (``FK_FRAMES``) vs
   `forward_kinematics_many` over the whole dataset (each motion's body indexes, root pose from
   column group 0);
-- filtered velocities: ``ComputeGlobalVelocities(true)`` (``VEL_FRAMES``) vs `body_velocities`.
+- filtered velocities: ``ComputeGlobalVelocities(true)`` (``VEL_FRAMES``) vs `body_velocities_many`
+  over all motions.
 
 Prints frames/s (MB/s for the load) of each side and the ratio motionref / stack. The issue's
 targets (issue 25): FK >= 1.5x, velocities >= 2x, load >= 3x. ``--check`` also dumps the stack's
@@ -44,6 +45,7 @@ from motionref import quat  # noqa: E402
 from motionref.robot import g1  # noqa: E402
 from motionref.robot.kinematics import (  # noqa: E402
     body_velocities,
+    body_velocities_many,
     forward_kinematics_many,
     motion_from_root_and_joints,
 )
@@ -129,8 +131,7 @@ def motionref_side(dataset: Path, tree: KinematicTree) -> dict[str, float]:
         results.update(zip(idx, forward_kinematics_many(batch, list(bodies), tree), strict=True))
     fk_s = time.perf_counter() - start
     start = time.perf_counter()
-    for pos, rot in results.values():
-        body_velocities(pos, rot, "filtered")
+    body_velocities_many(list(results.values()), "filtered")
     vel_s = time.perf_counter() - start
     return {"load": load_s, "FK": fk_s, "velocities": vel_s, "frames": frames}
 

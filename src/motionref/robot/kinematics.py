@@ -647,6 +647,7 @@ def body_velocities_many(
         groups.setdefault((pos_shape[1], rot_shape[1]), []).append(index)
     results: list[tuple[np.ndarray, np.ndarray]] = [None] * len(motions)  # type: ignore[list-item]
     pad = FILTER_RADIUS if method == "filtered" else 0
+    scratch = _Scratch()
     for (bodies, quat_bodies), indexes in groups.items():
         packs: list[list[int]] = [[]]
         rows = 0
@@ -659,13 +660,28 @@ def body_velocities_many(
             rows += frames
         for pack in packs:
             chosen = [motions[i] for i in pack]
-            for i, pair in zip(pack, _velocities_of_shape(chosen, bodies, quat_bodies, pad > 0, fps), strict=True):
+            for i, pair in zip(pack, _velocities_of_shape(chosen, bodies, quat_bodies, pad > 0, fps, scratch), strict=True):
                 results[i] = pair
     return results
 
 
+class _Scratch:
+    """Work arrays reused from one pack of motions to the next (fresh arrays cost page faults)."""
+
+    def __init__(self) -> None:
+        self._buffers: dict[str, np.ndarray] = {}
+
+    def array(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        size = int(np.prod(shape))
+        buffer = self._buffers.get(name)
+        if buffer is None or buffer.size < size:
+            buffer = self._buffers[name] = np.empty(max(size, 1))
+        return buffer[:size].reshape(shape)
+
+
 def _velocities_of_shape(
-    motions: Sequence[tuple[np.ndarray, np.ndarray]], bodies: int, quat_bodies: int, smooth: bool, fps: float
+    motions: Sequence[tuple[np.ndarray, np.ndarray]], bodies: int, quat_bodies: int, smooth: bool, fps: float,
+    scratch: _Scratch,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """`body_velocities_many` for motions of one body count pair.
 
@@ -679,14 +695,17 @@ def _velocities_of_shape(
     flat_lin, flat_ang = lin_out.reshape(total, lin_width), ang_out.reshape(total, ang_width)
     if smooth:
         rows = total + 2 * pad * len(motions)
-        lin_raw, ang_raw = np.empty((rows, lin_width)), np.empty((rows, ang_width))
+        lin_raw, ang_raw = scratch.array("lin", (rows, lin_width)), scratch.array("ang", (rows, ang_width))
     else:  # the raw values are the output
         lin_raw, ang_raw = flat_lin, flat_ang
-    rotations = np.concatenate([np.asarray(rot, dtype=np.float64) for _, rot in motions])
-    pairs = np.empty((max(total - 1, 0), quat_bodies, 3))
+    rotations = scratch.array("rotations", (total, quat_bodies, 4))
+    np.concatenate([np.asarray(rot, dtype=np.float64) for _, rot in motions], out=rotations)
+    pairs = scratch.array("pairs", (max(total - 1, 0), quat_bodies, 3))
     for start in range(0, pairs.shape[0], _VELOCITY_CHUNK_FRAMES):  # pairs across two motions are unused
         stop = min(start + _VELOCITY_CHUNK_FRAMES, pairs.shape[0])
-        pairs[start:stop] = _pair_rates(np.moveaxis(rotations[start : stop + 1], -1, 0).copy(), fps)
+        comps = scratch.array("comps", (4, stop + 1 - start, quat_bodies))
+        np.copyto(comps, np.moveaxis(rotations[start : stop + 1], -1, 0))
+        pairs[start:stop] = _pair_rates(comps, fps)
     pairs = pairs.reshape(-1, ang_width)
     first, row = 0, 0  # the motion's first frame in rotations / the outputs, its first row in the raw arrays
     for (pos, _), frames in zip(motions, counts, strict=True):

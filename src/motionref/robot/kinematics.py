@@ -405,18 +405,28 @@ def _filtered_blocks(
     radius = (len(weights) - 1) // 2
     step = max(_VELOCITY_CHUNK_FRAMES, radius)
     flat_out = out.reshape(frames, -1)
+    pair = None
     for start in range(0, frames, step):
         stop = min(start + step, frames)
         if not smooth:
             out[start:stop] = raw(start, stop)
             continue
+        n = stop - start
         lo, hi = max(start - radius, 0), min(stop + radius, frames)
         block = raw(lo, hi).reshape(hi - lo, -1)
         before, after = lo - (start - radius), (stop + radius) - hi
         if before or after:  # clamp at the ends of the motion
             index = np.clip(np.arange(start - radius, stop + radius), lo, hi - 1) - lo
             block = block[index]
-        _smooth_into(block, weights, flat_out[start:stop])
+        if pair is None or pair.shape[0] < n:
+            pair = np.empty((step, block.shape[1]))
+        target = flat_out[start:stop]
+        tmp = pair[:n]
+        np.multiply(block[radius : radius + n], weights[radius], out=target)
+        for k in range(1, radius + 1):
+            np.add(block[radius + k : radius + k + n], block[radius - k : radius - k + n], out=tmp)
+            tmp *= weights[radius + k]
+            target += tmp
     return out
 
 
@@ -615,9 +625,6 @@ def body_velocities(
     and ``body_quat`` (T, B', 4) are world poses; the two body counts may differ. ``fps`` is the
     frame rate (the stack assumes 50).
     """
-    body_pos, body_quat = np.asarray(body_pos), np.asarray(body_quat)
-    if body_pos.ndim == 3 and body_quat.ndim == 3 and body_pos.shape[0] == body_quat.shape[0]:
-        return body_velocities_many([(body_pos, body_quat)], method, fps)[0]
     return linear_velocity(body_pos, method, fps), angular_velocity(body_quat, method, fps)
 
 
@@ -628,11 +635,12 @@ def body_velocities_many(
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """`body_velocities` of many motions ``(body_pos (T, B, 3), body_quat (T, B', 4))`` at once.
 
-    The numbers are `linear_velocity` / `angular_velocity`'s on each motion, bit for bit: the same
-    operations per element, but the motions of one shape are laid end to end (each with its own
-    clamped ends) and differenced and smoothed in a few large array operations, so many short
-    motions cost no per-motion overhead. Returns ``(lin, ang)`` per motion, views into one array
-    per shape.
+    The motions of one shape are laid end to end (each with its own clamped ends), differenced in
+    a few large array operations and smoothed by banded matrix products, so many short motions
+    cost no per-motion overhead. The differences (and ``"central"``) are `linear_velocity` /
+    `angular_velocity`'s bit for bit; the Gaussian equals their pass-per-tap filter to rounding
+    (~1e-16: BLAS sums the taps in its own order), so `body_velocities` of one motion stays the
+    per-motion reference. Returns ``(lin, ang)`` per motion, views into one array per shape.
     """
     _check_method(method)
     groups: dict[tuple[int, int], list[int]] = {}

@@ -236,7 +236,7 @@ def test_tree_from_a_user_model_file_keeps_its_written_quaternions(tmp_path):
 
 def test_forward_kinematics_many_equals_one_motion_at_a_time():
     rng = np.random.default_rng(4)
-    motions = [random_motion(rng, frames) for frames in (1, 7, 2600, 30, 2)]  # one crosses a block
+    motions = [random_motion(rng, frames) for frames in (1, 7, 5100, 30, 2)]  # one crosses a block
     for bodies in (None, g1.TRACKING_BODIES, [29, 0]):
         results = forward_kinematics_many(motions, bodies)
         assert len(results) == len(motions)
@@ -277,7 +277,7 @@ def plain_fk(tree: KinematicTree, root_pos, root_quat, joints_il):
 def test_batched_fk_equals_the_plain_recursion_across_blocks():
     tree = default_tree()
     rng = np.random.default_rng(11)
-    motions = [random_motion(rng, frames) for frames in (5200, 3, 1)]  # 5200: three FK blocks
+    motions = [random_motion(rng, frames) for frames in (10100, 3, 1)]  # 10100: three FK blocks
     for bodies in (None, list(g1.TRACKING_BODIES), [22, 0, 22]):
         for motion, (pos, rot) in zip(motions, forward_kinematics_many(motions, bodies, tree), strict=True):
             ref_pos, ref_rot = plain_fk(tree, *motion)

@@ -43,10 +43,10 @@ FILTER_RADIUS = int(4.0 * FILTER_SIGMA + 0.5)
 _AXIS_EPS = float(np.float32(1e-9))
 """The stack's ``normalize_vector`` floor for the rotation axis length (a float 1e-9)."""
 
-_CHUNK_FRAMES = 2500
-"""Frames per FK block: large enough that the ~70 numpy calls of a block cost little per frame,
-small enough that one tree level's arrays stay in cache (not a power of two, which would make
-the rows of the (component, frame) buffers alias in the cache)."""
+_CHUNK_FRAMES = 5000
+"""Frames per FK block: large enough that the ~70 numpy calls of a block cost little per frame
+(5000 measured faster than 2500 and 1000 frames), ~30 MB of work arrays; not a power of two,
+which would make the rows of the (component, frame) buffers alias in the cache."""
 
 
 class KinematicsError(InputError):

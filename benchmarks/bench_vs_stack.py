@@ -1,6 +1,6 @@
 """motionref against the deployment stack's own C++ (reader, FK, velocities), side by side.
 
-    python benchmarks/bench_vs_stack.py --stack DIR [--motions 100] [--repeat 3] [--dataset DS]
+    python benchmarks/bench_vs_stack.py --oracle-dir DIR [--motions 100] [--repeat 3] [--dataset DS]
                                         [--xml MODEL] [--check]
 
 ``DIR`` holds the two small programs of ``../shared/tools/oracle/`` built against the stack's
@@ -14,7 +14,8 @@ compared:
 - FK: ``MotionSequence::ComputeFK`` with ``RobotFK`` on every motion (``FK_FRAMES``) vs
   `forward_kinematics_many` over the whole dataset (each motion's body indexes, root pose from
   column group 0);
-- filtered velocities: ``ComputeGlobalVelocities(true)`` (``VEL_FRAMES``) vs `body_velocities`.
+- filtered velocities: ``ComputeGlobalVelocities(true)`` (``VEL_FRAMES``) vs `body_velocities_many`
+  over all motions.
 
 Prints frames/s (MB/s for the load) of each side and the ratio motionref / stack. The issue's
 targets (issue 25): FK >= 1.5x, velocities >= 2x, load >= 3x. ``--check`` also dumps the stack's
@@ -44,6 +45,7 @@ from motionref import quat  # noqa: E402
 from motionref.robot import g1  # noqa: E402
 from motionref.robot.kinematics import (  # noqa: E402
     body_velocities,
+    body_velocities_many,
     forward_kinematics_many,
     motion_from_root_and_joints,
 )
@@ -65,7 +67,7 @@ Build them (about 35 s, C++17 standard library only) from {ORACLE}:
     g++ -O2 -std=c++17 -IU/include -o DIR/oracle {ORACLE}/oracle.cpp
     g++ -O2 -std=c++17 -IU/include -IU/src -o DIR/fkbench {ORACLE}/fkbench.cpp U/src/fk.cpp
 
-then run: python benchmarks/bench_vs_stack.py --stack DIR
+then run: python benchmarks/bench_vs_stack.py --oracle-dir DIR
 (nothing of the stack goes into motionref; the programs are a yardstick only)"""
 
 
@@ -129,8 +131,7 @@ def motionref_side(dataset: Path, tree: KinematicTree) -> dict[str, float]:
         results.update(zip(idx, forward_kinematics_many(batch, list(bodies), tree), strict=True))
     fk_s = time.perf_counter() - start
     start = time.perf_counter()
-    for pos, rot in results.values():
-        body_velocities(pos, rot, "filtered")
+    body_velocities_many(list(results.values()), "filtered")
     vel_s = time.perf_counter() - start
     return {"load": load_s, "FK": fk_s, "velocities": vel_s, "frames": frames}
 
@@ -152,7 +153,8 @@ def check_exact(dataset: Path, dump: Path, tree: KinematicTree) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--stack", type=Path, help="folder with the built oracle and fkbench programs")
+    parser.add_argument("--stack", "--oracle-dir", dest="stack", type=Path,
+                        help="folder with the built oracle and fkbench programs")
     parser.add_argument("--dataset", type=Path, help="a dataset folder (default: synthetic motions)")
     parser.add_argument("--motions", type=int, default=100)
     parser.add_argument("--repeat", type=int, default=3)

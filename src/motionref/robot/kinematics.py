@@ -43,9 +43,10 @@ FILTER_RADIUS = int(4.0 * FILTER_SIGMA + 0.5)
 _AXIS_EPS = float(np.float32(1e-9))
 """The stack's ``normalize_vector`` floor for the rotation axis length (a float 1e-9)."""
 
-_CHUNK_FRAMES = 2500
-"""Frames per FK block: keeps the working set in cache (not a power of two, which would make the
-rows of the (component, frame) buffers alias in the cache)."""
+_CHUNK_FRAMES = 5000
+"""Frames per FK block: large enough that the ~70 numpy calls of a block cost little per frame
+(5000 measured faster than 2500 and 1000 frames), ~30 MB of work arrays; not a power of two,
+which would make the rows of the (component, frame) buffers alias in the cache."""
 
 
 class KinematicsError(InputError):
@@ -53,26 +54,35 @@ class KinematicsError(InputError):
 
 
 # ---- forward kinematics ------------------------------------------------------------------------
-# Layout: per block of n frames, body orientations q (slots, 4, n), positions p (slots, 3, n) and
-# position features f (slots, 11, n), components first so that every elementwise operation runs
-# over n contiguous frames and the outputs leave by 2-D transposes of (slots * 4, n) / (slots * 3,
-# n). Slots are the bodies sorted by depth and parent, so each tree level and each parent's
-# children are contiguous slices (for the G1 tree the slot order is the IsaacLab body order).
+# Layout: per block of n frames, body orientations q (slots, 4, n) and features f (slots, 14, n),
+# components first so that every elementwise operation runs over n contiguous frames. A slot's
+# features are the 10 monomials q_i q_j (i <= j) of its quaternion, a constant 1 and its position
+# (rows 11..13: the position array is a view of them). Slots are the bodies sorted by depth and
+# parent, so each tree level is a contiguous slice (for the G1 tree the slot order is the
+# IsaacLab body order), and a level is computed in a few numpy calls whatever its width: batched
+# matrix products over its slots. The outputs leave by 2-D transposes of (bodies * 4, n) /
+# (bodies * 3, n) rows.
 # Per child c of parent p (joint angle a, ch = cos(a/2), sh = sin(a/2)), the stack's RobotFK:
-#   quat[c] = quat[p] * (ch, sh n_c) * rest[c] = ch (quat[p] * A_c) + sh (quat[p] * B_c)
-#     with n_c = normalize(rotate(rest[c], axis[c])), A_c = rest[c], B_c = (0, n_c) * rest[c]
-#     (rest as the MJCF writes it, not normalised): a matrix product with quat[p], then a blend;
+#   quat[c] = quat[p] * (ch, sh n_c) * rest[c] = A_c (ch quat[p]) + B_c (sh quat[p])
+#     with n_c = normalize(rotate(rest[c], axis[c])), A_c / B_c the matrices of the right
+#     products by rest[c] and (0, n_c) * rest[c] (rest as the MJCF writes it, not normalised);
 #   pos[c] = pos[p] + rotate(quat[p], offset[c]); the stack's rotate is quadratic in quat[p], so
-#     pos[c] = pos[p] + W_c @ f[p] with f[p] = [10 monomials q_i q_j of quat[p], 1].
-_QUAD_I = np.array([0, 0, 0, 0, 1, 1, 1, 2, 2, 3])
-_QUAD_J = np.array([0, 1, 2, 3, 1, 2, 3, 2, 3, 3])
-"""The 10 quadratic monomials q_i q_j (i <= j) of a quaternion: ww wx wy wz xx xy xz yy yz zz."""
+#     pos[c] = W_c @ f[p] with W_c = [weights of the monomials, rotate's constant, I3].
+_MONOMIALS = 10
+"""Feature rows 0..9: ww wx wy wz xx xy xz yy yz zz (row i * 4 - i * (i - 1) / 2 + j - i)."""
+
+_FEATURES = 14
+"""Feature rows: 10 monomials, a constant 1 (row 10), the position (rows 11..13)."""
+
+_POS = slice(11, 14)
 
 _TRANSPOSE_FRAMES = 250
 """Frames per sub-block of the final transposition to (frames, bodies, xyz)."""
 
-_FEATURES = 11
-"""Rows of a parent's position features: 10 monomials and a constant 1."""
+
+def _monomial_row(i: int, j: int) -> int:
+    """The feature row of q_i q_j, i <= j: rows of i = 0 (4), 1 (3), 2 (2), 3 (1)."""
+    return (0, 4, 7, 9)[i] + j - i
 
 
 def _right_mul_matrix(a: np.ndarray) -> np.ndarray:
@@ -96,17 +106,19 @@ def _stack_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _position_weights(offset: np.ndarray) -> np.ndarray:
-    """(3, 11) W with ``_stack_rotate(q, offset) == W @ features(q)``."""
+    """(3, 14) W with ``pos[p] + _stack_rotate(q, offset) == W @ features(q, pos[p])``."""
     const = _stack_rotate(np.zeros(4), offset)
     eye = np.eye(4)
     square = {i: _stack_rotate(eye[i], offset) - const for i in range(4)}
     weights = np.zeros((3, _FEATURES))
-    for row, (i, j) in enumerate(zip(_QUAD_I, _QUAD_J, strict=True)):
-        if i == j:
-            weights[:, row] = square[i]
-        else:
-            weights[:, row] = _stack_rotate(eye[i] + eye[j], offset) - const - square[i] - square[j]
-    weights[:, 10] = const
+    for i in range(4):
+        for j in range(i, 4):
+            if i == j:
+                weights[:, _monomial_row(i, j)] = square[i]
+            else:
+                weights[:, _monomial_row(i, j)] = _stack_rotate(eye[i] + eye[j], offset) - const - square[i] - square[j]
+    weights[:, _MONOMIALS] = const
+    weights[:, _POS] = np.eye(3)
     return weights
 
 
@@ -119,24 +131,15 @@ def _world_axis(tree: KinematicTree, body: int) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class _Family:
-    """The children of one parent: slots [first, stop) computed from slot ``parent``."""
-
-    parent: int
-    first: int
-    stop: int
-    quat_weights: np.ndarray  # (8k, 4): rows 8j..8j+3 -> quat[p] * A_j, 8j+4..8j+7 -> quat[p] * B_j
-    pos_weights: np.ndarray  # (k, 3, 11)
-
-
-@dataclass(frozen=True)
 class _Level:
-    """One tree depth: slots [first, stop), their families, whether their features are needed."""
+    """One tree depth: slots [first, stop), computed from the slots ``parents``."""
 
     first: int
     stop: int
-    families: tuple[_Family, ...]
-    has_children: bool
+    parents: slice | np.ndarray  # a slice when the parents are one slot or a run of slots
+    quat_weights: np.ndarray  # (k, 4, 8): [A_c | B_c] per child
+    pos_weights: np.ndarray  # (k, 3, 14)
+    has_children: bool  # whether the level's monomials are needed
 
 
 @dataclass(frozen=True)
@@ -145,6 +148,15 @@ class _FKPlan:
     joint_columns: np.ndarray  # (slots - 1,) IsaacLab joint column of slots 1..
     levels: tuple[_Level, ...]
     num_slots: int
+
+
+def _parent_index(parents: list[int]) -> slice | np.ndarray:
+    """The slots ``parents`` (one per child) as a slice when they are one slot or a run."""
+    if all(p == parents[0] for p in parents):
+        return slice(parents[0], parents[0] + 1)  # broadcast over the children
+    if parents == list(range(parents[0], parents[0] + len(parents))):
+        return slice(parents[0], parents[0] + len(parents))
+    return np.array(parents, dtype=np.intp)
 
 
 @lru_cache(maxsize=16)
@@ -160,38 +172,35 @@ def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
         if tree.parent[b] >= 0:
             depth[b] = depth[tree.parent[b]] + 1
     slots = [0]  # body index of each slot; the root first
+    parent_of_slot = [-1]
     slot_of_body = np.full(tree.num_bodies, -1, dtype=np.intp)
     slot_of_body[0] = 0
     levels = []
     for d in range(1, int(depth.max(initial=0)) + 1):
         first = len(slots)
-        families = []
+        quat_rows, pos_rows = [], []
         parents = {int(tree.parent[b]) for b in range(tree.num_bodies) if required[b] and depth[b] == d}
         for p in sorted(parents, key=slot_of_body.__getitem__):
-            children = [c for c in range(tree.num_bodies) if required[c] and tree.parent[c] == p]
-            family_first = len(slots)
-            quat_rows, pos_rows = [], []
-            for c in children:
+            for c in range(tree.num_bodies):
+                if not (required[c] and tree.parent[c] == p):
+                    continue
                 slot_of_body[c] = len(slots)
                 slots.append(c)
+                parent_of_slot.append(int(slot_of_body[p]))
                 rest = tree.rest_quat[c]
-                quat_rows.append(_right_mul_matrix(rest).T)
-                quat_rows.append(_right_mul_matrix(quat.mul(np.r_[0.0, _world_axis(tree, c)], rest)).T)
+                spin = quat.mul(np.r_[0.0, _world_axis(tree, c)], rest)
+                quat_rows.append(np.concatenate([_right_mul_matrix(rest).T, _right_mul_matrix(spin).T], axis=1))
                 pos_rows.append(_position_weights(tree.offset_pos[c]))
-            families.append(
-                _Family(int(slot_of_body[p]), family_first, len(slots),
-                        np.concatenate(quat_rows), np.stack(pos_rows))
-            )  # fmt: skip
-        if families:
-            levels.append(_Level(first, len(slots), tuple(families), False))
-    # features (monomials, position) are needed for the levels holding parents
-    parent_slots = {f.parent for level in levels for f in level.families}
-    levels = [
-        _Level(lv.first, lv.stop, lv.families, any(s in parent_slots for s in range(lv.first, lv.stop)))
-        for lv in levels
-    ]
+        if quat_rows:
+            levels.append((first, len(slots), np.stack(quat_rows), np.stack(pos_rows)))
+    # the monomials are needed for the levels holding parents
+    all_parents = set(parent_of_slot)
+    plan_levels = tuple(
+        _Level(a, b, _parent_index(parent_of_slot[a:b]), qw, pw, any(s in all_parents for s in range(a, b)))
+        for a, b, qw, pw in levels
+    )
     joint_columns = tree.joint_index_isaaclab[np.array(slots[1:], dtype=np.intp)]
-    return _FKPlan(slot_of_body, joint_columns, tuple(levels), len(slots))
+    return _FKPlan(slot_of_body, joint_columns, plan_levels, len(slots))
 
 
 def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
@@ -207,40 +216,37 @@ def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
     return out
 
 
-def _write_monomials(features: np.ndarray, q: np.ndarray) -> None:
-    """features[:, 0:10] (k, 10, n) <- monomials ww wx wy wz xx xy xz yy yz zz of q (k, 4, n).
-
-    One product per monomial over (k, n): no broadcast axis, so numpy's inner loop runs over the
-    n contiguous frames."""
-    for row, (i, j) in enumerate(zip(_QUAD_I.tolist(), _QUAD_J.tolist(), strict=True)):
-        np.multiply(q[:, i], q[:, j], out=features[:, row])
-
-
 class _FKBuffers:
     """Work arrays of one FK block of ``frames`` frames (every array C-contiguous)."""
 
     def __init__(self, slots: int, frames: int) -> None:
         self.frames = frames
         self.quat = np.empty((slots, 4, frames))
-        self.pos = np.empty((slots, 3, frames))
         self.features = np.empty((slots, _FEATURES, frames))
-        self.features[:, 10] = 1.0
-        self.blend = np.empty((slots * 8, frames))  # slot s: rows 8s..8s+3 quat[p] A, 8s+4.. quat[p] B
-        self.half_cos = np.empty((max(slots - 1, 1), frames))
-        self.half_sin = np.empty((max(slots - 1, 1), frames))
+        self.features[:, _MONOMIALS] = 1.0
+        self.pos = self.features[:, _POS]  # a view: (slots, 3, frames)
+        self.scaled = np.empty((slots, 2, 4, frames))  # per slot: ch quat[p], sh quat[p]
+        self.half = np.empty((max(slots - 1, 1), 2, frames))  # per joint: ch, sh
+
+
+def _write_monomials(features: np.ndarray, q: np.ndarray) -> None:
+    """features[:, 0:10] (k, 14, n) <- the monomials q_i q_j (i <= j) of q (k, 4, n): one
+    product per i, ``q_i * (q_i, ..., q_3)``."""
+    for i, row in enumerate((0, 4, 7, 9)):
+        np.multiply(q[:, i : i + 1], q[:, i:], out=features[:, row : row + 4 - i])
 
 
 def _fk_block(
     plan: _FKPlan, buffers: _FKBuffers, root_pos: np.ndarray, root_quat: np.ndarray, angles: np.ndarray
 ) -> None:
     """World poses of the plan's slots for one block: buffers.quat / buffers.pos (slots, k, n)."""
-    q, p, f, y = buffers.quat, buffers.pos, buffers.features, buffers.blend
-    n = buffers.frames
+    q, f, scaled = buffers.quat, buffers.features, buffers.scaled
     q[0] = root_quat.T
-    p[0] = root_pos.T
+    buffers.pos[0] = root_pos.T
     if not plan.levels:
         return
-    hc, hs = buffers.half_cos[: angles.shape[0]], buffers.half_sin[: angles.shape[0]]
+    half = buffers.half[: angles.shape[0]]
+    hc, hs = half[:, 0], half[:, 1]
     # cos / sin of half the angles from t = tan(angle / 4) (numpy's tan is much faster):
     # cos = (1 - t^2) / (1 + t^2) = 2 / (1 + t^2) - 1, sin = 2t / (1 + t^2)
     np.multiply(angles, 0.25, out=hs)
@@ -252,16 +258,11 @@ def _fk_block(
     hc -= 1.0
     _write_monomials(f[0:1], q[0:1])
     for level in plan.levels:
-        a, b = level.first, level.stop
-        for family in level.families:
-            c0, c1 = family.first, family.stop
-            np.matmul(family.quat_weights, q[family.parent], out=y[8 * c0 : 8 * c1])
-            np.matmul(family.pos_weights, f[family.parent], out=p[c0:c1])
-            p[c0:c1] += p[family.parent]
-        yb = y[8 * a : 8 * b].reshape(b - a, 8, n)
-        np.multiply(yb[:, 0:4], hc[a - 1 : b - 1, None], out=q[a:b])
-        yb[:, 4:8] *= hs[a - 1 : b - 1, None]
-        q[a:b] += yb[:, 4:8]
+        a, b, parents = level.first, level.stop, level.parents
+        x = scaled[a:b]
+        np.multiply(q[parents, None], half[a - 1 : b - 1, :, None], out=x)
+        np.matmul(level.quat_weights, x.reshape(b - a, 8, -1), out=q[a:b])
+        np.matmul(level.pos_weights, f[parents], out=buffers.pos[a:b])
         if level.has_children:
             _write_monomials(f[a:b], q[a:b])
 
@@ -329,9 +330,8 @@ def forward_kinematics(
         if stop - start != buffers.frames:
             buffers = _FKBuffers(plan.num_slots, stop - start)
         _fk_block(plan, buffers, root_pos[start:stop], root_quat[start:stop], angles[:, start:stop])
-        q, p = buffers.quat, buffers.pos
-        q_rows = q[out_index].reshape(-1, q.shape[-1])  # a view for a slice of slots
-        p_rows = p[out_index].reshape(-1, p.shape[-1])
+        q_rows = buffers.quat[out_index].reshape(-1, buffers.frames)  # a view for a slice of slots
+        p_rows = buffers.pos[out_index].reshape(-1, buffers.frames)
         # 2-D transposes to (frames, bodies * xyz), in sub-blocks that stay in cache
         for s0 in range(0, stop - start, _TRANSPOSE_FRAMES):
             s1 = min(s0 + _TRANSPOSE_FRAMES, stop - start)
@@ -376,6 +376,9 @@ def forward_kinematics_many(
 # ---- velocities --------------------------------------------------------------------------------
 # Computed in blocks of frames (plus the filter's halo) so every temporary stays in cache.
 _VELOCITY_CHUNK_FRAMES = 1000
+
+_VELOCITY_PACK_ROWS = 2000
+"""Rows (frames and clamped ends) of the motions `body_velocities_many` computes together."""
 
 
 def gaussian_kernel(sigma: float = FILTER_SIGMA) -> np.ndarray:
@@ -427,6 +430,44 @@ def _filtered_blocks(
     return out
 
 
+_SMOOTH_TILE = 16
+"""Output rows per matrix product of the Gaussian (a band of 16 x (16 + 2r) weights)."""
+
+
+@lru_cache(maxsize=8)
+def _band(weights: bytes, tile: int) -> np.ndarray:
+    """(tile, tile + taps - 1): row i holds the taps at columns i..i + taps - 1."""
+    taps = np.frombuffer(weights)
+    band = np.zeros((tile, tile + len(taps) - 1))
+    for i in range(tile):
+        band[i, i : i + len(taps)] = taps
+    return band
+
+
+def _smooth_into(source: np.ndarray, weights: np.ndarray, out: np.ndarray) -> None:
+    """out (n, W) <- ``sum_j weights[j] source[i + j]`` (source (n + taps - 1, W)): the Gaussian
+    along frames, as matrix products of a band of weights with overlapping tiles of 16 + taps - 1
+    rows (BLAS: several times faster than one pass per tap; equal to it to rounding, ~1e-16)."""
+    n, width = out.shape
+    taps, tile = len(weights), _SMOOTH_TILE
+    band = _band(np.asarray(weights, dtype=np.float64).tobytes(), tile)
+    if source.dtype != np.float64 or source.strides[1] != source.itemsize:
+        source = np.ascontiguousarray(source, dtype=np.float64)
+    target = out if out.flags.c_contiguous else np.empty((n, width))
+    full = n // tile
+    if full:
+        row = source.strides[0]
+        tiles = np.lib.stride_tricks.as_strided(
+            source, shape=(full, tile + taps - 1, width), strides=(tile * row, row, source.strides[1]), writeable=False
+        )
+        np.matmul(band, tiles, out=target[: full * tile].reshape(full, tile, width))
+    rest = n - full * tile
+    if rest:
+        np.matmul(band[:rest, : rest + taps - 1], source[full * tile :], out=target[full * tile :])
+    if target is not out:
+        out[...] = target
+
+
 def gaussian_smooth(values: np.ndarray, sigma: float = FILTER_SIGMA) -> np.ndarray:
     """Smooth along axis 0 (frames) with a Gaussian, frame indexes clamped at the ends.
 
@@ -462,6 +503,41 @@ def _difference_fn(values: np.ndarray, fps: float) -> RawFn:
     return raw
 
 
+def _pair_rates(comps: np.ndarray, fps: float) -> np.ndarray:
+    """(P, ..., 3) the stack's angular velocity of each consecutive pair of quaternions
+    ``comps`` (4, P + 1, ...) (components first): ``quat_to_angle_axis(q1 * conj(q0)) * fps``."""
+    w1, x1, y1, z1 = comps[:, 1:]
+    w0, x0, y0, z0 = comps[:, :-1]
+    # vector part of q1 * conj(q0) = w0 v1 - w1 v0 - v1 x v0
+    vx = w0 * x1
+    vx -= w1 * x0
+    vx -= y1 * z0
+    vx += z1 * y0
+    vy = w0 * y1
+    vy -= w1 * y0
+    vy -= z1 * x0
+    vy += x1 * z0
+    vz = w0 * z1
+    vz -= w1 * z0
+    vz -= x1 * y0
+    vz += y1 * x0
+    sin_half = vx * vx
+    sin_half += vy * vy
+    sin_half += vz * vz
+    np.sqrt(sin_half, out=sin_half)
+    # quat_to_angle_axis: angle = 2 asin(|v|), axis = v / max(|v|, 1e-9); ang = axis * angle * fps
+    scale = np.minimum(sin_half, 1.0)
+    np.arcsin(scale, out=scale)
+    scale *= 2.0 * fps
+    np.maximum(sin_half, _AXIS_EPS, out=sin_half)
+    scale /= sin_half
+    pairs = np.empty(vx.shape + (3,))
+    np.multiply(vx, scale, out=pairs[..., 0])
+    np.multiply(vy, scale, out=pairs[..., 1])
+    np.multiply(vz, scale, out=pairs[..., 2])
+    return pairs
+
+
 def _rotation_difference_fn(body_quat: np.ndarray, fps: float) -> RawFn:
     """raw(lo, hi): the stack's per-frame angular velocity (see `angular_velocity`)."""
     frames = body_quat.shape[0]
@@ -472,35 +548,7 @@ def _rotation_difference_fn(body_quat: np.ndarray, fps: float) -> RawFn:
         # frame f uses the pair (d, d + 1) with d = min(f, T - 2)
         first, last = min(lo, frames - 2), min(hi - 1, frames - 2)
         comps = np.moveaxis(body_quat[first : last + 2], -1, 0).copy()  # (4, pairs + 1, ...)
-        w1, x1, y1, z1 = comps[:, 1:]
-        w0, x0, y0, z0 = comps[:, :-1]
-        # vector part of q1 * conj(q0) = w0 v1 - w1 v0 - v1 x v0
-        vx = w0 * x1
-        vx -= w1 * x0
-        vx -= y1 * z0
-        vx += z1 * y0
-        vy = w0 * y1
-        vy -= w1 * y0
-        vy -= z1 * x0
-        vy += x1 * z0
-        vz = w0 * z1
-        vz -= w1 * z0
-        vz -= x1 * y0
-        vz += y1 * x0
-        sin_half = vx * vx
-        sin_half += vy * vy
-        sin_half += vz * vz
-        np.sqrt(sin_half, out=sin_half)
-        # quat_to_angle_axis: angle = 2 asin(|v|), axis = v / max(|v|, 1e-9); ang = axis * angle * fps
-        scale = np.minimum(sin_half, 1.0)
-        np.arcsin(scale, out=scale)
-        scale *= 2.0 * fps
-        np.maximum(sin_half, _AXIS_EPS, out=sin_half)
-        scale /= sin_half
-        pairs = np.empty(vx.shape + (3,))
-        np.multiply(vx, scale, out=pairs[..., 0])
-        np.multiply(vy, scale, out=pairs[..., 1])
-        np.multiply(vz, scale, out=pairs[..., 2])
+        pairs = _pair_rates(comps, fps)
         if first == lo and last == hi - 1:
             return pairs
         return pairs[np.minimum(np.arange(lo, hi), frames - 2) - first]
@@ -578,6 +626,124 @@ def body_velocities(
     frame rate (the stack assumes 50).
     """
     return linear_velocity(body_pos, method, fps), angular_velocity(body_quat, method, fps)
+
+
+def body_velocities_many(
+    motions: Sequence[tuple[np.ndarray, np.ndarray]],
+    method: VelocityMethod = "filtered",
+    fps: float = FPS,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """`body_velocities` of many motions ``(body_pos (T, B, 3), body_quat (T, B', 4))`` at once.
+
+    The motions of one shape are laid end to end (each with its own clamped ends), differenced in
+    a few large array operations and smoothed by banded matrix products, so many short motions
+    cost no per-motion overhead. The differences (and ``"central"``) are `linear_velocity` /
+    `angular_velocity`'s bit for bit; the Gaussian equals their pass-per-tap filter to rounding
+    (~1e-16: BLAS sums the taps in its own order), so `body_velocities` of one motion stays the
+    per-motion reference. Returns ``(lin, ang)`` per motion, views into one array per shape.
+    """
+    _check_method(method)
+    groups: dict[tuple[int, int], list[int]] = {}
+    for index, (pos, rot) in enumerate(motions):
+        pos_shape, rot_shape = np.shape(pos), np.shape(rot)
+        if len(pos_shape) != 3 or pos_shape[2] != 3 or len(rot_shape) != 3 or rot_shape[2] != 4:
+            raise KinematicsError(
+                f"motion {index}: body_pos must be (T, B, 3) and body_quat (T, B', 4), got {pos_shape} and {rot_shape}"
+            )
+        if pos_shape[0] != rot_shape[0]:
+            raise KinematicsError(f"motion {index}: body_pos has {pos_shape[0]} frames, body_quat {rot_shape[0]}")
+        groups.setdefault((pos_shape[1], rot_shape[1]), []).append(index)
+    results: list[tuple[np.ndarray, np.ndarray]] = [None] * len(motions)  # type: ignore[list-item]
+    pad = FILTER_RADIUS if method == "filtered" else 0
+    scratch = _Scratch()
+    for (bodies, quat_bodies), indexes in groups.items():
+        packs: list[list[int]] = [[]]
+        rows = 0
+        for i in indexes:  # packs of about _VELOCITY_PACK_ROWS rows: their arrays stay in cache
+            frames = int(np.shape(motions[i][0])[0]) + 2 * pad
+            if packs[-1] and rows + frames > _VELOCITY_PACK_ROWS:
+                packs.append([])
+                rows = 0
+            packs[-1].append(i)
+            rows += frames
+        for pack in packs:
+            chosen = [motions[i] for i in pack]
+            for i, pair in zip(pack, _velocities_of_shape(chosen, bodies, quat_bodies, pad > 0, fps, scratch), strict=True):
+                results[i] = pair
+    return results
+
+
+class _Scratch:
+    """Work arrays reused from one pack of motions to the next (fresh arrays cost page faults)."""
+
+    def __init__(self) -> None:
+        self._buffers: dict[str, np.ndarray] = {}
+
+    def array(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        size = int(np.prod(shape))
+        buffer = self._buffers.get(name)
+        if buffer is None or buffer.size < size:
+            buffer = self._buffers[name] = np.empty(max(size, 1))
+        return buffer[:size].reshape(shape)
+
+
+def _velocities_of_shape(
+    motions: Sequence[tuple[np.ndarray, np.ndarray]], bodies: int, quat_bodies: int, smooth: bool, fps: float,
+    scratch: _Scratch,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """`body_velocities_many` for motions of one body count pair.
+
+    Rows of ``lin_raw`` / ``ang_raw``: per motion, ``pad`` copies of its first raw value, its T
+    raw values, ``pad`` copies of its last (the filter's clamped ends)."""
+    counts = [int(np.shape(pos)[0]) for pos, _ in motions]
+    pad = FILTER_RADIUS if smooth else 0
+    lin_width, ang_width = bodies * 3, quat_bodies * 3
+    total = sum(counts)
+    lin_out, ang_out = np.empty((total, bodies, 3)), np.empty((total, quat_bodies, 3))
+    flat_lin, flat_ang = lin_out.reshape(total, lin_width), ang_out.reshape(total, ang_width)
+    if smooth:
+        rows = total + 2 * pad * len(motions)
+        lin_raw, ang_raw = scratch.array("lin", (rows, lin_width)), scratch.array("ang", (rows, ang_width))
+    else:  # the raw values are the output
+        lin_raw, ang_raw = flat_lin, flat_ang
+    rotations = scratch.array("rotations", (total, quat_bodies, 4))
+    np.concatenate([np.asarray(rot, dtype=np.float64) for _, rot in motions], out=rotations)
+    pairs = scratch.array("pairs", (max(total - 1, 0), quat_bodies, 3))
+    for start in range(0, pairs.shape[0], _VELOCITY_CHUNK_FRAMES):  # pairs across two motions are unused
+        stop = min(start + _VELOCITY_CHUNK_FRAMES, pairs.shape[0])
+        comps = scratch.array("comps", (4, stop + 1 - start, quat_bodies))
+        np.copyto(comps, np.moveaxis(rotations[start : stop + 1], -1, 0))
+        pairs[start:stop] = _pair_rates(comps, fps)
+    pairs = pairs.reshape(-1, ang_width)
+    first, row = 0, 0  # the motion's first frame in rotations / the outputs, its first row in the raw arrays
+    for (pos, _), frames in zip(motions, counts, strict=True):
+        lo, hi = row + pad, row + pad + frames
+        lin, ang = lin_raw[lo:hi], ang_raw[lo:hi]
+        x = np.asarray(pos, dtype=np.float64).reshape(frames, lin_width)
+        # the stack's (x[f1] - x[f0]) * fps / (f1 - f0): central inside, one-frame at the ends
+        if frames >= 3:
+            np.subtract(x[2:], x[:-2], out=lin[1:-1])
+            lin[1:-1] *= fps
+            lin[1:-1] /= 2.0
+        if frames >= 2:
+            np.subtract(x[1], x[0], out=lin[0])
+            np.subtract(x[-1], x[-2], out=lin[-1])
+            lin[0] *= fps
+            lin[-1] *= fps
+            ang[: frames - 1] = pairs[first : first + frames - 1]  # frame f uses the pair min(f, T - 2)
+            ang[frames - 1] = pairs[first + frames - 2]
+        elif frames == 1:
+            lin[0] = (x[0] - x[0]) * fps
+            ang[0] = 0.0
+        if smooth and frames:
+            for raw in (lin_raw, ang_raw):
+                raw[row:lo] = raw[lo]
+                raw[hi : hi + pad] = raw[hi - 1]
+            _smooth_into(lin_raw[row : hi + pad], _KERNEL, flat_lin[first : first + frames])
+            _smooth_into(ang_raw[row : hi + pad], _KERNEL, flat_ang[first : first + frames])
+        first, row = first + frames, hi + pad
+    bounds = np.cumsum(counts)[:-1]
+    return list(zip(np.split(lin_out, bounds), np.split(ang_out, bounds), strict=True))
 
 
 def joint_velocities(

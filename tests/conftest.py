@@ -5,6 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Property tests check results, never speed: no per-example deadline (a busy machine makes
+# examples many times slower; hypothesis would call that a failure).
+settings.register_profile("motionref", deadline=None)
+settings.load_profile("motionref")
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 

@@ -10,6 +10,7 @@ and processes, never for time."""
 from __future__ import annotations
 
 import os
+import random
 import subprocess
 import sys
 from pathlib import Path
@@ -230,9 +231,13 @@ def test_resume_after_kills_is_byte_identical(many, qpos_inputs, tmp_path, comma
     assert run(COMMANDS[command](source, clean)).returncode == 0
     out = tmp_path / "out"
     args = [str(a) for a in COMMANDS[command](source, out)]
-    _kill_after(args, "m03", tmp_path)
-    _kill_after([*args, "--resume"], "m08", tmp_path)
-    assert (out / "m00").is_dir() and not (out / "m08").exists()
+    # five kills at random motions (seeded), each while that motion is being written; in order,
+    # since a resumed run skips what is complete
+    victims = sorted(random.Random(f"kills-{command}").sample(MOTIONS[1:], 5))
+    _kill_after(args, victims[0], tmp_path)
+    for victim in victims[1:]:
+        _kill_after([*args, "--resume"], victim, tmp_path)
+    assert (out / "m00").is_dir() and not (out / victims[-1]).exists()
     result = run([*args, "--resume"])
     assert result.returncode == 0, result.stderr
     assert tree(out) == tree(clean)  # manifest included, no temporaries, no lock

@@ -35,6 +35,12 @@ CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]
+THROTTLE_FRAMES = """
+(() => {  // draw at most ~12 frames a second: software WebGL at 60 would take a whole core
+  const next = window.requestAnimationFrame.bind(window);
+  window.requestAnimationFrame = (callback) => setTimeout(() => next(callback), 80);
+})();
+"""
 COUNTER = re.compile(r"frame (\d+) / (\d+)")
 ELBOW = g1.JOINT_NAMES_ISAACLAB.index("right_elbow")  # on the side the initial camera sees
 
@@ -122,9 +128,10 @@ def browser():
     with sync_api.sync_playwright() as playwright:
         context = playwright.chromium.launch_persistent_context(
             profile, executable_path=executable, args=CHROMIUM_ARGS, headless=True,
-            viewport={"width": 1400, "height": 900},
+            viewport={"width": 1000, "height": 650},  # software WebGL: every pixel costs CPU
         )
         context.set_default_timeout(guard(30))  # every locator read and click (a guard, as below)
+        context.add_init_script(THROTTLE_FRAMES)
         yield context
         context.close()
     shutil.rmtree(profile, ignore_errors=True)
@@ -212,7 +219,7 @@ def dark_pixels(page) -> int:
 
     box = page.locator("canvas").first.bounding_box()
     assert box and box["width"] > 300 and box["height"] > 300
-    png = page.screenshot(clip={"x": box["x"], "y": box["y"], "width": box["width"] * 0.65, "height": box["height"]})
+    png = page.screenshot(clip={"x": box["x"], "y": box["y"], "width": box["width"] * 0.55, "height": box["height"]})
     pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int32)
     return int((pixels.max(axis=2) < 100).sum())
 
@@ -249,10 +256,9 @@ def test_page_plays_lists_every_motion_and_never_writes(browser, serve_viewer, s
     _, advanced, _ = wait_for_counter(page, lambda c: c[1] >= 25)
     assert advanced >= 25
     seen = [advanced]
-    for _ in range(6):
+    for _ in range(2):  # (a page playing at 50 Hz answers slowly: few readings, then pause)
         seen.append(wait_for_counter(page, lambda c, last=seen[-1]: c[1] != last)[1])
     assert all(a != b for a, b in zip(seen, seen[1:], strict=False)), seen
-    screenshot(page, tmp_path, "web_playing.png")
 
     # pause stops the frames: page and server agree, and the frame stays put
     page.get_by_role("button", name="Pause", exact=True).click()

@@ -80,30 +80,26 @@ def _readable(params: list[Any]) -> None:
             param.metavar = ""
 
 
-class HelpCommand(typer.core.TyperCommand):
-    """A command whose help reflows at the terminal's width, flags without a value placeholder."""
+class _ReflowedHelp:
+    """Help that reflows at the terminal's width, flags without a value placeholder (mixed into
+    typer's command and group classes)."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self.help, self.epilog = reflow(self.help), reflow(self.epilog)
+        self.help, self.epilog = reflow(self.help), reflow(self.epilog)  # type: ignore[attr-defined]
 
     def get_params(self, ctx: Any) -> list[Any]:
-        params = super().get_params(ctx)  # with --help, which click adds here
+        params = super().get_params(ctx)  # type: ignore[misc]  # with --help, which click adds here
         _readable(params)
         return params
 
 
-class HelpGroup(typer.core.TyperGroup):
-    """A command group (``edit``, the app) with the same help as `HelpCommand`."""
+class HelpCommand(_ReflowedHelp, typer.core.TyperCommand):
+    """A command with `_ReflowedHelp`."""
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self.help, self.epilog = reflow(self.help), reflow(self.epilog)
 
-    def get_params(self, ctx: Any) -> list[Any]:
-        params = super().get_params(ctx)  # with --help, which click adds here
-        _readable(params)
-        return params
+class HelpGroup(_ReflowedHelp, typer.core.TyperGroup):
+    """A command group (``edit``, the app) with `_ReflowedHelp`."""
 
 
 def _use_help_classes(typer_app: typer.Typer) -> None:

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Self
 
 import numpy as np
 
@@ -76,7 +76,38 @@ def take_motion(
     return Motion(name=motion.name, fps=motion.fps, body_indexes=list(RECORDED_BODY_INDEXES), info=info, **arrays)
 
 
-class Recorder:
+class _TakeWriter:
+    """What both recorders share: where takes go, the folders written, `close` and `with`."""
+
+    def __init__(self, base_dir: str | os.PathLike[str], precision: int, clock: Callable[[], datetime]) -> None:
+        self.base_dir = Path(base_dir)
+        self.precision = precision
+        self.clock = clock
+        self.saved: list[Path] = []
+
+    def finish(self) -> Path | None:
+        """Write the open take (if any) and return its folder."""
+        raise NotImplementedError
+
+    def _save(self, motion: Motion, name: str, started: datetime) -> Path:
+        folder = unique_folder(take_folder(self.base_dir, name, started))
+        save_recorded_motion(motion, folder, precision=self.precision)
+        self.saved.append(folder)
+        return folder
+
+    def close(self) -> list[Path]:
+        """Finish the open take; returns every folder written."""
+        self.finish()
+        return list(self.saved)
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class Recorder(_TakeWriter):
     """Records the frames a `Player` plays, one folder per take.
 
     Call `record` with every tick's state (as `Player.tick` returns it) and `close` at the end.
@@ -99,11 +130,8 @@ class Recorder:
     ) -> None:
         if bodies not in ("all", "root"):
             raise ValueError(f"bodies must be 'all' or 'root', got {bodies!r}")
-        self.base_dir = Path(base_dir)
+        super().__init__(base_dir, precision, clock)
         self.bodies: Literal["all", "root"] = bodies
-        self.precision = precision
-        self.clock = clock
-        self.saved: list[Path] = []
         self._take: _Take | None = None
 
     @property
@@ -133,22 +161,7 @@ class Recorder:
         take, self._take = self._take, None
         if take is None or not take.frames:
             return None
-        motion = take_motion(take.motion, take.frames, bodies=self.bodies)
-        folder = unique_folder(take_folder(self.base_dir, take.motion.name, take.started))
-        save_recorded_motion(motion, folder, precision=self.precision)
-        self.saved.append(folder)
-        return folder
-
-    def close(self) -> list[Path]:
-        """Finish the open take; returns every folder written."""
-        self.finish()
-        return list(self.saved)
-
-    def __enter__(self) -> Recorder:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+        return self._save(take_motion(take.motion, take.frames, bodies=self.bodies), take.motion.name, take.started)
 
 
 def unique_folder(folder: Path) -> Path:
@@ -175,7 +188,7 @@ STREAMED_NAME = "streamed"
 _STREAM_FIELDS = ("joint_pos", "joint_vel", "body_pos", "body_quat", "smpl_joint", "smpl_pose")
 
 
-class StreamRecorder:
+class StreamRecorder(_TakeWriter):
     """Records a streamed motion as the stack's ``--enable-motion-recording`` does.
 
     A take starts at the first tick that sees the streamed motion at frame 0 and grows by one
@@ -196,10 +209,7 @@ class StreamRecorder:
         precision: int = PRECISION,
         clock: Callable[[], datetime] = datetime.now,
     ) -> None:
-        self.base_dir = Path(base_dir)
-        self.precision = precision
-        self.clock = clock
-        self.saved: list[Path] = []
+        super().__init__(base_dir, precision, clock)
         self._started: datetime | None = None
         self._rows: dict[str, list[np.ndarray]] = {}
 
@@ -236,11 +246,4 @@ class StreamRecorder:
         zeros = np.zeros((frames, 1, 3))
         motion = Motion(STREAMED_NAME, body_lin_vel=zeros, body_ang_vel=zeros, body_indexes=list(RECORDED_BODY_INDEXES),
                         info={"recorded_from": "pose stream", "recorded_frames": f"{frames} frames"}, **arrays)
-        folder = unique_folder(take_folder(self.base_dir, STREAMED_NAME, started))
-        save_recorded_motion(motion, folder, precision=self.precision)
-        self.saved.append(folder)
-        return folder
-
-    def close(self) -> list[Path]:
-        self.finish()
-        return list(self.saved)
+        return self._save(motion, STREAMED_NAME, started)

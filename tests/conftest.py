@@ -12,6 +12,14 @@ from hypothesis import settings
 settings.register_profile("motionref", deadline=None)
 settings.load_profile("motionref")
 
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The browser tests first (one xdist worker runs them as a group, `--dist loadgroup`): they are
+    the longest file, so the other workers share the rest meanwhile instead of waiting at the end."""
+    items.sort(key=lambda item: 0 if item.get_closest_marker("xdist_group") else 1)
+
+
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 
 

@@ -31,16 +31,13 @@ viser = pytest.importorskip("viser")
 web = pytest.importorskip("motionref.viz.web")
 web_scene = pytest.importorskip("motionref.viz.web_scene")
 
+# one worker runs every browser test (one Chromium, fixtures shared), started first (tests/conftest.py)
+pytestmark = pytest.mark.xdist_group("browser")
+
 CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]
-THROTTLE_FRAMES = """
-(() => {  // draw at most ~12 frames a second: software WebGL at 60 would take a whole core
-  const next = window.requestAnimationFrame.bind(window);
-  window.requestAnimationFrame = (callback) => setTimeout(() => next(callback), 80);
-})();
-"""
 COUNTER = re.compile(r"frame (\d+) / (\d+)")
 ELBOW = g1.JOINT_NAMES_ISAACLAB.index("right_elbow")  # on the side the initial camera sees
 
@@ -128,10 +125,9 @@ def browser():
     with sync_api.sync_playwright() as playwright:
         context = playwright.chromium.launch_persistent_context(
             profile, executable_path=executable, args=CHROMIUM_ARGS, headless=True,
-            viewport={"width": 1000, "height": 650},  # software WebGL: every pixel costs CPU
+            viewport={"width": 1400, "height": 900},
         )
         context.set_default_timeout(guard(30))  # every locator read and click (a guard, as below)
-        context.add_init_script(THROTTLE_FRAMES)
         yield context
         context.close()
     shutil.rmtree(profile, ignore_errors=True)
@@ -219,7 +215,7 @@ def dark_pixels(page) -> int:
 
     box = page.locator("canvas").first.bounding_box()
     assert box and box["width"] > 300 and box["height"] > 300
-    png = page.screenshot(clip={"x": box["x"], "y": box["y"], "width": box["width"] * 0.55, "height": box["height"]})
+    png = page.screenshot(clip={"x": box["x"], "y": box["y"], "width": box["width"] * 0.65, "height": box["height"]})
     pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int32)
     return int((pixels.max(axis=2) < 100).sum())
 

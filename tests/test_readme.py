@@ -30,6 +30,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -223,22 +224,26 @@ def test_readme_block_runs(block: Block, tmp_path: Path, monkeypatch):
 def help_texts() -> Callable[[list[str]], str]:
     """``help(args)``: the ``--help`` of the command ``args`` names: ``edit concat`` for a group's
     subcommand, else ``edit`` (``edit OP`` is a placeholder)."""
-    cache: dict[tuple[str, ...], subprocess.CompletedProcess[str]] = {}
+    from typer.testing import CliRunner
 
-    def run(command: tuple[str, ...]) -> subprocess.CompletedProcess[str]:
-        if command not in cache:
-            cache[command] = subprocess.run([sys.executable, "-m", "motionref", *command, "--help"], capture_output=True,
-                                            text=True, timeout=120, env={**os.environ, "COLUMNS": "200"})
+    from motionref.cli import app
+
+    runner = CliRunner()
+    cache: dict[tuple[str, ...], Any] = {}
+
+    def run(command: tuple[str, ...]) -> Any:
+        if command not in cache:  # in this process: the same help as the installed command prints
+            cache[command] = runner.invoke(app, [*command, "--help"], env={"COLUMNS": "200"}, terminal_width=200)
         return cache[command]
 
     def get(args: list[str]) -> str:
         top = run((args[1],))
-        assert top.returncode == 0, f"motionref {args[1]} --help: {top.stderr[-2000:]}"
-        if len(args) > 2 and re.fullmatch(r"[a-z][a-z-]*", args[2]) and re.search(rf"\b{args[2]}\b", top.stdout):
+        assert top.exit_code == 0, f"motionref {args[1]} --help: {top.output[-2000:]}"
+        if len(args) > 2 and re.fullmatch(r"[a-z][a-z-]*", args[2]) and re.search(rf"\b{args[2]}\b", top.output):
             sub = run((args[1], args[2]))
-            if sub.returncode == 0:
-                return sub.stdout
-        return top.stdout
+            if sub.exit_code == 0:
+                return sub.output
+        return top.output
 
     return get
 

@@ -10,6 +10,7 @@ anything is inflated (`check_npz`, `BoundedReader`). One frame limit (`Limits.ma
 from __future__ import annotations
 
 import io
+import math
 import os
 import stat
 import zipfile
@@ -201,10 +202,7 @@ def _check_npy_header(path: os.PathLike[str] | str, archive: zipfile.ZipFile, in
             shape, _, dtype = npy_format.read_array_header_1_0(member, max_header_size=10_000)
         else:
             shape, _, dtype = npy_format.read_array_header_2_0(member, max_header_size=10_000)
-    count = 1
-    for n in shape:
-        count *= int(n)
-    nbytes = count * np.dtype(dtype).itemsize
+    nbytes = declared_bytes(shape, dtype)
     if nbytes > limits.max_file_bytes:
         raise ResourceLimitError(
             f"{path}: array {info.filename[:-4]!r} {tuple(shape)} needs {nbytes} bytes, over the "
@@ -213,6 +211,11 @@ def _check_npy_header(path: os.PathLike[str] | str, archive: zipfile.ZipFile, in
         raise ResourceLimitError(
             f"{path}: array {info.filename[:-4]!r} declares {tuple(shape)} ({nbytes} bytes) but its member "
             f"holds {info.file_size} bytes")
+
+
+def declared_bytes(shape: tuple[int, ...], dtype: np.dtype | str) -> int:
+    """Bytes an array of ``shape`` and ``dtype`` needs (what a loader allocates before reading)."""
+    return math.prod(int(n) for n in shape) * np.dtype(dtype).itemsize
 
 
 def check_frames(frames: float, what: str, limits: Limits = DEFAULT_LIMITS) -> int:

@@ -24,7 +24,7 @@ from motionref.io.limits import (
     DEFAULT_LIMITS,
     BoundedReader,
     ResourceLimitError,
-    check_file_size,
+    declared_bytes,
     open_regular,
 )
 
@@ -85,10 +85,7 @@ class _BoundedUnpickler(NumpyUnpickler):
         if isinstance(top, NDArrayWrapper):
             raise UnsafePickleError(f"{self.filename}: joblib < 0.10 companion-file format is not supported")
         if isinstance(top, NumpyArrayWrapper):
-            count = 1
-            for n in top.shape:
-                count *= int(n)
-            nbytes = count * top.dtype.itemsize
+            nbytes = declared_bytes(top.shape, top.dtype)
             budget = getattr(self.file_handle, "remaining", lambda: DEFAULT_LIMITS.max_file_bytes)()
             if nbytes > budget:  # joblib allocates the declared shape before reading the data
                 raise ResourceLimitError(
@@ -126,11 +123,10 @@ def load_pickle(path: str | os.PathLike[str], *, allow_unsafe: bool = False) -> 
     regular or is over the size limit, or whose (decompressed) stream or arrays would be.
     """
     path = Path(path)
-    check_file_size(path)
-    if allow_unsafe:
-        warnings.warn(f"{path}: loading with --allow-unsafe-pickle: code in the file can run", stacklevel=2)
     unpickler = _BoundedUnpickler if allow_unsafe else _RestrictedUnpickler
-    with open_regular(path) as fh:
+    with open_regular(path) as fh:  # a regular file within the size limit
+        if allow_unsafe:
+            warnings.warn(f"{path}: loading with --allow-unsafe-pickle: code in the file can run", stacklevel=2)
         try:
             with _validate_fileobject_and_memmap(fh, str(path), None) as (fobj, _):
                 if isinstance(fobj, str):

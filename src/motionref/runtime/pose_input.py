@@ -46,6 +46,7 @@ pyzmq is imported by `PoseSubscriber`, not with the module.
 from __future__ import annotations
 
 import json
+import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -56,7 +57,7 @@ from motionref.errors import InputError, UsageError
 from motionref.motion import Motion
 from motionref.runtime.observations import VR3_DEFAULT_ORIENTATION
 from motionref.runtime.player import Player
-from motionref.runtime.pose_stream import HEADER_SIZE, POSE_TOPIC
+from motionref.runtime.pose_stream import HEADER_SIZE, POSE_TOPIC, WIRE_DTYPES
 
 HISTORY_FRAMES = 5
 """Frames the window keeps behind the playback frame."""
@@ -81,7 +82,6 @@ RECEIVE_HWM = 3
 
 STREAMED_NAME = "streamed"
 
-_DTYPES = {"f32": "f4", "f64": "f8", "i32": "i4", "i64": "i8"}
 _SMPL_FIELDS = ("smpl_joints", "smpl_pose")
 _FIELD_ALIASES = {"body_quat_w": "body_quat", "last_smpl_global_frames": "frame_index"}
 
@@ -156,13 +156,13 @@ def _field_specs(header: dict) -> list[tuple[str, np.dtype, tuple[int, ...]]]:
         if not isinstance(spec, dict):
             raise PoseMessageError("a pose message field is not an object")
         name, dtype, shape = spec.get("name"), spec.get("dtype"), spec.get("shape")
-        if not isinstance(name, str) or dtype not in _DTYPES:
+        if not isinstance(name, str) or dtype not in WIRE_DTYPES:
             raise PoseMessageError(f"pose message field {name!r}: dtype must be f32, f64, i32 or i64, got {dtype!r}")
         if not isinstance(shape, list) or len(shape) > 4 or not all(
                 isinstance(d, int) and not isinstance(d, bool) and 0 <= d <= MAX_MESSAGE_BYTES for d in shape):
             raise PoseMessageError(f"pose message field {name!r}: bad shape {shape!r}")
         order = "<" if endian == "le" or name in _SMPL_FIELDS else ">"
-        specs.append((name, np.dtype(order + _DTYPES[dtype]), tuple(shape)))
+        specs.append((name, np.dtype(order + WIRE_DTYPES[dtype]), tuple(shape)))
     return specs
 
 
@@ -175,9 +175,7 @@ def decode_pose_message(data: bytes, topic: bytes = POSE_TOPIC) -> PoseChunk:
     offset = len(topic) + HEADER_SIZE
     fields: dict[str, np.ndarray] = {}
     for name, dtype, shape in _field_specs(header):
-        count = 1
-        for d in shape:
-            count *= d
+        count = math.prod(shape)
         size = count * dtype.itemsize
         if offset + size > len(data):
             raise PoseMessageError(f"pose message field {name!r} runs past the end of the message")

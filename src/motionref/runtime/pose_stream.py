@@ -35,8 +35,10 @@ POSE_TOPIC = b"pose"
 DEFAULT_ADDRESS = "tcp://*:5556"
 PROTOCOLS = (1, 2, 3)
 
-_DTYPES = {np.dtype("<f4"): "f32", np.dtype("<f8"): "f64", np.dtype("<i4"): "i32", np.dtype("<i8"): "i64"}
-_NUMPY = {v: k for k, v in _DTYPES.items()}
+WIRE_DTYPES = {"f32": "f4", "f64": "f8", "i32": "i4", "i64": "i8"}
+"""The header's dtype names and their numpy codes (byte order aside); decoding is
+`motionref.runtime.pose_input.decode_pose_message`."""
+_DTYPES = {np.dtype("<" + code): name for name, code in WIRE_DTYPES.items()}
 
 
 def pack_message(fields: dict[str, np.ndarray], protocol: int, topic: bytes = POSE_TOPIC) -> bytes:
@@ -54,22 +56,6 @@ def pack_message(fields: dict[str, np.ndarray], protocol: int, topic: bytes = PO
     if len(header) > HEADER_SIZE:
         raise ValueError(f"header of {len(header)} bytes exceeds {HEADER_SIZE}")
     return topic + header.ljust(HEADER_SIZE, b"\x00") + b"".join(payload)
-
-
-def unpack_message(data: bytes, topic: bytes = POSE_TOPIC) -> tuple[int, dict[str, np.ndarray]]:
-    """(protocol, fields) of a packed message; raises `InputError` for a malformed one."""
-    if not data.startswith(topic) or len(data) < len(topic) + HEADER_SIZE:
-        raise InputError("not a packed pose message (topic or header missing)")
-    header = json.loads(data[len(topic):len(topic) + HEADER_SIZE].rstrip(b"\x00"))
-    offset = len(topic) + HEADER_SIZE
-    out: dict[str, np.ndarray] = {}
-    for spec in header["fields"]:
-        dtype = _NUMPY[spec["dtype"]]
-        count = int(np.prod(spec["shape"])) if spec["shape"] else 1
-        size = count * dtype.itemsize
-        out[spec["name"]] = np.frombuffer(data[offset:offset + size], dtype=dtype).reshape(spec["shape"])
-        offset += size
-    return int(header["v"]), out
 
 
 def check_motion(motion: Motion, protocol: int) -> None:

@@ -8,6 +8,7 @@ import re
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -82,3 +83,41 @@ def test_report_opens_in_headless_chromium(report, tmp_path):
     assert loaded and all(loaded)
     assert rows == 4  # header + 3 motions
     assert shot.stat().st_size > 50_000
+
+
+def test_report_shades_only_the_frames_a_finding_covers(tmp_path, monkeypatch):
+    # 40 one-frame joint spikes 5 frames apart: the table keeps the largest per code and one
+    # "N more" row whose span covers frames 4..206; the plots and the sheet get every finding
+    import motionref.viz.plots as plots
+    from motionref.robot.kinematics import motion_from_root_and_joints
+    from motionref.validate.physical import EVERY_FINDING, check_motion
+    from motionref.viz.report import CheckReport
+
+    frames = 210
+    joints = np.tile(g1.DEFAULT_JOINT_POS_ISAACLAB, (frames, 1))
+    column = g1.JOINT_NAMES_ISAACLAB.index("left_shoulder_pitch")  # wide limits: jumps only
+    for k in range(40):
+        joints[5 + 5 * k, column] += 0.5
+    root_pos = np.tile([0.0, 0.0, g1.STANDING_PELVIS_HEIGHT], (frames, 1))
+    root_quat = np.tile([1.0, 0.0, 0.0, 0.0], (frames, 1))
+    motion = motion_from_root_and_joints("jumpy", root_pos, root_quat, joints)
+    motionref.save_motion(motion, tmp_path / "ds" / "jumpy", precision=17)
+    shaded: list[list] = []
+    real = plots.joint_figure
+
+    def spy(motion, findings, *args, **kwargs):
+        shaded.append(list(findings))
+        return real(motion, findings, *args, **kwargs)
+
+    monkeypatch.setattr(plots, "joint_figure", spy)
+    monkeypatch.setattr(CheckReport, "_sheet", lambda self, motion, findings: "")  # plots only: fast
+    out = tmp_path / "report.html"
+    result = runner.invoke(app, ["check", str(tmp_path / "ds"), "--report", str(out)])
+    assert result.exit_code == 1, result.output
+    page = out.read_text()
+    assert re.search(r"\d+ more joint jumps", page)  # the table still summarizes
+    every = check_motion(motionref.load_motion(tmp_path / "ds" / "jumpy"), limits=EVERY_FINDING)
+    assert len(shaded) == 1 and sorted(shaded[0], key=str) == sorted(every, key=str)
+    assert not any("more" in f.message for f in shaded[0])
+    covered = {frame for f in shaded[0] if f.frames for frame in range(f.frames[0], f.frames[1] + 1)}
+    assert 7 not in covered and 5 in covered  # between two spikes: not shaded

@@ -84,7 +84,13 @@ def check_command(
     """
     from motionref.cli.console import err, fail, load_tree, print_json, progress_bar, run_user, text
     from motionref.cli.format import motion_folders_or_fail
-    from motionref.validate.physical import EVERY_FINDING, CheckLimits, CheckOptions, check_dataset
+    from motionref.validate.physical import (
+        EVERY_FINDING,
+        CheckLimits,
+        CheckOptions,
+        check_dataset,
+        every_finding,
+    )
 
     path = as_dataset(path)
     folders = motion_folders_or_fail(path)
@@ -105,8 +111,8 @@ def check_command(
 
         builder = CheckReport(str(path), tree=tree, model=model)
         try:
-            for check, motion in results:
-                builder.add(check, motion)
+            for check, motion in results:  # shaded frames from every finding, not a summary's span
+                builder.add(check, motion, None if motion is None else every_finding(check, motion, options))
             written = run_user(lambda: builder.write(report))
         finally:
             builder.close()

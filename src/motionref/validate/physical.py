@@ -556,6 +556,24 @@ def check_folder(
     return MotionCheck(motion.name, findings, motion.frames, folder), (motion if keep_motion else None)
 
 
+def every_finding(check: MotionCheck, motion: Motion, options: CheckOptions | None = None) -> list[Finding]:
+    """Every finding of ``motion`` with its own frames, for marking frames (report plots, contact
+    sheets): ``check.findings`` when no code was summarized, else the motion checked again with
+    no cap. A summary finding ("N more ...") spans the first to the last frame of the findings it
+    stands for, so shading its span would mark frames that no finding covers."""
+    options = CheckOptions() if options is None else options
+    cap = options.limits.max_findings_per_code
+    counts: dict[str, int] = {}
+    for finding in check.findings:
+        counts[finding.code] = counts.get(finding.code, 0) + 1
+    if all(n <= cap for n in counts.values()):  # a summarized code has cap + 1 findings or more
+        return list(check.findings)
+    limits = replace(options.limits, max_findings_per_code=sys.maxsize)
+    collisions = _collision_checker(limits.self_collision_depth) if options.self_collision else False
+    tree = tree_for(None if options.model_path is None else os.fspath(options.model_path))
+    return check_motion(motion, tree=tree, limits=limits, collisions=collisions)
+
+
 def check_dataset(
     path: str | os.PathLike[str],
     options: CheckOptions | None = None,
@@ -591,6 +609,7 @@ __all__ = [
     "check_dataset",
     "check_folder",
     "check_path",
+    "every_finding",
     "iter_check",
     "motion_folders",
     "resolve_body_indexes",

@@ -96,8 +96,12 @@ class CheckReport:
         self._renderer = None
         self._render_error: str | None = None
 
-    def add(self, check: MotionCheck, motion: Motion | None) -> None:
-        """Add one motion's section (figures are made now)."""
+    def add(self, check: MotionCheck, motion: Motion | None, marked: Sequence[Finding] | None = None) -> None:
+        """Add one motion's section (figures are made now). The table lists ``check.findings``;
+        the plots shade and the contact sheet stamps the frames of ``marked`` (default: the same
+        findings; pass `motionref.validate.physical.every_finding` so that a summary row's span
+        does not shade frames no finding covers)."""
+        marked = check.findings if marked is None else marked
         # matplotlib only when a report is made
         from motionref.viz.plots import joint_figure, timeline_figure
 
@@ -110,11 +114,11 @@ class CheckReport:
         if motion is not None and motion.frames > 0:
             joints = motion.joint_pos is not None and motion.num_joints == 29
             if motion.root_pos is not None and motion.root_quat is not None:
-                parts.append(_img(timeline_figure(motion, check.findings, self.tree, self.limits),
+                parts.append(_img(timeline_figure(motion, marked, self.tree, self.limits),
                                   f"{check.name}: feet, root height, heading"))
             if joints:
-                parts.append(_img(joint_figure(motion, check.findings), f"{check.name}: joint angles"))
-                parts.append(self._sheet(motion, check.findings))
+                parts.append(_img(joint_figure(motion, marked), f"{check.name}: joint angles"))
+                parts.append(self._sheet(motion, marked))
         self._entries.append(_Entry(check, "\n".join(parts)))
 
     def _findings_table(self, findings: Sequence[Finding]) -> str:

@@ -5,7 +5,7 @@ Rules, so that a README edit knows what it commits to:
   fresh temporary folder.
 - A ```python block runs with ``exec`` there, with ``reference/my_motions`` = a copy of the demo
   dataset (plus its ``demo_step_in_place`` as ``walk``).
-- In a shell block every ``motionref ...`` line runs in order (the comment after ``#`` is dropped)
+- In a shell block every ``motionref ...`` line runs in order, in this process (the same `app`) (the comment after ``#`` is dropped)
   and must exit 0 with no traceback. The input a line reads (its first path argument) is made
   from the demo dataset when it does not exist yet (see ``INPUTS``: ``reference/my_motions`` is
   the demo itself, ``motions.pkl`` its sonic-pkl export...; formats ``export`` does not write come
@@ -25,8 +25,7 @@ import os
 import re
 import shlex
 import shutil
-import subprocess
-import sys
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -168,12 +167,24 @@ INPUTS: dict[str, Callable[[Path, Path], None]] = {
 }
 
 
-def run_motionref(cwd: Path, args: list[str]) -> subprocess.CompletedProcess[str]:
-    result = subprocess.run([sys.executable, "-m", "motionref", *args], cwd=cwd, capture_output=True,
-                            text=True, timeout=600, env={**os.environ, "COLUMNS": "200"})
-    shown = f"motionref {shlex.join(args)}\n{result.stdout[-3000:]}\n{result.stderr[-3000:]}"
-    assert result.returncode == 0, shown
-    assert "Traceback" not in result.stderr + result.stdout, shown
+def run_motionref(cwd: Path, args: list[str]) -> Any:
+    """``motionref ARGS`` in ``cwd``, in this process (the installed entry point is the same `app`;
+    the README's set-up lines run it as a program in CI): about 1.5 s of start-up saved per line."""
+    from typer.testing import CliRunner
+
+    from motionref.cli import app
+
+    here = Path.cwd()
+    os.chdir(cwd)
+    try:
+        result = CliRunner().invoke(app, args, env={"COLUMNS": "200"}, terminal_width=200)
+    finally:
+        os.chdir(here)
+    shown = f"motionref {shlex.join(args)}\n{result.output[-3000:]}"
+    assert result.exit_code == 0, shown
+    assert result.exception is None or isinstance(result.exception, SystemExit), (
+        shown + "".join(traceback.format_exception(result.exception)))
+    assert "Traceback" not in result.output, shown
     return result
 
 

@@ -190,9 +190,9 @@ def test_motion_lib_placeholder_smpl_joints_are_not_written(tmp_path):
 
 
 # ---- resume and manifest ---------------------------------------------------------------------------------
-def _clips(root: Path, count: int) -> Path:
+def _clips(root: Path, count: int, frames: int = 300) -> Path:
     root.mkdir()
-    rp, rq, jp = root_and_joints(300, 30.0)
+    rp, rq, jp = root_and_joints(frames, 30.0)
     src = motion_from_root_and_joints("s", rp, rq, jp, 30.0, [0])
     for i in range(count):
         lafan_file(root / f"clip_{i:03d}.csv", src.copy(body_pos=src.body_pos + [i * 0.01, 0, 0]))
@@ -211,8 +211,9 @@ def _tree(root: Path, skip: tuple[str, ...] = ()) -> dict[str, bytes]:
 
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_resume_after_kill(tmp_path, jobs):
-    count = 150
-    src = _clips(tmp_path / "clips", count)
+    count = 60  # the kill lands after 20; the rest resumes (five-kill resumes: tests/cli/test_faults.py)
+    src = _clips(tmp_path / "clips", count, frames=90)  # 2.97 s at 30 fps
+    frames = (90 - 1) * 50 // 30 + 1  # at 50 Hz: (N - 1) / fps seconds
     out = tmp_path / "out"
     # synthetic clips do not say their quaternion order: --from settles it (auto refuses them)
     cmd = [sys.executable, "-m", "motionref", "convert", str(src), str(out), "--jobs", jobs, "--from", "lafan-csv"]
@@ -241,12 +242,12 @@ def test_resume_after_kill(tmp_path, jobs):
     names = [r["name"] for r in rows]
     assert names == [f"clip_{i:03d}" for i in range(count)]  # all, once, sorted
     assert {r["status"] for r in rows} == {"converted"}  # kept motions too: as one uninterrupted run lists them
-    assert all(r["frames"] == "499" and r["duration"] == "9.98" for r in rows)
+    assert all(r["frames"] == str(frames) and r["duration"] == f"{frames / 50:.2f}" for r in rows)
     fresh = tmp_path / "fresh"
     assert runner.invoke(app, ["convert", str(src), str(fresh), "--from", "lafan-csv"]).exit_code == 0
     assert _tree(out) == _tree(fresh)  # manifest included (issue 23)
     summary = (out / "motion_summary.txt").read_text()
-    assert f"Total motion sequences: {count}" in summary and "Timesteps: 499" in summary
+    assert f"Total motion sequences: {count}" in summary and f"Timesteps: {frames}" in summary
 
 
 def test_resume_with_nothing_left(tmp_path):

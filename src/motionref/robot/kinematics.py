@@ -76,10 +76,6 @@ _FEATURES = 14
 
 _POS = slice(11, 14)
 
-_TRANSPOSE_FRAMES = 250
-"""Frames per sub-block of the final transposition to (frames, bodies, xyz)."""
-
-
 def _monomial_row(i: int, j: int) -> int:
     """The feature row of q_i q_j, i <= j: rows of i = 0 (4), 1 (3), 2 (2), 3 (1)."""
     return (0, 4, 7, 9)[i] + j - i
@@ -139,7 +135,6 @@ class _Level:
     parents: slice | np.ndarray  # a slice when the parents are one slot or a run of slots
     quat_weights: np.ndarray  # (k, 4, 8): [A_c | B_c] per child
     pos_weights: np.ndarray  # (k, 3, 14)
-    has_children: bool  # whether the level's monomials are needed
 
 
 @dataclass(frozen=True)
@@ -148,6 +143,7 @@ class _FKPlan:
     joint_columns: np.ndarray  # (slots - 1,) IsaacLab joint column of slots 1..
     levels: tuple[_Level, ...]
     num_slots: int
+    parent_slots: int  # slots 0 .. parent_slots - 1 include every parent (their monomials are needed)
 
 
 def _parent_index(parents: list[int]) -> slice | np.ndarray:
@@ -193,14 +189,9 @@ def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
                 pos_rows.append(_position_weights(tree.offset_pos[c]))
         if quat_rows:
             levels.append((first, len(slots), np.stack(quat_rows), np.stack(pos_rows)))
-    # the monomials are needed for the levels holding parents
-    all_parents = set(parent_of_slot)
-    plan_levels = tuple(
-        _Level(a, b, _parent_index(parent_of_slot[a:b]), qw, pw, any(s in all_parents for s in range(a, b)))
-        for a, b, qw, pw in levels
-    )
+    plan_levels = tuple(_Level(a, b, _parent_index(parent_of_slot[a:b]), qw, pw) for a, b, qw, pw in levels)
     joint_columns = tree.joint_index_isaaclab[np.array(slots[1:], dtype=np.intp)]
-    return _FKPlan(slot_of_body, joint_columns, plan_levels, len(slots))
+    return _FKPlan(slot_of_body, joint_columns, plan_levels, len(slots), max(parent_of_slot) + 1)
 
 
 def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
@@ -239,7 +230,10 @@ def _write_monomials(features: np.ndarray, q: np.ndarray) -> None:
 def _fk_block(
     plan: _FKPlan, buffers: _FKBuffers, root_pos: np.ndarray, root_quat: np.ndarray, angles: np.ndarray
 ) -> None:
-    """World poses of the plan's slots for one block: buffers.quat / buffers.pos (slots, k, n)."""
+    """World poses of the plan's slots for one block: buffers.quat / buffers.pos (slots, k, n).
+
+    Three passes over the tree, each a few numpy calls per level: the orientations level by
+    level, the monomials of every parent at once, then the positions level by level."""
     q, f, scaled = buffers.quat, buffers.features, buffers.scaled
     q[0] = root_quat.T
     buffers.pos[0] = root_pos.T
@@ -256,15 +250,14 @@ def _fk_block(
     np.divide(2.0, hc, out=hc)
     hs *= hc
     hc -= 1.0
-    _write_monomials(f[0:1], q[0:1])
     for level in plan.levels:
         a, b, parents = level.first, level.stop, level.parents
         x = scaled[a:b]
         np.multiply(q[parents, None], half[a - 1 : b - 1, :, None], out=x)
         np.matmul(level.quat_weights, x.reshape(b - a, 8, -1), out=q[a:b])
-        np.matmul(level.pos_weights, f[parents], out=buffers.pos[a:b])
-        if level.has_children:
-            _write_monomials(f[a:b], q[a:b])
+    _write_monomials(f[: plan.parent_slots], q[: plan.parent_slots])
+    for level in plan.levels:
+        np.matmul(level.pos_weights, f[level.parents], out=buffers.pos[level.first : level.stop])
 
 
 def forward_kinematics(
@@ -323,20 +316,14 @@ def forward_kinematics(
     else:
         angles = joint_pos_isaaclab[:, plan.joint_columns].T  # (slots - 1, T)
     buffers = _FKBuffers(plan.num_slots, chunk)
-    flat_pos = out_pos.reshape(frames, -1)
-    flat_quat = out_quat.reshape(frames, -1)
     for start in range(0, frames, chunk):
         stop = min(start + chunk, frames)
         if stop - start != buffers.frames:
             buffers = _FKBuffers(plan.num_slots, stop - start)
         _fk_block(plan, buffers, root_pos[start:stop], root_quat[start:stop], angles[:, start:stop])
-        q_rows = buffers.quat[out_index].reshape(-1, buffers.frames)  # a view for a slice of slots
-        p_rows = buffers.pos[out_index].reshape(-1, buffers.frames)
-        # 2-D transposes to (frames, bodies * xyz), in sub-blocks that stay in cache
-        for s0 in range(0, stop - start, _TRANSPOSE_FRAMES):
-            s1 = min(s0 + _TRANSPOSE_FRAMES, stop - start)
-            flat_pos[start + s0 : start + s1] = p_rows[:, s0:s1].T
-            flat_quat[start + s0 : start + s1] = q_rows[:, s0:s1].T
+        # (slots, xyz, n) -> (n, bodies, xyz) in one strided copy each (a gather first unless a slice)
+        out_pos[start:stop].transpose(1, 2, 0)[...] = buffers.pos[out_index]
+        out_quat[start:stop].transpose(1, 2, 0)[...] = buffers.quat[out_index]
     return out_pos, out_quat
 
 

@@ -43,10 +43,11 @@ FILTER_RADIUS = int(4.0 * FILTER_SIGMA + 0.5)
 _AXIS_EPS = float(np.float32(1e-9))
 """The stack's ``normalize_vector`` floor for the rotation axis length (a float 1e-9)."""
 
-_CHUNK_FRAMES = 5000
-"""Frames per FK block: large enough that the ~70 numpy calls of a block cost little per frame
-(5000 measured faster than 2500 and 1000 frames), ~30 MB of work arrays; not a power of two,
-which would make the rows of the (component, frame) buffers alias in the cache."""
+_CHUNK_FRAMES = 1000
+"""Frames per FK block: the ~40 numpy calls of a block cost little per frame, and the work
+arrays (~5 MB) stay near the core (every pass is memory-bound: 1000 and 768 measured faster
+than 5000 and 2000); not a power of two, which would make the rows of the (component, frame)
+buffers alias in the cache."""
 
 
 class KinematicsError(InputError):
@@ -144,6 +145,7 @@ class _FKPlan:
     levels: tuple[_Level, ...]
     num_slots: int
     parent_slots: int  # slots 0 .. parent_slots - 1 include every parent (their monomials are needed)
+    widest: int  # the most slots of one level
 
 
 def _parent_index(parents: list[int]) -> slice | np.ndarray:
@@ -191,7 +193,8 @@ def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
             levels.append((first, len(slots), np.stack(quat_rows), np.stack(pos_rows)))
     plan_levels = tuple(_Level(a, b, _parent_index(parent_of_slot[a:b]), qw, pw) for a, b, qw, pw in levels)
     joint_columns = tree.joint_index_isaaclab[np.array(slots[1:], dtype=np.intp)]
-    return _FKPlan(slot_of_body, joint_columns, plan_levels, len(slots), max(parent_of_slot) + 1)
+    widest = max((level.stop - level.first for level in plan_levels), default=1)
+    return _FKPlan(slot_of_body, joint_columns, plan_levels, len(slots), max(parent_of_slot) + 1, widest)
 
 
 def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
@@ -210,13 +213,13 @@ def _check_bodies(bodies: list[int] | np.ndarray, num_bodies: int) -> list[int]:
 class _FKBuffers:
     """Work arrays of one FK block of ``frames`` frames (every array C-contiguous)."""
 
-    def __init__(self, slots: int, frames: int) -> None:
+    def __init__(self, slots: int, frames: int, widest: int) -> None:
         self.frames = frames
         self.quat = np.empty((slots, 4, frames))
         self.features = np.empty((slots, _FEATURES, frames))
         self.features[:, _MONOMIALS] = 1.0
         self.pos = self.features[:, _POS]  # a view: (slots, 3, frames)
-        self.scaled = np.empty((slots, 2, 4, frames))  # per slot: ch quat[p], sh quat[p]
+        self.scaled = np.empty((widest, 2, 4, frames))  # per child of a level: ch quat[p], sh quat[p]
         self.half = np.empty((max(slots - 1, 1), 2, frames))  # per joint: ch, sh
 
 
@@ -252,7 +255,7 @@ def _fk_block(
     hc -= 1.0
     for level in plan.levels:
         a, b, parents = level.first, level.stop, level.parents
-        x = scaled[a:b]
+        x = scaled[: b - a]
         np.multiply(q[parents, None], half[a - 1 : b - 1, :, None], out=x)
         np.matmul(level.quat_weights, x.reshape(b - a, 8, -1), out=q[a:b])
     _write_monomials(f[: plan.parent_slots], q[: plan.parent_slots])
@@ -315,11 +318,11 @@ def forward_kinematics(
         angles = joint_pos_isaaclab.T  # the whole G1 tree: slot order is IsaacLab order
     else:
         angles = joint_pos_isaaclab[:, plan.joint_columns].T  # (slots - 1, T)
-    buffers = _FKBuffers(plan.num_slots, chunk)
+    buffers = _FKBuffers(plan.num_slots, chunk, plan.widest)
     for start in range(0, frames, chunk):
         stop = min(start + chunk, frames)
         if stop - start != buffers.frames:
-            buffers = _FKBuffers(plan.num_slots, stop - start)
+            buffers = _FKBuffers(plan.num_slots, stop - start, plan.widest)
         _fk_block(plan, buffers, root_pos[start:stop], root_quat[start:stop], angles[:, start:stop])
         # (slots, xyz, n) -> (n, bodies, xyz) in one strided copy each (a gather first unless a slice)
         out_pos[start:stop].transpose(1, 2, 0)[...] = buffers.pos[out_index]
@@ -361,11 +364,14 @@ def forward_kinematics_many(
 
 
 # ---- velocities --------------------------------------------------------------------------------
-# Computed in blocks of frames (plus the filter's halo) so every temporary stays in cache.
+# One implementation for one motion and for many: per motion, its raw rates (linear differences,
+# or the angular rate of each consecutive pair of quaternions) go into a work array with the
+# filter's clamped ends, and the Gaussian is a banded matrix product into the output.
 _VELOCITY_CHUNK_FRAMES = 1000
+"""Frames per block of the quaternion-pair rates (their temporaries stay in cache)."""
 
 _VELOCITY_PACK_ROWS = 2000
-"""Rows (frames and clamped ends) of the motions `body_velocities_many` computes together."""
+"""Frames of the motions `body_velocities_many` computes the pair rates of together."""
 
 
 def gaussian_kernel(sigma: float = FILTER_SIGMA) -> np.ndarray:
@@ -377,45 +383,6 @@ def gaussian_kernel(sigma: float = FILTER_SIGMA) -> np.ndarray:
 
 
 _KERNEL = gaussian_kernel(FILTER_SIGMA)
-
-RawFn = Callable[[int, int], np.ndarray]
-"""raw(lo, hi) -> the unfiltered values of frames lo..hi-1, shape (hi - lo, ...)."""
-
-
-def _filtered_blocks(
-    raw: RawFn, frames: int, out: np.ndarray, smooth: bool, weights: np.ndarray
-) -> np.ndarray:
-    """Fill ``out`` (frames, ...) with raw values, Gaussian-smoothed along frames when ``smooth``.
-
-    The smoothing clamps frame indexes at both ends (``mode="nearest"``).
-    """
-    radius = (len(weights) - 1) // 2
-    step = max(_VELOCITY_CHUNK_FRAMES, radius)
-    flat_out = out.reshape(frames, -1)
-    pair = None
-    for start in range(0, frames, step):
-        stop = min(start + step, frames)
-        if not smooth:
-            out[start:stop] = raw(start, stop)
-            continue
-        n = stop - start
-        lo, hi = max(start - radius, 0), min(stop + radius, frames)
-        block = raw(lo, hi).reshape(hi - lo, -1)
-        before, after = lo - (start - radius), (stop + radius) - hi
-        if before or after:  # clamp at the ends of the motion
-            index = np.clip(np.arange(start - radius, stop + radius), lo, hi - 1) - lo
-            block = block[index]
-        if pair is None or pair.shape[0] < n:
-            pair = np.empty((step, block.shape[1]))
-        target = flat_out[start:stop]
-        tmp = pair[:n]
-        np.multiply(block[radius : radius + n], weights[radius], out=target)
-        for k in range(1, radius + 1):
-            np.add(block[radius + k : radius + k + n], block[radius - k : radius - k + n], out=tmp)
-            tmp *= weights[radius + k]
-            target += tmp
-    return out
-
 
 _SMOOTH_TILE = 16
 """Output rows per matrix product of the Gaussian (a band of 16 x (16 + 2r) weights)."""
@@ -434,7 +401,7 @@ def _band(weights: bytes, tile: int) -> np.ndarray:
 def _smooth_into(source: np.ndarray, weights: np.ndarray, out: np.ndarray) -> None:
     """out (n, W) <- ``sum_j weights[j] source[i + j]`` (source (n + taps - 1, W)): the Gaussian
     along frames, as matrix products of a band of weights with overlapping tiles of 16 + taps - 1
-    rows (BLAS: several times faster than one pass per tap; equal to it to rounding, ~1e-16)."""
+    rows (BLAS: several times faster than one pass per tap, and equal to it to rounding, ~1e-16)."""
     n, width = out.shape
     taps, tile = len(weights), _SMOOTH_TILE
     band = _band(np.asarray(weights, dtype=np.float64).tobytes(), tile)
@@ -455,39 +422,59 @@ def _smooth_into(source: np.ndarray, weights: np.ndarray, out: np.ndarray) -> No
         out[...] = target
 
 
-def gaussian_smooth(values: np.ndarray, sigma: float = FILTER_SIGMA) -> np.ndarray:
-    """Smooth along axis 0 (frames) with a Gaussian, frame indexes clamped at the ends.
+class _Scratch:
+    """Work arrays reused from one motion or pack to the next (fresh arrays cost page faults)."""
 
-    Radius int(4 sigma + 0.5), weights exp(-x^2 / (2 sigma^2)) normalized: the stack's filter
-    loop, and (to rounding) ``scipy.ndimage.gaussian_filter1d(values, sigma, axis=0,
-    mode="nearest", truncate=4.0)``.
-    """
-    values = np.ascontiguousarray(values, dtype=np.float64)  # the block filter assumes C order
-    weights = _KERNEL if sigma == FILTER_SIGMA else gaussian_kernel(sigma)
-    out = np.empty_like(values)
-    if values.shape[0] == 0:
-        return out
-    return _filtered_blocks(lambda lo, hi: values[lo:hi], values.shape[0], out, True, weights)
+    def __init__(self) -> None:
+        self._buffers: dict[str, np.ndarray] = {}
 
-
-def _check_method(method: str) -> None:
-    if method not in VELOCITY_METHODS:
-        raise KinematicsError(f"unknown velocity method {method!r}; use one of {VELOCITY_METHODS}")
+    def array(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        size = int(np.prod(shape))
+        buffer = self._buffers.get(name)
+        if buffer is None or buffer.size < size:
+            buffer = self._buffers[name] = np.empty(max(size, 1))
+        return buffer[:size].reshape(shape)
 
 
-def _difference_fn(values: np.ndarray, fps: float) -> RawFn:
-    """raw(lo, hi): ``(x[f1] - x[f0]) * fps / max(1, f1 - f0)``, f0 = max(f-1, 0), f1 = min(f+1, T-1)."""
-    frames = values.shape[0]
-    tail = (1,) * (values.ndim - 1)
+RawFill = Callable[[int, np.ndarray], None]
+"""fill(i, rows): write the raw (unfiltered) values of motion i into rows (T_i, W)."""
 
-    def raw(lo: int, hi: int) -> np.ndarray:
-        f = np.arange(lo, hi)
-        f0 = np.maximum(f - 1, 0)
-        f1 = np.minimum(f + 1, frames - 1)
-        steps = np.maximum(f1 - f0, 1).astype(np.float64).reshape((-1,) + tail)
-        return (values[f1] - values[f0]) * fps / steps
 
-    return raw
+def _filter_each(
+    counts: Sequence[int], fill: RawFill, weights: np.ndarray | None, out: np.ndarray, scratch: _Scratch
+) -> None:
+    """out (sum counts, W): per motion (its rows one after the other) its raw values, smoothed
+    along frames by ``weights`` (None: not smoothed) with frame indexes clamped at its ends."""
+    pad = 0 if weights is None else (len(weights) - 1) // 2
+    first = 0
+    for i, frames in enumerate(counts):
+        target = out[first : first + frames]
+        first += frames
+        if weights is None or not frames:
+            fill(i, target)
+            continue
+        work = scratch.array("raw", (frames + 2 * pad, out.shape[1]))
+        fill(i, work[pad : pad + frames])
+        work[:pad] = work[pad]
+        work[pad + frames :] = work[pad + frames - 1]
+        _smooth_into(work, weights, target)
+
+
+def _linear_rates(x: np.ndarray, fps: float, out: np.ndarray) -> None:
+    """out (T, W) <- the stack's ``(x[f1] - x[f0]) * fps / (f1 - f0)`` of x (T, W), f0 = max(f-1, 0),
+    f1 = min(f+1, T-1): central differences inside, one-frame differences at the ends."""
+    frames = x.shape[0]
+    if frames >= 3:
+        np.subtract(x[2:], x[:-2], out=out[1:-1])
+        out[1:-1] *= fps
+        out[1:-1] /= 2.0
+    if frames >= 2:
+        np.subtract(x[1], x[0], out=out[0])
+        np.subtract(x[-1], x[-2], out=out[-1])
+        out[0] *= fps
+        out[-1] *= fps
+    elif frames == 1:
+        out[0] = (x[0] - x[0]) * fps
 
 
 def _pair_rates(comps: np.ndarray, fps: float) -> np.ndarray:
@@ -525,22 +512,73 @@ def _pair_rates(comps: np.ndarray, fps: float) -> np.ndarray:
     return pairs
 
 
-def _rotation_difference_fn(body_quat: np.ndarray, fps: float) -> RawFn:
-    """raw(lo, hi): the stack's per-frame angular velocity (see `angular_velocity`)."""
-    frames = body_quat.shape[0]
+def _all_pair_rates(rotations: np.ndarray, fps: float, scratch: _Scratch) -> np.ndarray:
+    """(R - 1, B * 3) the rates of the consecutive pairs of rotations (R, B, 4), in blocks."""
+    rows, bodies = rotations.shape[0], rotations.shape[1]
+    pairs = scratch.array("pairs", (max(rows - 1, 0), bodies, 3))
+    for start in range(0, pairs.shape[0], _VELOCITY_CHUNK_FRAMES):
+        stop = min(start + _VELOCITY_CHUNK_FRAMES, pairs.shape[0])
+        comps = scratch.array("comps", (4, stop + 1 - start, bodies))
+        np.copyto(comps, np.moveaxis(rotations[start : stop + 1], -1, 0))
+        pairs[start:stop] = _pair_rates(comps, fps)
+    return pairs.reshape(pairs.shape[0], bodies * 3)
 
-    def raw(lo: int, hi: int) -> np.ndarray:
-        if frames < 2:
-            return np.zeros((hi - lo,) + body_quat.shape[1:-1] + (3,))
-        # frame f uses the pair (d, d + 1) with d = min(f, T - 2)
-        first, last = min(lo, frames - 2), min(hi - 1, frames - 2)
-        comps = np.moveaxis(body_quat[first : last + 2], -1, 0).copy()  # (4, pairs + 1, ...)
-        pairs = _pair_rates(comps, fps)
-        if first == lo and last == hi - 1:
-            return pairs
-        return pairs[np.minimum(np.arange(lo, hi), frames - 2) - first]
 
-    return raw
+def _angular_fill(pairs: np.ndarray, starts: Sequence[int]) -> RawFill:
+    """fill(i, rows): motion i's angular rates, its rotations from row ``starts[i]`` of the pair
+    rates: frame f uses the pair (d, d + 1), d = min(f, T - 2); zero for a single frame."""
+
+    def fill(i: int, rows: np.ndarray) -> None:
+        frames, first = rows.shape[0], starts[i]
+        if frames >= 2:
+            rows[: frames - 1] = pairs[first : first + frames - 1]
+            rows[frames - 1] = pairs[first + frames - 2]
+        elif frames == 1:
+            rows[0] = 0.0
+
+    return fill
+
+
+def _check_method(method: str) -> None:
+    if method not in VELOCITY_METHODS:
+        raise KinematicsError(f"unknown velocity method {method!r}; use one of {VELOCITY_METHODS}")
+
+
+def _rows(values: np.ndarray) -> np.ndarray:
+    """``values`` (T, ...) as a C-contiguous float64 (T, W) array (a view when it already is one)."""
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    return values.reshape(values.shape[0], _width(values.shape))
+
+
+def _width(shape: tuple[int, ...]) -> int:
+    """Values per frame of an array of ``shape`` (T, ...)."""
+    return int(np.prod(shape[1:], dtype=np.int64))
+
+
+def _linear_many(
+    arrays: Sequence[np.ndarray], weights: np.ndarray | None, fps: float, out: np.ndarray, scratch: _Scratch
+) -> None:
+    """out (sum T_i, W) <- the linear rates of each (T_i, W) array, smoothed by ``weights``."""
+    _filter_each([a.shape[0] for a in arrays], lambda i, rows: _linear_rates(arrays[i], fps, rows), weights, out, scratch)
+
+
+def gaussian_smooth(values: np.ndarray, sigma: float = FILTER_SIGMA) -> np.ndarray:
+    """Smooth along axis 0 (frames) with a Gaussian, frame indexes clamped at the ends.
+
+    Radius int(4 sigma + 0.5), weights exp(-x^2 / (2 sigma^2)) normalized: the stack's filter
+    loop, and (to rounding) ``scipy.ndimage.gaussian_filter1d(values, sigma, axis=0,
+    mode="nearest", truncate=4.0)``.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    rows = _rows(values)
+    weights = _KERNEL if sigma == FILTER_SIGMA else gaussian_kernel(sigma)
+    out = np.empty(values.shape)
+
+    def fill(_: int, target: np.ndarray) -> None:
+        target[...] = rows
+
+    _filter_each([rows.shape[0]], fill, weights, out.reshape(rows.shape), _Scratch())
+    return out
 
 
 def finite_difference(values: np.ndarray, fps: float = FPS) -> np.ndarray:
@@ -549,21 +587,17 @@ def finite_difference(values: np.ndarray, fps: float = FPS) -> np.ndarray:
     Frame f uses ``(x[f1] - x[f0]) * fps / max(1, f1 - f0)`` with f0 = max(f-1, 0) and
     f1 = min(f+1, T-1): central differences inside, one-frame differences at the ends.
     """
-    values = np.asarray(values, dtype=np.float64)
-    out = np.empty_like(values)
-    if values.shape[0] == 0:
-        return out
-    return _filtered_blocks(_difference_fn(values, fps), values.shape[0], out, False, _KERNEL)
+    return _differentiate(values, "central", fps)
 
 
 def _differentiate(values: np.ndarray, method: VelocityMethod, fps: float) -> np.ndarray:
     """Per-frame rates of ``values`` along axis 0: differences, then the Gaussian if filtered."""
     _check_method(method)
-    values = np.ascontiguousarray(values, dtype=np.float64)  # the block filter assumes C order
-    out = np.empty_like(values)
-    if values.shape[0] == 0:
-        return out
-    return _filtered_blocks(_difference_fn(values, fps), values.shape[0], out, method == "filtered", _KERNEL)
+    values = np.asarray(values, dtype=np.float64)
+    rows = _rows(values)
+    out = np.empty(values.shape)
+    _linear_many([rows], _KERNEL if method == "filtered" else None, fps, out.reshape(rows.shape), _Scratch())
+    return out
 
 
 def linear_velocity(
@@ -591,12 +625,14 @@ def angular_velocity(
     """
     _check_method(method)
     body_quat = np.ascontiguousarray(body_quat, dtype=np.float64)
+    frames = body_quat.shape[0]
     out = np.empty(body_quat.shape[:-1] + (3,))
-    if body_quat.shape[0] == 0:
-        return out
-    return _filtered_blocks(
-        _rotation_difference_fn(body_quat, fps), body_quat.shape[0], out, method == "filtered", _KERNEL
-    )
+    scratch = _Scratch()
+    rotations = body_quat.reshape(frames, _width(body_quat.shape[:-1]), 4)
+    pairs = _all_pair_rates(rotations, fps, scratch)
+    weights = _KERNEL if method == "filtered" else None
+    _filter_each([frames], _angular_fill(pairs, [0]), weights, out.reshape(frames, _width(out.shape)), scratch)
+    return out
 
 
 def body_velocities(
@@ -622,12 +658,10 @@ def body_velocities_many(
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """`body_velocities` of many motions ``(body_pos (T, B, 3), body_quat (T, B', 4))`` at once.
 
-    The motions of one shape are laid end to end (each with its own clamped ends), differenced in
-    a few large array operations and smoothed by banded matrix products, so many short motions
-    cost no per-motion overhead. The differences (and ``"central"``) are `linear_velocity` /
-    `angular_velocity`'s bit for bit; the Gaussian equals their pass-per-tap filter to rounding
-    (~1e-16: BLAS sums the taps in its own order), so `body_velocities` of one motion stays the
-    per-motion reference. Returns ``(lin, ang)`` per motion, views into one array per shape.
+    The same arithmetic as `body_velocities` on each motion (equal bit for bit); the quaternion
+    pair rates of the motions of one shape are computed together, in packs of about
+    ``_VELOCITY_PACK_ROWS`` frames, so many short motions cost little per-motion overhead.
+    Returns ``(lin, ang)`` per motion, views into one array per pack.
     """
     _check_method(method)
     groups: dict[tuple[int, int], list[int]] = {}
@@ -641,96 +675,32 @@ def body_velocities_many(
             raise KinematicsError(f"motion {index}: body_pos has {pos_shape[0]} frames, body_quat {rot_shape[0]}")
         groups.setdefault((pos_shape[1], rot_shape[1]), []).append(index)
     results: list[tuple[np.ndarray, np.ndarray]] = [None] * len(motions)  # type: ignore[list-item]
-    pad = FILTER_RADIUS if method == "filtered" else 0
+    weights = _KERNEL if method == "filtered" else None
     scratch = _Scratch()
     for (bodies, quat_bodies), indexes in groups.items():
         packs: list[list[int]] = [[]]
         rows = 0
-        for i in indexes:  # packs of about _VELOCITY_PACK_ROWS rows: their arrays stay in cache
-            frames = int(np.shape(motions[i][0])[0]) + 2 * pad
+        for i in indexes:  # packs of about _VELOCITY_PACK_ROWS frames: their arrays stay in cache
+            frames = int(np.shape(motions[i][0])[0])
             if packs[-1] and rows + frames > _VELOCITY_PACK_ROWS:
                 packs.append([])
                 rows = 0
             packs[-1].append(i)
             rows += frames
         for pack in packs:
-            chosen = [motions[i] for i in pack]
-            for i, pair in zip(pack, _velocities_of_shape(chosen, bodies, quat_bodies, pad > 0, fps, scratch), strict=True):
+            counts = [int(np.shape(motions[i][0])[0]) for i in pack]
+            total = sum(counts)
+            lin_out, ang_out = np.empty((total, bodies, 3)), np.empty((total, quat_bodies, 3))
+            _linear_many([_rows(motions[i][0]) for i in pack], weights, fps, lin_out.reshape(total, bodies * 3), scratch)
+            rotations = scratch.array("rotations", (total, quat_bodies, 4))
+            np.concatenate([np.asarray(motions[i][1], dtype=np.float64) for i in pack], out=rotations)
+            starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).tolist()
+            pairs = _all_pair_rates(rotations, fps, scratch)  # pairs across two motions are unused
+            _filter_each(counts, _angular_fill(pairs, starts), weights, ang_out.reshape(total, quat_bodies * 3), scratch)
+            bounds = np.cumsum(counts)[:-1]
+            for i, pair in zip(pack, zip(np.split(lin_out, bounds), np.split(ang_out, bounds), strict=True), strict=True):
                 results[i] = pair
     return results
-
-
-class _Scratch:
-    """Work arrays reused from one pack of motions to the next (fresh arrays cost page faults)."""
-
-    def __init__(self) -> None:
-        self._buffers: dict[str, np.ndarray] = {}
-
-    def array(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
-        size = int(np.prod(shape))
-        buffer = self._buffers.get(name)
-        if buffer is None or buffer.size < size:
-            buffer = self._buffers[name] = np.empty(max(size, 1))
-        return buffer[:size].reshape(shape)
-
-
-def _velocities_of_shape(
-    motions: Sequence[tuple[np.ndarray, np.ndarray]], bodies: int, quat_bodies: int, smooth: bool, fps: float,
-    scratch: _Scratch,
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """`body_velocities_many` for motions of one body count pair.
-
-    Rows of ``lin_raw`` / ``ang_raw``: per motion, ``pad`` copies of its first raw value, its T
-    raw values, ``pad`` copies of its last (the filter's clamped ends)."""
-    counts = [int(np.shape(pos)[0]) for pos, _ in motions]
-    pad = FILTER_RADIUS if smooth else 0
-    lin_width, ang_width = bodies * 3, quat_bodies * 3
-    total = sum(counts)
-    lin_out, ang_out = np.empty((total, bodies, 3)), np.empty((total, quat_bodies, 3))
-    flat_lin, flat_ang = lin_out.reshape(total, lin_width), ang_out.reshape(total, ang_width)
-    if smooth:
-        rows = total + 2 * pad * len(motions)
-        lin_raw, ang_raw = scratch.array("lin", (rows, lin_width)), scratch.array("ang", (rows, ang_width))
-    else:  # the raw values are the output
-        lin_raw, ang_raw = flat_lin, flat_ang
-    rotations = scratch.array("rotations", (total, quat_bodies, 4))
-    np.concatenate([np.asarray(rot, dtype=np.float64) for _, rot in motions], out=rotations)
-    pairs = scratch.array("pairs", (max(total - 1, 0), quat_bodies, 3))
-    for start in range(0, pairs.shape[0], _VELOCITY_CHUNK_FRAMES):  # pairs across two motions are unused
-        stop = min(start + _VELOCITY_CHUNK_FRAMES, pairs.shape[0])
-        comps = scratch.array("comps", (4, stop + 1 - start, quat_bodies))
-        np.copyto(comps, np.moveaxis(rotations[start : stop + 1], -1, 0))
-        pairs[start:stop] = _pair_rates(comps, fps)
-    pairs = pairs.reshape(-1, ang_width)
-    first, row = 0, 0  # the motion's first frame in rotations / the outputs, its first row in the raw arrays
-    for (pos, _), frames in zip(motions, counts, strict=True):
-        lo, hi = row + pad, row + pad + frames
-        lin, ang = lin_raw[lo:hi], ang_raw[lo:hi]
-        x = np.asarray(pos, dtype=np.float64).reshape(frames, lin_width)
-        # the stack's (x[f1] - x[f0]) * fps / (f1 - f0): central inside, one-frame at the ends
-        if frames >= 3:
-            np.subtract(x[2:], x[:-2], out=lin[1:-1])
-            lin[1:-1] *= fps
-            lin[1:-1] /= 2.0
-        if frames >= 2:
-            np.subtract(x[1], x[0], out=lin[0])
-            np.subtract(x[-1], x[-2], out=lin[-1])
-            lin[0] *= fps
-            lin[-1] *= fps
-            ang[: frames - 1] = pairs[first : first + frames - 1]  # frame f uses the pair min(f, T - 2)
-            ang[frames - 1] = pairs[first + frames - 2]
-        elif frames == 1:
-            lin[0] = (x[0] - x[0]) * fps
-            ang[0] = 0.0
-        if smooth and frames:
-            for raw in (lin_raw, ang_raw):
-                raw[row:lo] = raw[lo]
-                raw[hi : hi + pad] = raw[hi - 1]
-            _smooth_into(lin_raw[row : hi + pad], _KERNEL, flat_lin[first : first + frames])
-            _smooth_into(ang_raw[row : hi + pad], _KERNEL, flat_ang[first : first + frames])
-        first, row = first + frames, hi + pad
-    bounds = np.cumsum(counts)[:-1]
-    return list(zip(np.split(lin_out, bounds), np.split(ang_out, bounds), strict=True))
 
 
 def joint_velocities(

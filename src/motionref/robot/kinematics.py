@@ -61,8 +61,11 @@ class KinematicsError(InputError):
 # (rows 11..13: the position array is a view of them). Slots are the bodies sorted by depth and
 # parent, so each tree level is a contiguous slice (for the G1 tree the slot order is the
 # IsaacLab body order), and a level is computed in a few numpy calls whatever its width: batched
-# matrix products over its slots. The outputs leave by 2-D transposes of (bodies * 4, n) /
-# (bodies * 3, n) rows.
+# matrix products over its slots: the orientations level by level, then the monomials of every
+# parent in one pass, then the positions level by level. The outputs leave by one strided copy
+# per block and array, (bodies, xyz, n) into (n, bodies, xyz). Every pass is memory-bound (about
+# 1-2 ns per element on the 2-core dev machine, a third of it in cache), which is what bounds
+# this numpy form: see benchmarks/bench_vs_stack.py.
 # Per child c of parent p (joint angle a, ch = cos(a/2), sh = sin(a/2)), the stack's RobotFK:
 #   quat[c] = quat[p] * (ch, sh n_c) * rest[c] = A_c (ch quat[p]) + B_c (sh quat[p])
 #     with n_c = normalize(rotate(rest[c], axis[c])), A_c / B_c the matrices of the right

@@ -17,6 +17,7 @@ order; bodies by IsaacLab body index (0 = pelvis). Everything is vectorized over
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -408,15 +409,14 @@ def _smooth_into(source: np.ndarray, weights: np.ndarray, out: np.ndarray) -> No
     n, width = out.shape
     taps, tile = len(weights), _SMOOTH_TILE
     band = _band(np.asarray(weights, dtype=np.float64).tobytes(), tile)
-    if source.dtype != np.float64 or source.strides[1] != source.itemsize:
+    if source.dtype != np.float64 or not source.flags.c_contiguous:
         source = np.ascontiguousarray(source, dtype=np.float64)
     target = out if out.flags.c_contiguous else np.empty((n, width))
     full = n // tile
     if full:
         row = source.strides[0]
-        tiles = np.lib.stride_tricks.as_strided(
-            source, shape=(full, tile + taps - 1, width), strides=(tile * row, row, source.strides[1]), writeable=False
-        )
+        # overlapping tiles (a view; np.ndarray on the buffer costs less than as_strided)
+        tiles = np.ndarray((full, tile + taps - 1, width), np.float64, source, strides=(tile * row, row, source.itemsize))
         np.matmul(band, tiles, out=target[: full * tile].reshape(full, tile, width))
     rest = n - full * tile
     if rest:
@@ -432,7 +432,7 @@ class _Scratch:
         self._buffers: dict[str, np.ndarray] = {}
 
     def array(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
-        size = int(np.prod(shape))
+        size = math.prod(shape)
         buffer = self._buffers.get(name)
         if buffer is None or buffer.size < size:
             buffer = self._buffers[name] = np.empty(max(size, 1))
@@ -480,39 +480,33 @@ def _linear_rates(x: np.ndarray, fps: float, out: np.ndarray) -> None:
         out[0] = (x[0] - x[0]) * fps
 
 
-def _pair_rates(comps: np.ndarray, fps: float) -> np.ndarray:
-    """(P, ..., 3) the stack's angular velocity of each consecutive pair of quaternions
-    ``comps`` (4, P + 1, ...) (components first): ``quat_to_angle_axis(q1 * conj(q0)) * fps``."""
+def _pair_rates(comps: np.ndarray, fps: float, out: np.ndarray, work: np.ndarray) -> None:
+    """out (P, ..., 3) <- the stack's angular velocity of each consecutive pair of quaternions
+    ``comps`` (4, P + 1, ...) (components first): ``quat_to_angle_axis(q1 * conj(q0)) * fps``;
+    ``work`` (5, P, ...) holds the temporaries."""
     w1, x1, y1, z1 = comps[:, 1:]
     w0, x0, y0, z0 = comps[:, :-1]
+    vx, vy, vz, sin_half, tmp = work
     # vector part of q1 * conj(q0) = w0 v1 - w1 v0 - v1 x v0
-    vx = w0 * x1
-    vx -= w1 * x0
-    vx -= y1 * z0
-    vx += z1 * y0
-    vy = w0 * y1
-    vy -= w1 * y0
-    vy -= z1 * x0
-    vy += x1 * z0
-    vz = w0 * z1
-    vz -= w1 * z0
-    vz -= x1 * y0
-    vz += y1 * x0
-    sin_half = vx * vx
-    sin_half += vy * vy
-    sin_half += vz * vz
+    for v, a1, a0, b1, b0, c1, c0 in ((vx, x1, x0, y1, z0, z1, y0), (vy, y1, y0, z1, x0, x1, z0),
+                                      (vz, z1, z0, x1, y0, y1, x0)):
+        np.multiply(w0, a1, out=v)
+        v -= np.multiply(w1, a0, out=tmp)
+        v -= np.multiply(b1, b0, out=tmp)
+        v += np.multiply(c1, c0, out=tmp)
+    np.multiply(vx, vx, out=sin_half)
+    sin_half += np.multiply(vy, vy, out=tmp)
+    sin_half += np.multiply(vz, vz, out=tmp)
     np.sqrt(sin_half, out=sin_half)
     # quat_to_angle_axis: angle = 2 asin(|v|), axis = v / max(|v|, 1e-9); ang = axis * angle * fps
-    scale = np.minimum(sin_half, 1.0)
+    scale = np.minimum(sin_half, 1.0, out=tmp)
     np.arcsin(scale, out=scale)
     scale *= 2.0 * fps
     np.maximum(sin_half, _AXIS_EPS, out=sin_half)
     scale /= sin_half
-    pairs = np.empty(vx.shape + (3,))
-    np.multiply(vx, scale, out=pairs[..., 0])
-    np.multiply(vy, scale, out=pairs[..., 1])
-    np.multiply(vz, scale, out=pairs[..., 2])
-    return pairs
+    np.multiply(vx, scale, out=out[..., 0])
+    np.multiply(vy, scale, out=out[..., 1])
+    np.multiply(vz, scale, out=out[..., 2])
 
 
 def _all_pair_rates(rotations: np.ndarray, fps: float, scratch: _Scratch) -> np.ndarray:
@@ -523,7 +517,7 @@ def _all_pair_rates(rotations: np.ndarray, fps: float, scratch: _Scratch) -> np.
         stop = min(start + _VELOCITY_CHUNK_FRAMES, pairs.shape[0])
         comps = scratch.array("comps", (4, stop + 1 - start, bodies))
         np.copyto(comps, np.moveaxis(rotations[start : stop + 1], -1, 0))
-        pairs[start:stop] = _pair_rates(comps, fps)
+        _pair_rates(comps, fps, pairs[start:stop], scratch.array("pair_work", (5, stop - start, bodies)))
     return pairs.reshape(pairs.shape[0], bodies * 3)
 
 
@@ -555,7 +549,7 @@ def _rows(values: np.ndarray) -> np.ndarray:
 
 def _width(shape: tuple[int, ...]) -> int:
     """Values per frame of an array of ``shape`` (T, ...)."""
-    return int(np.prod(shape[1:], dtype=np.int64))
+    return math.prod(shape[1:])
 
 
 def _linear_many(

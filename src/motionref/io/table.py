@@ -19,6 +19,7 @@ import math
 import os
 import re
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -315,9 +316,12 @@ def format_rows(values: np.ndarray, precision: int = 6) -> bytes:
 
     ``precision >= 17`` writes ``repr(float(v))`` instead (shortest exact representation, which
     may use scientific notation; the C++ reader parses it), except that subnormal values, which
-    the C++ reader cannot read, are written as zero. Lines end with ``\\n``.
+    the C++ reader cannot read, are written as zero. Lines end with ``\\n``. float32 values are
+    written as the float64 numbers they are (as Python formats them), without a copy.
     """
-    values = np.asarray(values, dtype=np.float64)
+    values = np.asarray(values)
+    if values.dtype != np.float32:
+        values = values.astype(np.float64, copy=False)
     if values.ndim == 1:
         values = values[None, :]
     rows, cols = values.shape
@@ -327,78 +331,164 @@ def format_rows(values: np.ndarray, precision: int = 6) -> bytes:
         return b"\n" * rows
     if precision >= LOSSLESS:
         # The C++ reader drops subnormals (strtod ERANGE) and shifts the row: write them as zero.
+        values = values.astype(np.float64)
         values = np.where(np.abs(values) < DBL_MIN, 0.0 * values, values)
         return "".join(",".join(map(repr, r)) + "\n" for r in values.tolist()).encode()
-    if precision > 9:
-        fmt = f"{{:.{precision}f}}".format
-        return "".join(",".join(map(fmt, r)) + "\n" for r in values.tolist()).encode()
-    return _format_fixed_vectorized(values, precision)
+    if precision > 9 or precision == 0:
+        return _format_python(values, precision)
+    # blocks of a few thousand values: the work arrays stay in the CPU caches
+    step = max(1, _BLOCK_VALUES // cols)
+    if rows <= step:
+        return _format_fixed_vectorized(values, precision)
+    return b"".join(_format_fixed_vectorized(values[i : i + step], precision) for i in range(0, rows, step))
+
+
+_BLOCK_VALUES = 4096
+"""Values formatted per block (measured fastest between 2,000 and 8,000 on the 2-core machine)."""
+
+
+def _format_python(values: np.ndarray, precision: int) -> bytes:
+    fmt = f"{{:.{precision}f}}".format
+    return "".join(",".join(map(fmt, r)) + "\n" for r in values.tolist()).encode()
+
+
+@cache
+def _heads(fixed_width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index ``i`` (0-999): the integer ``i`` as text right-aligned in 4 NUL-padded bytes (as
+    uint32); index ``1000 + i``: ``-i``. And each value's text length with its fixed part."""
+    texts = [f"{i}".encode() for i in range(1000)] + [f"-{i}".encode() for i in range(1000)]
+    heads = np.frombuffer(b"".join(t.rjust(4, b"\0") for t in texts), dtype=np.uint32)
+    return heads, np.array([len(t) + fixed_width for t in texts], dtype=np.int64)
+
+
+@cache
+def _fixed_tables(precision: int) -> tuple[list[int], list[list[tuple[int, np.ndarray]]]]:
+    """How the fixed part ``".ddd...d,"`` of ``precision`` digits is made of uint64 words.
+
+    Returns the digit groups (3 digits each, the last fewer) and, per word, ``(group, table)``
+    pairs: ``table[g]`` holds the bytes of group value ``g`` that fall in that word, in place
+    (the first table of the first word holds the point, the last of the last the separator).
+    """
+    groups = [3] * (precision // 3) + ([precision % 3] if precision % 3 else [])
+    width = precision + 2
+    words = (width + 7) // 8
+    tables: list[list[tuple[int, np.ndarray]]] = [[] for _ in range(words)]
+    for j, k in enumerate(groups):
+        placed = np.zeros((10**k, 8 * words), dtype=np.uint8)
+        placed[:, 1 + 3 * j : 1 + 3 * j + k] = [list(f"{i:0{k}d}".encode()) for i in range(10**k)]
+        if j == 0:
+            placed[:, 0] = ord(".")
+        if j == len(groups) - 1:
+            placed[:, width - 1] = ord(",")
+        as_words = placed.view(np.uint64)
+        for w in range(words):
+            if as_words[:, w].any():
+                tables[w].append((j, np.ascontiguousarray(as_words[:, w])))
+    return groups, tables
 
 
 def _format_fixed_vectorized(values: np.ndarray, precision: int) -> bytes:
-    """``.{precision}f`` formatting of every value at numpy speed (digits by integer arithmetic).
+    """``.{precision}f`` formatting (1 to 9 digits) of every value at numpy speed.
 
-    Characters are laid out as a (width, values) uint8 grid, 0 meaning "no character", then
-    compacted; values whose float64 scaling is too close to a rounding tie, non-finite or huge
-    values are formatted by Python and spliced in by row.
+    Each value is a head (sign and integer part, from a table, right-aligned in 4 or 8 bytes)
+    and a fixed part (point, digits from tables of 3-digit groups, separator: one or two uint64
+    words). Both are scattered into the output at offsets from the cumulative text lengths:
+    first the heads, whose leading padding lands in the previous value's fixed part, then the
+    fixed parts over it. Values whose float64 scaling is too close to a rounding tie (never for
+    float32 values: their scaling is exact, and ``rint`` rounds ties to even like Python),
+    non-finite or huge values are formatted by Python and spliced in by row.
     """
     rows, cols = values.shape
     flat = values.ravel()
-    count = flat.size
     scale = 10.0**precision
+    fixed_width = precision + 2  # ".ddd,"
     with np.errstate(invalid="ignore", over="ignore"):
-        scaled = np.abs(flat) * scale
-        ok = np.isfinite(scaled) & (scaled < 2.0**50)
-        scaled[~ok] = 0.0
-        # Too close to a rounding tie to trust the float64 product: format those in Python.
-        dist = np.abs(scaled - np.floor(scaled) - 0.5)
-        ok &= dist > 4.0 * np.spacing(scaled)
-    n = np.rint(scaled).astype(np.int64)
-    iscale = 10**precision
-    int_part = n // iscale
-    frac_part = n - int_part * iscale
-    max_int = int(int_part.max()) if count else 0
-    int_digits_max = len(str(max_int))
-    width = 1 + int_digits_max + (1 + precision if precision > 0 else 0) + 1
-    grid = np.zeros((width, count), dtype=np.uint8)
-    grid[0] = np.signbit(flat) * np.uint8(ord("-"))
-    rest = int_part
-    for k in range(int_digits_max):
-        quotient = rest // 10
-        digit = (rest - quotient * 10).astype(np.uint8) + np.uint8(48)
-        if k > 0:  # no leading zeros; the units digit is always written
-            digit *= rest > 0
-        grid[int_digits_max - k] = digit
-        rest = quotient
-    pos = 1 + int_digits_max
-    if precision > 0:
-        grid[pos] = ord(".")
-        rest = frac_part
-        for k in range(precision):
-            quotient = rest // 10
-            grid[pos + precision - k] = (rest - quotient * 10).astype(np.uint8) + np.uint8(48)
-            rest = quotient
-        pos += 1 + precision
-    sep = np.full(cols, ord(","), dtype=np.uint8)
-    sep[-1] = ord("\n")
-    grid[pos] = np.tile(sep, rows)
-    chars = np.ascontiguousarray(grid.T)
-    present = chars != 0
-    fast = chars[present].tobytes()
-    if ok.all():
-        return fast
+        whole = np.multiply(np.abs(flat), scale, dtype=np.float64)
+        if flat.dtype == np.float32:  # m * 2**e * 10**p with m < 2**24: exact in float64
+            np.rint(whole, out=whole)
+            ok = None
+        else:
+            # Too close to a rounding tie to trust the float64 product: format those in
+            # Python (4 ulps of margin: spacing(x) <= x * 2**-52).
+            scaled = whole
+            whole = np.rint(scaled)
+            tie = np.subtract(scaled, whole)
+            np.abs(tie, out=tie)
+            np.subtract(0.5, tie, out=tie)
+            scaled *= 2.0**-50
+            ok = tie > scaled
+        top = whole.max()  # NaN when a value is NaN
+        if not top < 1e6 * scale:  # integer parts below a million; not NaN or infinite
+            ok = (whole < 1e6 * scale) if ok is None else ok & (whole < 1e6 * scale)
+    if ok is not None and ok.all():
+        ok = None
+    if ok is not None:
+        whole[~ok] = 0.0  # a placeholder, replaced with its row
+        top = whole.max()
+    negative = np.signbit(flat)
+    heads, lengths = _heads(fixed_width)
+    if top < 1000 * scale:  # heads of 4 bytes: sign and integer part index the table
+        head_width = 4
+        whole += np.multiply(negative, 1000 * scale)
+        rest = whole.astype(np.int64)
+    else:  # a million and beyond: 8-byte heads (the thousands' head, then three digits)
+        head_width = 8
+        if fixed_width < head_width - 1:  # a head's padding would reach into the previous head
+            return _format_python(values, precision)
+        rest = whole.astype(np.int64)
+    # the fixed part: the digits in groups of three from the right, looked up in tables
+    groups, tables = _fixed_tables(precision)
+    group_values = [rest] * len(groups)
+    for j in range(len(groups) - 1, -1, -1):
+        unit = 10 ** groups[j]
+        high = rest // unit
+        group_values[j] = rest - high * unit
+        rest = high
+    words = np.empty((flat.size, len(tables)), dtype=np.uint64)
+    for w, parts in enumerate(tables):
+        (j, table), *more = parts
+        word = table[group_values[j]]
+        for j, table in more:
+            word |= table[group_values[j]]
+        words[:, w] = word
+    newline = np.zeros(8 * len(tables), dtype=np.uint8)
+    newline[fixed_width - 1] = ord(",") ^ ord("\n")
+    words.reshape(rows, cols, -1)[:, -1] ^= newline.view(np.uint64)  # a newline ends each row
+    if head_width == 4:
+        head = heads[rest].view(np.dtype((np.void, 4)))
+        length = lengths[rest]
+    else:
+        high = rest // 1000
+        low = rest - high * 1000
+        big = high > 0
+        signed_low = low + 1000 * negative
+        wide = np.zeros((flat.size, 8), dtype=np.uint8)
+        wide[:, 4:] = heads[signed_low].view(np.uint8).reshape(-1, 4)  # below 1000: the 4-byte head
+        wide[big, 1:5] = heads[(high + 1000 * negative)[big]].view(np.uint8).reshape(-1, 4)
+        wide[big, 5:] = np.array([list(f"{i:03d}".encode()) for i in range(1000)], dtype=np.uint8)[low[big]]
+        head = wide.view(np.dtype((np.void, 8))).ravel()
+        length = np.where(big, lengths[high + 1000 * negative] + 3, lengths[signed_low])
+    ends = np.cumsum(length)  # where each value's text ends
+    total = int(ends[-1])
+    pad = head_width + fixed_width
+    out = np.empty(pad + total, dtype=np.uint8)  # the text from out[pad]; heads end at ends - fixed_width
+    np.ndarray((total + 1,), np.dtype((np.void, head_width)), out, 0, (1,))[ends] = head
+    np.ndarray((total + 1,), np.dtype((np.void, fixed_width)), out, head_width, (1,))[ends] = (
+        np.ndarray((flat.size,), np.dtype((np.void, fixed_width)), words, strides=(words.strides[0],)))
+    text = out[pad:].tobytes()
+    if ok is None:
+        return text
     # Rare slow values (non-finite, huge, near ties): splice rows formatted in Python.
     fmt = f"{{:.{precision}f}}".format
     bad_rows = np.unique(np.nonzero(~ok)[0] // cols)
-    lengths = present.sum(axis=1).reshape(rows, cols).sum(axis=1)
-    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    offsets = np.concatenate([[0], ends[cols - 1 :: cols]])
     pieces: list[bytes] = []
     start = 0
     for r in bad_rows.tolist():
-        pieces.append(fast[offsets[start] : offsets[r]])
+        pieces.append(text[offsets[start] : offsets[r]])
         pieces.append((",".join(fmt(v) for v in values[r].tolist()) + "\n").encode())
         start = r + 1
-    pieces.append(fast[offsets[start] :])
+    pieces.append(text[offsets[start] :])
     return b"".join(pieces)
 
 

@@ -12,13 +12,16 @@ import weakref
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from motionref import quat
 from motionref.errors import InputError
 from motionref.robot import g1
+
+if TYPE_CHECKING:  # mujoco takes ~0.3 s to import: imported where a model is built, not by every command
+    import mujoco
 
 BUNDLED_MODEL_PATH = Path(__file__).resolve().parent / "assets" / "g1_29dof.xml"
 """The MJCF shipped with motionref (no external files)."""
@@ -42,6 +45,7 @@ def _remember_written_quats(model: mujoco.MjModel, spec: mujoco.MjSpec) -> mujoc
     Only bodies oriented by a plain ``quat`` attribute (not euler / axisangle / xyaxes / zaxis,
     not inside a ``frame``) take the written value; the others keep MuJoCo's compiled one.
     """
+    import mujoco  # lazy: see the TYPE_CHECKING import
     written = np.array(model.body_quat, dtype=np.float64)
     for body in spec.bodies:
         if not body.name or body.frame is not None:
@@ -91,6 +95,7 @@ def _missing_mesh_files(spec: mujoco.MjSpec) -> list[mujoco.MjsMesh]:
 
 def _strip_meshes(spec: mujoco.MjSpec, meshes: list[mujoco.MjsMesh]) -> None:
     """Delete these meshes and every geom that uses one of them."""
+    import mujoco  # lazy: see the TYPE_CHECKING import
     keys = set().union(*(_mesh_keys(m) for m in meshes))
     for geom in list(spec.geoms):
         if geom.type == mujoco.mjtGeom.mjGEOM_MESH and geom.meshname in keys:
@@ -101,6 +106,7 @@ def _strip_meshes(spec: mujoco.MjSpec, meshes: list[mujoco.MjsMesh]) -> None:
 
 def check_joints(model: mujoco.MjModel) -> None:
     """Raise `ModelError` unless the model has the 29 G1 joints, as hinges, by MJCF name."""
+    import mujoco  # lazy: see the TYPE_CHECKING import
     missing = []
     not_hinge = []
     for name in g1.MJCF_JOINT_NAMES_MUJOCO:
@@ -126,6 +132,7 @@ def load_model(path: str | Path | None = None) -> mujoco.MjModel:
     (kinematics do not depend on meshes). Raises `ModelError` when the file does not exist, does
     not compile, or lacks one of the 29 G1 joints.
     """
+    import mujoco  # lazy: see the TYPE_CHECKING import
     if path is None:
         spec = mujoco.MjSpec.from_file(str(BUNDLED_MODEL_PATH))
         model = spec.compile()
@@ -209,6 +216,7 @@ class KinematicTree:
         stack's FK ignores anchors), several joints on one G1 body, or a moving body between the
         root and a G1 body.
         """
+        import mujoco  # lazy: see the TYPE_CHECKING import
         check_joints(model)
         joint_ids = [
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in g1.MJCF_JOINT_NAMES_ISAACLAB
@@ -291,6 +299,7 @@ class KinematicTree:
 
 def _root_body(model: mujoco.MjModel, joint_bodies: list[int]) -> int:
     """The root (pelvis) body: the one holding the free joint, else the one named pelvis."""
+    import mujoco  # lazy: see the TYPE_CHECKING import
     free = [
         int(model.jnt_bodyid[j])
         for j in range(model.njnt)

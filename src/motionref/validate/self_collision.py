@@ -10,14 +10,17 @@ colliding in a frame when its geoms overlap by more than ``min_depth`` (m).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from motionref.findings import Finding, format_frames
 from motionref.robot import g1
 from motionref.robot.model import BUNDLED_MODEL_PATH, tree_distance
 from motionref.validate.check_findings import by_frames, cap_findings, frame_segments
+
+if TYPE_CHECKING:  # mujoco takes ~0.3 s to import: imported when a checker is built, not by every command
+    import mujoco
 
 SELF_COLLISION_DEPTH = 0.01
 """m of link overlap beyond which a pair of links is in self-collision: the one threshold of
@@ -44,6 +47,7 @@ class SelfCollisionChecker:
     """
 
     def __init__(self, min_depth: float = SELF_COLLISION_DEPTH) -> None:
+        import mujoco  # lazy: see the TYPE_CHECKING import
         spec = mujoco.MjSpec.from_file(str(BUNDLED_MODEL_PATH))
         for geom in spec.geoms:
             collide = 0 if geom.name == FLOOR_GEOM else 1
@@ -69,6 +73,7 @@ class SelfCollisionChecker:
         """Link pairs never reported (model body names)."""
 
     def _bind(self, model: mujoco.MjModel) -> None:
+        import mujoco  # lazy: see the TYPE_CHECKING import
         self.model = model
         self.data = mujoco.MjData(model)
         self._joint_qpos = np.array([
@@ -87,6 +92,7 @@ class SelfCollisionChecker:
     def _contacts(
         self, root_pos: np.ndarray, root_quat: np.ndarray, joint_pos: np.ndarray, frame: int,
     ) -> list[tuple[int, int, float]]:
+        import mujoco  # lazy: see the TYPE_CHECKING import
         m, d = self.model, self.data
         if self._root_qpos is not None:
             d.qpos[self._root_qpos : self._root_qpos + 3] = root_pos[frame]

@@ -425,10 +425,12 @@ def default_output(input_path: Path) -> Path:
     return input_path.with_suffix("")
 
 
-def self_converting_format(path: Path, options: ConvertOptions) -> formats.Format | None:
+def self_converting_format(path: Path, options: ConvertOptions) -> tuple[formats.Format, Evidence | None] | None:
     """The format of one input file when that format converts a file itself (the upstream
-    pickle: byte-identical to its converter); None for the generic convert job. A pickle is
-    only loaded when its first bytes could be such a format."""
+    pickle: byte-identical to its converter), with the detection's evidence (its content: the
+    loaded pickle, not loaded again); None for the generic convert job. A pickle is only loaded
+    when its first bytes could be such a format."""
+    evidence = None
     if options.source_format != "auto":
         fmt = formats.get(options.source_format)
     elif path.suffix.lower() in formats.PICKLE_EXTENSIONS:
@@ -436,12 +438,13 @@ def self_converting_format(path: Path, options: ConvertOptions) -> formats.Forma
         if peeked is not None and not _converts_itself(peeked):
             return None
         try:
-            fmt = formats.get(formats.detect(path, options.importer).format)
+            evidence = formats.detect(path, options.importer)
+            fmt = formats.get(evidence.format)
         except (SourceError, ValueError, OSError):
             return None  # the generic path reports it
     else:
         return None
-    return fmt if _converts_itself(fmt) else None
+    return (fmt, evidence) if _converts_itself(fmt) else None
 
 
 def _converts_itself(fmt: formats.Format) -> bool:
@@ -469,18 +472,19 @@ def convert(
     if not input_path.exists():
         raise MotionIOError(f"{input_path}: no such file")
     if input_path.is_file():
-        fmt = self_converting_format(input_path, options)
-        if fmt is not None:
+        found = self_converting_format(input_path, options)
+        if found is not None:
+            fmt, evidence = found
             if on_plan is not None:
                 on_plan(ConvertPlan([], True, fmt))
-            read = ReadOptions(options.importer, rename_unsafe=options.rename_unsafe)
+            read = ReadOptions(options.importer, evidence=evidence, rename_unsafe=options.rename_unsafe)
             target = Path(output) if output is not None else default_output(input_path)
             if target.exists() and not target.is_dir():
                 raise MotionIOError(f"{target}: exists and is not a folder")
             with output_lock(target), warnings.catch_warnings():  # one writer; --resume the upstream way
                 warnings.simplefilter("ignore")
                 upstream = fmt.convert_file(input_path, target, read, precision=options.precision,
-                                            force=batch.force, resume=batch.resume)
+                                            force=batch.force, resume=batch.resume, jobs=batch.jobs)
             return ConvertResult(Path(upstream.output), upstream=upstream, single=True)
     out = Path(output) if output is not None else default_output(input_path)
     if out.exists() and not out.is_dir():

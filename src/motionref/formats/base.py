@@ -248,9 +248,10 @@ class Format(ABC):
         return result.format
 
     def convert_file(self, path: Path, output: Path | None, options: ReadOptions, *, precision: int,
-                     force: bool, resume: bool = False) -> Any:
+                     force: bool, resume: bool = False, jobs: int = 1) -> Any:
         """Convert one input file on its own, the way its own tools do (None: the generic
-        convert job applies). The SONIC pickle overrides this to match the upstream converter."""
+        convert job applies; ``jobs`` threads write motions concurrently). The SONIC pickle
+        overrides this to match the upstream converter."""
         return None
 
 

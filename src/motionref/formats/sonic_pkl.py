@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -124,7 +126,7 @@ def upstream_files(name: str, entry: dict[str, Any], precision: int = 6) -> dict
         array = np.asarray(entry[key])
         flat = array.reshape(frames, -1)
         entries = flat.shape[1] if spec.width is None else flat.shape[1] // spec.width
-        files[spec.filename] = format_table(spec.header(entries), flat.astype(np.float64, copy=False), precision)
+        files[spec.filename] = format_table(spec.header(entries), flat, precision)  # float32 as it is
     files["metadata.txt"] = upstream_metadata(name, entry).encode()
     files["info.txt"] = upstream_info(name, entry).encode()
     return files
@@ -150,17 +152,64 @@ def upstream_info(name: str, entry: dict[str, Any]) -> str:
         if hasattr(value, "shape"):
             out += f"  Shape: {value.shape}\n  Dtype: {value.dtype}\n"
             if value.size > 0:
-                flat = value.flatten()
-                out += f"  Range: [{flat.min():.3f}, {flat.max():.3f}]\n  Sample: {flat[:5]}\n"
+                flat = value.reshape(-1) if type(value) is np.ndarray else value.flatten()  # a view, no copy
+                out += f"  Range: [{flat.min():.3f}, {flat.max():.3f}]\n  Sample: {sample_text(flat[:5])}\n"
         else:
             out += f"  Value: {value}\n"
         out += "\n"
     return out
 
 
+_PRINT_OPTIONS = np.get_printoptions()
+
+
+def sample_text(sample: Any) -> str:
+    """``str(sample)`` of a few numbers, as numpy prints them, without numpy's array printer
+    (0.1 ms a call) for the common case: a 1-D int array, or a finite float32 / float64 one
+    whose non-zero magnitudes lie within [1e-4, 1e3] and a factor 1000 of each other (printed
+    positionally by every numpy since 1.14: shortest digits, at most 8 decimals, padded to a
+    common width), on one line. Anything else, or changed print options: ``str``."""
+    if type(sample) is not np.ndarray or sample.ndim != 1 or not 0 < sample.size <= 8:
+        return str(sample)
+    kind = sample.dtype.kind
+    if kind in "iu":
+        words = [str(v) for v in sample.tolist()]
+        width = max(map(len, words))
+        words = [w.rjust(width) for w in words]
+    elif sample.dtype in (np.float32, np.float64) and np.isfinite(sample).all():
+        magnitude = np.abs(sample[sample != 0])
+        if magnitude.size and not (magnitude.max() <= 1e3 and magnitude.min() >= 1e-4
+                                   and magnitude.max() <= 1e3 * magnitude.min()):
+            return str(sample)
+        first = [np.format_float_positional(v, precision=8, unique=True, fractional=True, trim=".") for v in sample]
+        ints, fractions = zip(*(w.split(".") for w in first), strict=True)
+        left, right = max(map(len, ints)), max(map(len, fractions))
+        words = [np.format_float_positional(v, precision=8, unique=True, fractional=True, trim=".",
+                                            pad_left=left, pad_right=right) for v in sample]
+    else:
+        return str(sample)
+    text = "[" + " ".join(words) + "]"
+    if len(text) > 70 or np.get_printoptions() != _PRINT_OPTIONS:  # numpy would wrap the line
+        return str(sample)
+    return text
+
+
 def default_output_dir(pkl: Path) -> Path:
     """Upstream default: next to the pickle, named after it without the extension."""
     return Path(os.path.dirname(str(pkl))) / os.path.splitext(os.path.basename(str(pkl)))[0]
+
+
+@dataclass(frozen=True)
+class UpstreamWrite:
+    """How `write_upstream_folders` writes: CSV ``precision``, existing motion folders replaced
+    (``force``) or complete ones kept (``resume``), unsafe names renamed (``rename_unsafe``)
+    instead of skipped, ``jobs`` threads formatting and writing motions concurrently."""
+
+    precision: int = 6
+    force: bool = False
+    resume: bool = False
+    rename_unsafe: bool = False
+    jobs: int = 1
 
 
 def convert_sonic_pickle(
@@ -180,21 +229,33 @@ def convert_sonic_pickle(
     the rest are written. ``motion_summary.txt`` lists the written motions. ``resume`` keeps
     the complete motion folders of an interrupted run (the result equals one uninterrupted run).
     """
+    pkl = _checked_path(pkl)
+    data = read_sonic_pickle(pkl, allow_unsafe=allow_unsafe)
+    out = Path(output) if output is not None else default_output_dir(pkl)
+    return write_upstream_folders(data, out, UpstreamWrite(precision, force, resume, rename_unsafe), progress)
+
+
+def _checked_path(pkl: str | os.PathLike[str]) -> Path:
     pkl = Path(pkl)
     if not pkl.exists():
         raise MotionIOError(f"{pkl}: no such file")
     if pkl.is_dir():
         raise MotionIOError(f"{pkl}: is a directory, expected a .pkl file")
     check_file_size(pkl)
-    data = read_sonic_pickle(pkl, allow_unsafe=allow_unsafe)
-    out = Path(output) if output is not None else default_output_dir(pkl)
+    return pkl
+
+
+def write_upstream_folders(data: dict[Any, Any], out: Path, how: UpstreamWrite = UpstreamWrite(),
+                           progress: Callable[[str], None] | None = None) -> ConversionResult:
+    """The motion folders and ``motion_summary.txt`` of loaded pickle ``data`` (a dict of dicts,
+    `read_sonic_pickle`), written into ``out`` as the upstream converter writes them."""
     result = ConversionResult(out)
     plan: list[tuple[str, str, dict[str, Any]]] = []  # (name as in pickle, folder name, entry)
     used: set[str] = set()
     for key, entry in data.items():
         name = str(key)
         try:
-            folder_name = check_motion_name(name, rename=rename_unsafe, taken=used)
+            folder_name = check_motion_name(name, rename=how.rename_unsafe, taken=used)
         except UnsafeNameError as exc:
             result.skipped[name] = str(exc)
             continue
@@ -209,7 +270,7 @@ def convert_sonic_pickle(
             if key_name not in entry:
                 result.warnings.append(f"motion {name!r} has no {key_name!r}: metadata.txt will lack it")
         plan.append((name, folder_name, entry))
-    if not force and not resume:
+    if not how.force and not how.resume:
         existing = [folder for _, folder, _ in plan if (out / folder).exists()]
         if existing:
             raise MotionIOError(
@@ -217,22 +278,34 @@ def convert_sonic_pickle(
                 "use --force to overwrite"
             )
     out.mkdir(parents=True, exist_ok=True)
-    summary: list[tuple[str, int, int, int]] = []
-    for name, folder_name, entry in plan:
+
+    def write(item: tuple[str, str, dict[str, Any]]) -> str | None:
+        """One motion folder (None), or why it could not be written."""
+        name, folder_name, entry = item
         target = out / folder_name
-        if not (resume and (target / "metadata.txt").is_file() and (target / "joint_pos.csv").is_file()):
-            try:
-                write_files_atomically(target, upstream_files(name, entry, precision), force=force or resume)
-            except OSError as exc:  # disk full, read-only output: this motion is skipped, the others go on
-                if isinstance(exc, MotionIOError):
-                    result.skipped[name] = str(exc)
-                else:
-                    result.skipped[name] = f"{exc.filename or target}: cannot write ({exc.strerror or exc})"
+        if how.resume and (target / "metadata.txt").is_file() and (target / "joint_pos.csv").is_file():
+            return None
+        try:
+            write_files_atomically(target, upstream_files(name, entry, how.precision), force=how.force or how.resume)
+        except OSError as exc:  # disk full, read-only output: this motion is skipped, the others go on
+            if isinstance(exc, MotionIOError):
+                return str(exc)
+            return f"{exc.filename or target}: cannot write ({exc.strerror or exc})"
+        return None
+
+    summary: list[tuple[str, int, int, int]] = []
+    with ThreadPoolExecutor(max_workers=how.jobs) if how.jobs > 1 else nullcontext() as pool:
+        # numpy's formatting releases the GIL: threads use the cores (in plan order)
+        outcomes = pool.map(write, plan) if pool is not None else map(write, plan)
+        for (name, folder_name, entry), failure in zip(plan, outcomes, strict=True):
+            if failure is not None:
+                result.skipped[name] = failure
                 continue
-        result.written.append(folder_name)
-        summary.append((name, entry["joint_pos"].shape[0], entry["joint_pos"].shape[1], entry["body_pos_w"].shape[1]))
-        if progress is not None:
-            progress(name)
+            result.written.append(folder_name)
+            summary.append((name, entry["joint_pos"].shape[0], entry["joint_pos"].shape[1],
+                            entry["body_pos_w"].shape[1]))
+            if progress is not None:
+                progress(name)
     try:
         write_file_atomically(out / "motion_summary.txt", format_summary(summary).encode())
     except OSError as exc:
@@ -353,10 +426,13 @@ class SonicPickle(Format):
         return NAME
 
     def convert_file(self, path: Path, output: Path | None, options: ReadOptions, *, precision: int,
-                     force: bool, resume: bool = False) -> ConversionResult:
-        return convert_sonic_pickle(path, output, precision=precision, force=force,
-                                    allow_unsafe=options.importer.allow_unsafe_pickle,
-                                    rename_unsafe=options.rename_unsafe, resume=resume)
+                     force: bool, resume: bool = False, jobs: int = 1) -> ConversionResult:
+        path = _checked_path(path)
+        data = options.content  # what detection loaded, else the file
+        if not (isinstance(data, dict) and all(isinstance(v, dict) for v in data.values())):
+            data = read_sonic_pickle(path, allow_unsafe=options.importer.allow_unsafe_pickle)
+        out = output if output is not None else default_output_dir(path)
+        return write_upstream_folders(data, out, UpstreamWrite(precision, force, resume, options.rename_unsafe, jobs))
 
 
 FORMAT = SonicPickle()

@@ -23,8 +23,6 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.compute as pc
 
 from motionref.findings import Finding
 from motionref.io.cells import DBL_MIN, CellProblem, split_cells, stod_prefix, strict_number
@@ -110,6 +108,10 @@ def _read_fast(path: Path, data: bytes, newlines: int | None = None) -> Table | 
     Returns None when the file needs the exact parser: blank lines, quotes, NUL bytes, ragged
     rows, cells pyarrow does not parse as a whole number, non-finite or out-of-range values.
     """
+    # lazy: pyarrow takes ~0.2 s to import, and writing (convert, save) never needs it
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
     first_nl = data.find(b"\n")
     if first_nl < 0:
         return None

@@ -84,6 +84,7 @@ class SelfCollisionChecker:
         self._names = [model.body(b).name for b in range(model.nbody)]
 
     def _free_joint_qpos(self) -> int | None:
+        import mujoco  # lazy: see the TYPE_CHECKING import
         for j in range(self.model.njnt):
             if self.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
                 return int(self.model.jnt_qposadr[j])

@@ -95,6 +95,19 @@ def test_format_rows_ties_and_float32():
     assert format_rows(arr, 6) == expected
 
 
+def test_format_rows_float32_blocks_and_wide_integer_parts():
+    """float32 arrays as given (their scaling is exact: no tie check), several blocks, integer
+    parts from 0 to a million (4- and 8-byte heads), ties and Python-formatted rows spliced in."""
+    rng = np.random.default_rng(7)
+    for dtype in (np.float32, np.float64):
+        for magnitude in (1.0, 900.0, 5e4, 2e6):
+            arr = (rng.normal(0, magnitude, (1500, 7))).astype(dtype)
+            arr[3, 2], arr[700, 0], arr[1499, 6] = 0.0078125, -0.0, np.nan
+            for precision in (1, 4, 6, 9):
+                expected = "".join(",".join(f"{v:.{precision}f}" for v in r) + "\n" for r in arr.tolist()).encode()
+                assert format_rows(arr, precision) == expected, (dtype, magnitude, precision)
+
+
 def test_format_rows_lossless_and_empty():
     arr = np.array([[0.1, 1e-300, -2.5e12]])
     text = format_rows(arr, 17).decode()

@@ -2,6 +2,7 @@
 
     import motionref
     motions = motionref.load_dataset("reference/my_motions")
+    for motion in motionref.iter_dataset("reference/my_motions"): ...  # one at a time
     reports = motionref.validate("reference/my_motions")
     result = motionref.convert("clips/", "reference/clips")
 
@@ -33,6 +34,7 @@ from motionref.io import (  # noqa: E402
     MotionFormatError,
     MotionIOError,
     discover_motions,
+    iter_dataset,
     load_dataset,
     load_motion,
     save_dataset,
@@ -90,6 +92,7 @@ __all__ = [  # noqa: PLE0604 - the lazy names too
     "MotionReport",
     "__version__",
     "discover_motions",
+    "iter_dataset",
     "load_dataset",
     "load_motion",
     "save_dataset",

@@ -6,10 +6,12 @@ import os
 import shutil
 import tempfile
 import uuid
+from collections import deque
 from collections.abc import Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from itertools import islice
 from pathlib import Path
 
 import numpy as np
@@ -160,11 +162,15 @@ def load_motion(folder: str | os.PathLike[str]) -> Motion:
     return motion_from_scan(scan_folder(folder))
 
 
-def iter_dataset(dataset: str | os.PathLike[str], workers: int | None = None) -> Iterator[Motion | MotionFormatError]:
-    """Yield each motion of a dataset in name order (or the error it raised), reading in parallel.
+def iter_dataset(dataset: str | os.PathLike[str], workers: int | None = None, *,
+                 skip_invalid: bool = False) -> Iterator[Motion | MotionFormatError]:
+    """Yield each motion of a dataset in name order (or the `MotionFormatError` it raised, so
+    that a loop can go on past a bad motion; ``skip_invalid``: leave those out), holding a few
+    motions at a time: the lazy form of `load_dataset` for libraries that do not fit in memory.
 
-    ``workers`` threads (default: one per CPU) parse motions concurrently; pyarrow kernels
-    release the GIL.
+    ``workers`` threads (default: one per CPU) parse motions concurrently (pyarrow kernels
+    release the GIL), at most ``2 * workers`` motions ahead of the caller; with one worker, one
+    motion is in memory at a time (the one yielded, once the caller drops it).
     """
     folders = discover_motions(dataset)
     workers = workers or os.cpu_count() or 2
@@ -175,11 +181,32 @@ def iter_dataset(dataset: str | os.PathLike[str], workers: int | None = None) ->
         except MotionFormatError as exc:
             return exc
 
+    def _keep(item: Motion | MotionFormatError) -> bool:
+        return not (skip_invalid and isinstance(item, MotionFormatError))
+
     if workers <= 1 or len(folders) < 2:
-        yield from map(_one, folders)
+        for folder in folders:
+            item = _one(folder)
+            if _keep(item):
+                yield item
+            del item  # not held while the next one loads
         return
+    rest = iter(folders)
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        yield from pool.map(_one, folders)
+        # a bounded read-ahead (pool.map would read the whole dataset ahead of a slow caller)
+        window = deque(pool.submit(_one, f) for f in islice(rest, 2 * workers))
+        try:
+            while window:
+                item = window.popleft().result()
+                following = next(rest, None)
+                if following is not None:
+                    window.append(pool.submit(_one, following))
+                if _keep(item):
+                    yield item
+                del item
+        finally:  # the caller stopped early: do not read what is still queued
+            for future in window:
+                future.cancel()
 
 
 def load_dataset(dataset: str | os.PathLike[str], *, skip_invalid: bool = False, workers: int | None = None) -> list[Motion]:

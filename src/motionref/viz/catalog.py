@@ -1,8 +1,10 @@
 """`MotionCatalog`: the motions of a dataset for a viewer, listed cheaply and opened on demand.
 
-Listing a dataset parses nothing: it discovers the motion folders (as the C++ reader does) and
-takes each frame count from the line count of ``joint_pos.csv``, so 1,000 motions list in well under
-a second. A motion is validated (strict, `motionref.validate`) when it is opened or when a
+Listing a dataset parses nothing: it discovers the motion folders (as the C++ reader does); a
+motion's frame count is the line count of its ``joint_pos.csv``, counted when first asked for (a
+viewer shows a page of the list, so a 142k-clip library lists in seconds and in bounded memory).
+A motion is loaded only when it is opened (shown), and the last few opened stay loaded (an LRU of
+`OPEN_MOTIONS`) so that switching back does not read them again. A motion is validated (strict, `motionref.validate`) when it is opened or when a
 background worker gets to it; an invalid one keeps its first validation error and cannot be opened.
 With a checker (``--check``), a valid motion also gets its physical-plausibility findings.
 
@@ -14,8 +16,9 @@ from __future__ import annotations
 
 import os
 import threading
+from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
@@ -38,7 +41,11 @@ Checker = Callable[[Motion], list[Finding]]
 FRAMES_FILE = "joint_pos.csv"
 """The file whose line count gives a motion's frame count before it is parsed."""
 
+OPEN_MOTIONS = 4
+"""Motions a catalog keeps loaded (the most recently opened); the others are read again when opened."""
+
 _CHUNK = 1 << 20
+_UNCOUNTED = object()
 
 
 class MotionUnplayable(InputError):
@@ -52,8 +59,9 @@ class MotionEntry:
     Attributes:
         name: folder name.
         path: the motion folder.
-        frames: frame count (line count of ``joint_pos.csv`` until validated, then exact); None
-            when it cannot be told.
+        counted: the frame count once known; read it as ``frames`` (line count of
+            ``joint_pos.csv``, counted on first use, until validated, then exact; None when it
+            cannot be told).
         status: ``pending`` (not validated yet), ``ok`` (plays) or ``invalid``.
         error: why the motion is invalid (its first validation error), else None.
         warnings: number of validation warnings.
@@ -62,11 +70,24 @@ class MotionEntry:
 
     name: str
     path: Path
-    frames: int | None
+    counted: int | None | object = field(default=_UNCOUNTED, repr=False)
+    """The frame count once known (`frames`); not counted yet until then."""
     status: Status = "pending"
     error: str | None = None
     warnings: int = 0
     findings: list[Finding] | None = None
+
+    @property
+    def frames(self) -> int | None:
+        """Frame count: the line count of ``joint_pos.csv`` (counted on first use) until
+        validated, then exact; None when it cannot be told."""
+        if self.counted is _UNCOUNTED:
+            self.counted = count_frames(self.path / FRAMES_FILE)
+        return self.counted  # type: ignore[return-value]
+
+    @frames.setter
+    def frames(self, value: int | None) -> None:
+        self.counted = value
 
     @property
     def duration(self) -> float | None:
@@ -166,11 +187,12 @@ class MotionCatalog:
         self.checker = checker
         self._lock = threading.RLock()
         self._entries: dict[str, MotionEntry] = {}
+        self._open: OrderedDict[str, Motion] = OrderedDict()
+        """The last `OPEN_MOTIONS` motions opened, the most recent last."""
         for folder in discover_motions(self.dataset):
-            frames_file = folder / FRAMES_FILE
-            entry = MotionEntry(folder.name, folder, count_frames(frames_file))
-            if not frames_file.is_file():
-                entry.status = "invalid"
+            entry = MotionEntry(folder.name, folder)
+            if not (folder / FRAMES_FILE).is_file():
+                entry.status, entry.counted = "invalid", None
                 entry.error = f"no {FRAMES_FILE}: nothing to play"
             self._entries[folder.name] = entry
         self.version = 0
@@ -215,15 +237,37 @@ class MotionCatalog:
             return counts
 
     # ---- reading --------------------------------------------------------------------------------
-    def open(self, name: str) -> Motion:
+    def loaded(self) -> list[str]:
+        """Names of the motions kept loaded (at most `OPEN_MOTIONS`), the most recently opened last."""
+        with self._lock:
+            return list(self._open)
+
+    def open(self, name: str, *, keep: bool = True) -> Motion:
         """Validate and load ``name``; raises `MotionUnplayable` (with the error) when invalid.
 
-        The folder is read once: the same scan is validated and turned into the `Motion`. The
-        checker is not run here (see `refresh`), so opening stays fast.
+        The folder is read once: the same scan is validated and turned into the `Motion`; with
+        ``keep`` (a motion to show) it stays loaded among the last `OPEN_MOTIONS`, and opening it
+        again reads nothing. The checker is not run here (see `refresh`), so opening stays fast.
         """
         entry = self.get(name)
         if entry.status == "invalid":
             raise MotionUnplayable(entry.error or "invalid motion")
+        with self._lock:
+            motion = self._open.get(name)
+            if motion is not None:
+                self._open.move_to_end(name)
+                return motion
+        motion = self._read(name)
+        if keep:
+            with self._lock:
+                self._open[name] = motion
+                self._open.move_to_end(name)
+                while len(self._open) > OPEN_MOTIONS:
+                    self._open.popitem(last=False)
+        return motion
+
+    def _read(self, name: str) -> Motion:
+        entry = self.get(name)
         scan = scan_folder(entry.path)
         report = validate_scan(scan)
         error = first_error(report)
@@ -250,7 +294,7 @@ class MotionCatalog:
         if done:
             return entry
         try:
-            motion = self.open(name)
+            motion = self.open(name, keep=False)  # the background pass keeps nothing loaded
         except MotionUnplayable:
             return self.get(name)
         if self.checker is not None and self.get(name).findings is None:

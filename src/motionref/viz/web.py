@@ -57,6 +57,10 @@ from motionref.viz.web_scene import RobotScene
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
 
+MAX_LISTED = 1000
+"""Motions the table and the dropdown show at a time (the first matches of the search, the
+current one always among them); a larger library is paged by the search field, so the page and
+the server hold a page of it, not the library."""
 MAX_FINDING_BUTTONS = 30
 """Findings listed as buttons (the rest are summarized)."""
 LIST_REFRESH_SECONDS = 1.0
@@ -401,13 +405,14 @@ class WebViewer:
             if not force and (version == self._list_version or now - self._list_drawn_at < LIST_REFRESH_SECONDS):
                 return
             self._list_version, self._list_drawn_at = version, now
-            shown = self.catalog.search(self._query)
+            matching = self.catalog.search(self._query)
+            shown = listed_page(matching, self.current)
             labels = [e.label() for e in shown]
             self._label_to_name = {label: e.name for label, e in zip(labels, shown, strict=True)}
             current = None
             if self.current is not None:
                 current = next((label for label, e in zip(labels, shown, strict=True) if e.name == self.current), None)
-            options = labels if current is not None else [_NO_MATCH if not labels else f"— {len(labels)} match(es) —", *labels]
+            options = labels if current is not None else [_NO_MATCH if not labels else f"— {len(matching)} match(es) —", *labels]
             if tuple(options) != self._dropdown.options:
                 self._dropdown.options = options
             self._dropdown.value = current or options[0]
@@ -415,7 +420,9 @@ class WebViewer:
             parts = [f"{len(self.catalog)} motions", f"{counts['ok']} ok", f"{counts['invalid']} invalid"]
             if counts["pending"]:
                 parts.append(f"{counts['pending']} not validated yet")
-            if self._query.strip():
+            if len(shown) < len(matching):
+                parts.insert(0, f"**{len(shown)} of {len(matching)} matches listed** (search to narrow down)")
+            elif self._query.strip():
                 parts.insert(0, f"**{len(shown)} shown**")
             self._counts.content = " · ".join(parts)
             table = motion_table_html(shown, self._open_uuid)
@@ -644,6 +651,19 @@ class WebViewer:
                 continue
             self.catalog.refresh(pending[0])
             self._stop.wait(BACKGROUND_PAUSE_SECONDS)
+
+
+def listed_page(matching: list[MotionEntry], current: str | None, size: int = MAX_LISTED) -> list[MotionEntry]:
+    """The entries the list shows: the first ``size`` of ``matching``, with the ``current``
+    motion in place of the last one when it matches but lies beyond them (in name order)."""
+    if len(matching) <= size:
+        return matching
+    page = matching[:size]
+    if current is not None and all(e.name != current for e in page):
+        chosen = next((e for e in matching[size:] if e.name == current), None)
+        if chosen is not None:
+            page[-1] = chosen
+    return page
 
 
 def serve(

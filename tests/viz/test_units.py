@@ -3,6 +3,9 @@ robot geometry, overlays, findings timeline, panel HTML."""
 
 from __future__ import annotations
 
+import gc
+import weakref
+
 import numpy as np
 import pytest
 
@@ -12,8 +15,9 @@ from motionref.io.folder import motion_files
 from motionref.robot import g1
 from motionref.robot.kinematics import motion_from_root_and_joints
 from motionref.robot.model import KinematicTree, default_tree, load_model
+from motionref.viz import catalog as catalog_module
 from motionref.viz import geometry
-from motionref.viz.catalog import MotionCatalog, MotionUnplayable, count_frames
+from motionref.viz.catalog import OPEN_MOTIONS, MotionCatalog, MotionUnplayable, count_frames
 from motionref.viz.checks import timeline_spans
 from motionref.viz.overlays import (
     JOINT_LIMIT_TOLERANCE,
@@ -180,6 +184,48 @@ def test_catalog_opens_validates_and_searches(tmp_path):
     assert [e.name for e in catalog.search("wa ok")] == ["walk"]
     assert len(catalog.search("")) == 2
     assert catalog.counts() == {"pending": 0, "ok": 1, "invalid": 1}
+
+
+def test_catalog_counts_frames_only_when_asked(tmp_path, monkeypatch):
+    """A library lists without reading its files: a frame count is read when a list shows it."""
+    for i in range(5):
+        write_motion(tmp_path / f"m{i}", standing(f"m{i}", 10 + i))
+    counted = []
+    real = catalog_module.count_frames
+    monkeypatch.setattr(catalog_module, "count_frames", lambda path: counted.append(path.parent.name) or real(path))
+    catalog = MotionCatalog(tmp_path)
+    assert counted == [] and len(catalog) == 5
+    assert catalog.get("m3").frames == 13 and catalog.get("m3").label().startswith("m3 · 13 f")
+    assert counted == ["m3"]  # once: the count is kept
+    catalog.open("m1")
+    assert catalog.get("m1").frames == 11 and counted == ["m3"]  # validated: exact, nothing counted
+
+
+def test_catalog_keeps_the_last_opened_motions_and_reads_only_what_is_shown(tmp_path, monkeypatch):
+    for i in range(OPEN_MOTIONS + 3):
+        write_motion(tmp_path / f"m{i}", standing(f"m{i}", 10 + i))
+    scans = []
+    real = catalog_module.scan_folder
+    monkeypatch.setattr(catalog_module, "scan_folder", lambda folder: scans.append(folder.name) or real(folder))
+    catalog = MotionCatalog(tmp_path)
+    assert scans == [] and catalog.loaded() == []
+    first = catalog.open("m0")
+    assert catalog.open("m0") is first and scans == ["m0"]  # shown again: not read again
+    for i in range(1, OPEN_MOTIONS + 2):
+        catalog.open(f"m{i}")
+    assert catalog.loaded() == [f"m{i}" for i in range(2, OPEN_MOTIONS + 2)]  # the last few, m0 and m1 dropped
+    catalog.open("m0")
+    assert scans.count("m0") == 2 and catalog.loaded()[-1] == "m0" and len(catalog.loaded()) == OPEN_MOTIONS
+    catalog.refresh(f"m{OPEN_MOTIONS + 2}")  # the background validation keeps nothing loaded
+    assert f"m{OPEN_MOTIONS + 2}" not in catalog.loaded() and catalog.get(f"m{OPEN_MOTIONS + 2}").status == "ok"
+    weak = weakref.ref(catalog.open("m0").joint_pos)
+    del first
+    gc.collect()
+    assert weak() is not None  # m0 is among the last opened: held
+    for i in range(1, OPEN_MOTIONS + 1):
+        catalog.open(f"m{i}")
+    gc.collect()
+    assert weak() is None  # dropped from the last opened: nothing holds it
 
 
 def test_catalog_refresh_runs_the_checker_once(tmp_path):

@@ -653,9 +653,10 @@ class WebViewer:
             self._stop.wait(BACKGROUND_PAUSE_SECONDS)
 
 
-def listed_page(matching: list[MotionEntry], current: str | None, size: int = MAX_LISTED) -> list[MotionEntry]:
-    """The entries the list shows: the first ``size`` of ``matching``, with the ``current``
-    motion in place of the last one when it matches but lies beyond them (in name order)."""
+def listed_page(matching: list[MotionEntry], current: str | None, size: int | None = None) -> list[MotionEntry]:
+    """The entries the list shows: the first ``size`` (default `MAX_LISTED`) of ``matching``,
+    with the ``current`` motion in place of the last one when it matches but lies beyond them."""
+    size = MAX_LISTED if size is None else size
     if len(matching) <= size:
         return matching
     page = matching[:size]

@@ -444,6 +444,31 @@ def test_thousand_motions_are_listed_and_switch(browser, serve_viewer, big_datas
     assert tree_digest(big_dataset) == before
 
 
+def test_a_large_library_is_listed_a_page_at_a_time_and_loaded_when_shown(serve_viewer, tmp_path, monkeypatch):
+    """Past `MAX_LISTED` matches the table and the dropdown list a page (the current motion always
+    in it) and say how many match; the search pages through the rest. Only the motions shown stay
+    loaded (the background validation reads the others and keeps none). No browser needed."""
+    files = motion_files(walking("template", 30))
+    for i in range(7):
+        write_motion(tmp_path / f"motion_{i}", files)
+    monkeypatch.setattr(web, "MAX_LISTED", 3)
+    viewer = serve_viewer(tmp_path)
+
+    def rows() -> list[str]:
+        return re.findall(r'class="motionref-row [^"]*" data-name="([^"]+)"', viewer._table.content)
+
+    assert viewer.current == "motion_0"
+    assert rows() == ["motion_0", "motion_1", "motion_2"]
+    assert len(viewer._dropdown.options) == 3 and "3 of 7 matches listed" in viewer._counts.content
+    viewer.select("motion_5")  # beyond the page: shown in it, in place of its last row
+    assert rows() == ["motion_0", "motion_1", "motion_5"] and viewer._dropdown.value.startswith("motion_5 ·")
+    viewer._set_query("motion_6")
+    assert rows() == ["motion_6"]
+    viewer._set_query("")
+    assert eventually(viewer.catalog.counts, lambda c: not c["pending"], seconds=60)["ok"] == 7
+    assert viewer.catalog.loaded() == ["motion_0", "motion_5"]  # the motions shown, nothing else
+
+
 # ---- command line -------------------------------------------------------------------------------
 class FakeViewer:
     """Stands in for `WebViewer` in CLI tests (nothing is bound)."""

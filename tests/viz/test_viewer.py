@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -21,6 +22,7 @@ from motionref.viz.viewer import (
     KEY_PERIOD,
     KEY_R,
     KEY_SPACE,
+    FolderMotions,
     ViewerState,
     overlay_lines,
 )
@@ -93,6 +95,31 @@ def test_overlay_names_motion_frame_and_flags():
     left, right = overlay_lines(state, "squat", ["joint_limit"])
     assert "squat (1/2)" in right and "10 / 99" in right and "0.20 s" in right and "joint_limit" in right
     assert left.count("\n") == right.count("\n")
+
+
+def test_folder_motions_load_a_motion_when_shown_and_keep_the_last_few(tmp_path, monkeypatch):
+    from motionref.viz import viewer as viewer_module
+
+    for i in range(7):
+        motionref.save_motion(generate("stand", seconds=0.2 + 0.02 * i, name=f"m{i}"), tmp_path / f"m{i}")
+    (tmp_path / "m3" / "joint_pos.csv").write_text("joint_0\n1,2\n3\n")  # ragged: does not load
+    folders = sorted(p for p in tmp_path.iterdir())
+    reads = []
+    monkeypatch.setattr(viewer_module, "load_motion", lambda f: reads.append(f.name) or motionref.load_motion(f))
+    motions = FolderMotions(folders)
+    assert len(motions) == 7 and reads == [] and motions.loaded() == []
+    assert motions.frame_counts == [10 + i for i in range(3)] + [2] + [10 + i for i in range(4, 7)]
+    assert reads == []  # counted from the line counts, nothing loaded
+    first = motions[0]
+    np.testing.assert_array_equal(first.joint_pos, motionref.load_motion(folders[0]).joint_pos)
+    assert motions[0] is first and reads == ["m0"]  # shown again: not read again
+    broken = motions[3]
+    assert broken.frames == 0 and "joint_pos.csv" in broken.info["problem"]
+    for i in (4, 5, 6, -1):
+        assert motions[i].name == f"m{i % 7}"
+    assert motions.loaded() == ["m3", "m4", "m5", "m6"] and reads == ["m0", "m3", "m4", "m5", "m6"]
+    assert motions.frame_counts[0] == 10 and motions.frame_counts[3] == 0  # a loaded motion: its own count
+    assert [m.name for m in motions[1:3]] == ["m1", "m2"]
 
 
 @pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb not installed")

@@ -250,7 +250,7 @@ def view_command(
 
     Keys: Space pause/resume, R restart, , and . step one frame, - and = previous / next motion.
     """
-    from motionref.cli.console import err, fail, run_user, text
+    from motionref.cli.console import err, fail, run_user
 
     if not path.exists():
         fail(f"{path}: no such file or directory")
@@ -258,20 +258,22 @@ def view_command(
         fail(f"{model}: no such model file")
     if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         fail("no display: the viewer needs a window (set DISPLAY), or use 'motionref render' headless")
-    motions, problems = _load_motions(as_dataset(path))
-    for problem in problems:
-        err.print(f"[yellow]skipped[/] {text(problem)}", highlight=False)
+    from motionref.validate.physical import motion_folders
+    from motionref.viz.viewer import KEY_HELP, FolderMotions, run_viewer
+
+    # listed, and each motion loaded when shown: a library of any size views in bounded memory
+    motions = FolderMotions(run_user(lambda: motion_folders(as_dataset(path))))
     if not motions:
         fail(f"{path}: no motion to view")
-    flagged = None
+    checker = None
     if check:
         from motionref.validate.physical import EVERY_FINDING, check_motion
 
-        flagged = {m.name: check_motion(m, limits=EVERY_FINDING) for m in motions}  # no summary spans
-    from motionref.viz.viewer import KEY_HELP, run_viewer
+        def checker(motion: Any) -> list[Any]:
+            return check_motion(motion, limits=EVERY_FINDING)  # no summary spans
 
     err.print(f"{len(motions)} motion(s); keys: {KEY_HELP}")
-    run_user(lambda: run_viewer(motions, flagged, model, max_seconds=seconds))
+    run_user(lambda: run_viewer(motions, None, model, max_seconds=seconds, checker=checker))
 
 
 # ---------------------------------------------------------------------------------------------

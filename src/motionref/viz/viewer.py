@@ -9,6 +9,8 @@ the codes of the check findings whose frame range holds the current frame.
 on its own; `run_viewer` wires it to ``mujoco.viewer.launch_passive``: keys arrive on the viewer's
 thread and are queued, the main loop applies them, advances the state by the elapsed wall time,
 writes the pose (joint angles IsaacLab order -> ``qpos`` by joint name) and syncs the viewer.
+`FolderMotions` pages through a dataset for it: motions are listed by folder and loaded when shown
+(the last few kept), so a library of any size views in bounded memory.
 """
 
 from __future__ import annotations
@@ -16,11 +18,16 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, overload
 
+from motionref.errors import MotionFormatError
+from motionref.io.folder import load_motion
 from motionref.motion import FPS, Motion
+from motionref.viz.catalog import FRAMES_FILE, OPEN_MOTIONS, count_frames
 
 # GLFW key codes, as the MuJoCo viewer passes them to key_callback
 KEY_SPACE = 32
@@ -117,6 +124,53 @@ class ViewerState:
         return moved
 
 
+class FolderMotions(Sequence[Motion]):
+    """Motion folders as a sequence of motions for `run_viewer`, each loaded when it is shown (the
+    last `OPEN_MOTIONS` kept loaded). A folder that does not load is an empty motion whose
+    ``info["problem"]`` says why. ``frame_counts``: the line counts of each ``joint_pos.csv``
+    (read on first use), until a motion is loaded."""
+
+    def __init__(self, folders: Sequence[Path]) -> None:
+        self.folders = list(folders)
+        self._loaded: OrderedDict[int, Motion] = OrderedDict()
+        self.loads = 0
+        """Folders read so far (a motion shown again from the kept ones is not read again)."""
+
+    def __len__(self) -> int:
+        return len(self.folders)
+
+    @overload
+    def __getitem__(self, index: int) -> Motion: ...
+    @overload
+    def __getitem__(self, index: slice) -> list[Motion]: ...
+    def __getitem__(self, index: int | slice) -> Motion | list[Motion]:
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        index = range(len(self))[index]
+        motion = self._loaded.get(index)
+        if motion is None:
+            self.loads += 1
+            folder = self.folders[index]
+            try:
+                motion = load_motion(folder)
+            except (MotionFormatError, OSError) as error:
+                motion = Motion(name=folder.name, info={"problem": str(error)})
+            self._loaded[index] = motion
+            while len(self._loaded) > OPEN_MOTIONS:
+                self._loaded.popitem(last=False)
+        self._loaded.move_to_end(index)
+        return motion
+
+    def loaded(self) -> list[str]:
+        """Names of the motions kept loaded, the most recently shown last."""
+        return [self.folders[i].name for i in self._loaded]
+
+    @property
+    def frame_counts(self) -> list[int]:
+        return [self._loaded[i].frames if i in self._loaded else count_frames(f / FRAMES_FILE) or 0
+                for i, f in enumerate(self.folders)]
+
+
 def overlay_lines(state: ViewerState, name: str, flagged: Sequence[str]) -> tuple[str, str]:
     """(left, right) columns of the top-left overlay: motion, frame, time, pause, flagged codes."""
     count = len(state.frame_counts)
@@ -132,13 +186,16 @@ def run_viewer(
     findings: dict[str, Sequence[Any]] | None = None,
     model: Any = None,
     max_seconds: float | None = None,
+    checker: Callable[[Motion], Sequence[Any]] | None = None,
 ) -> ViewerState:
     """Open the MuJoCo viewer on ``motions`` until the window closes (or ``max_seconds`` pass).
 
     Returns the final playback state.
 
-    ``model``: a compiled model, an MJCF path or None (bundled G1). ``findings`` maps motion
-    names to check findings (objects with ``code`` and ``frames``).
+    ``motions``: a list, or a `FolderMotions` (each loaded when shown). ``model``: a compiled
+    model, an MJCF path or None (bundled G1). ``findings`` maps motion names to check findings
+    (objects with ``code`` and ``frames``); ``checker`` gives those of a motion when it is first
+    shown (kept by name).
     """
     # MuJoCo (and the modules that need it) only here: `ViewerState` stays importable and testable
     # without MuJoCo or a display
@@ -154,8 +211,9 @@ def run_viewer(
         model = load_model(model)
     data = mujoco.MjData(model)
     pose = PoseWriter(model)
-    findings = findings or {}
-    state = ViewerState([m.frames for m in motions])
+    findings = dict(findings or {})
+    counts = motions.frame_counts if isinstance(motions, FolderMotions) else [m.frames for m in motions]
+    state = ViewerState(counts)
     keys: queue.SimpleQueue[int] = queue.SimpleQueue()
     root_body = next((int(model.jnt_bodyid[j]) for j in range(model.njnt)
                       if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE), 1)
@@ -183,7 +241,14 @@ def run_viewer(
             state.advance(now - last)
             last = now
             motion = motions[state.motion]
+            if motion.frames != state.frame_counts[state.motion]:  # loaded: its own count, not the line count
+                state.frame_counts[state.motion] = motion.frames
+                state.frame = min(state.frame, state.last_frame)
+            if checker is not None and motion.frames and motion.name not in findings:
+                findings[motion.name] = checker(motion)
             flagged = flagged_codes(list(findings.get(motion.name, ())), state.frame)
+            if "problem" in motion.info:
+                flagged = [f"skipped: {motion.info['problem']}"]
             with viewer.lock():
                 if motion.frames:
                     pose.write_frame(data, motion, state.frame)
@@ -211,5 +276,5 @@ def _join_viewer_thread(timeout: float = 10.0) -> None:
             thread.join(timeout)
 
 
-__all__ = ["KEY_COMMA", "KEY_EQUAL", "KEY_MINUS", "KEY_PERIOD", "KEY_R", "KEY_SPACE", "ViewerState",
+__all__ = ["KEY_COMMA", "KEY_EQUAL", "KEY_MINUS", "KEY_PERIOD", "KEY_R", "KEY_SPACE", "FolderMotions", "ViewerState",
            "overlay_lines", "run_viewer"]

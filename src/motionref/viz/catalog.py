@@ -4,9 +4,10 @@ Listing a dataset parses nothing: it discovers the motion folders (as the C++ re
 motion's frame count is the line count of its ``joint_pos.csv``, counted when first asked for (a
 viewer shows a page of the list, so a 142k-clip library lists in seconds and in bounded memory).
 A motion is loaded only when it is opened (shown), and the last few opened stay loaded (an LRU of
-`OPEN_MOTIONS`) so that switching back does not read them again. A motion is validated (strict, `motionref.validate`) when it is opened or when a
-background worker gets to it; an invalid one keeps its first validation error and cannot be opened.
-With a checker (``--check``), a valid motion also gets its physical-plausibility findings.
+`OPEN_MOTIONS`) so that switching back does not read them again. A motion is validated (strict,
+`motionref.validate`) when it is opened or when a background worker gets to it (which keeps
+nothing loaded); an invalid one keeps its first validation error and cannot be opened. With a
+checker (``--check``), a valid motion also gets its physical-plausibility findings.
 
 The catalog only reads: nothing under the dataset is ever written. It is thread-safe (one lock
 around the entries); ``version`` grows on every change so a UI can tell when to redraw.

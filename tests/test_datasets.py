@@ -165,6 +165,43 @@ def _die_on(x: int, bad: int = -1) -> int:
     return x
 
 
+def _arrays_in(value: object, depth: int = 6) -> list[str]:
+    """Type names of the numpy arrays and motions reachable from ``value`` (its attributes and items)."""
+    import numpy as np
+
+    from motionref.motion import Motion
+
+    if isinstance(value, (np.ndarray, Motion)):
+        return [type(value).__name__]
+    if depth == 0 or isinstance(value, (str, bytes, int, float, bool, type(None), Path)):
+        return []
+    children: list[object] = []
+    if isinstance(value, dict):
+        children = [*value.keys(), *value.values()]
+    elif isinstance(value, (list, tuple, set, frozenset)):
+        children = list(value)
+    elif hasattr(value, "__dict__") or hasattr(value, "__dataclass_fields__"):
+        children = list(getattr(value, "__dict__", {}).values()) or [
+            getattr(value, f) for f in getattr(value, "__dataclass_fields__", {})]
+    return [found for child in children for found in _arrays_in(child, depth - 1)]
+
+
+def test_batch_results_hold_no_motion_data(tmp_path):
+    """What a batch keeps per motion (until its manifest and summary are written) is a few numbers
+    and strings, never the motion's arrays: a 142k-clip run holds 142k small rows, not the library."""
+    import motionref
+    from motionref.conversion import convert
+    from motionref.jobs import export_dataset, fk_dataset
+
+    fk = fk_dataset(DEMO, tmp_path / "fk")
+    exported = export_dataset(DEMO, tmp_path / "npz", "beyondmimic-npz")
+    converted = convert(tmp_path / "npz", tmp_path / "back")
+    assert len(fk) == len(exported) == len(converted.rows) == len(motionref.discover_motions(DEMO))
+    assert all(o.ok for o in fk + exported) and converted.ok
+    assert _arrays_in(fk) == _arrays_in(exported) == _arrays_in(converted) == []
+    assert _arrays_in([motionref.load_motion(DEMO / "demo_wave")]) == ["Motion"]  # the walk finds one
+
+
 def test_a_dying_worker_fails_its_items_not_the_run():
     outcomes = run_batch(partial(_die_on, bad=5), list(range(12)), jobs=2, pool=PoolOptions(chunk_size=2))
     assert len(outcomes) == 12

@@ -220,6 +220,16 @@ def test_resume_of_a_single_pickle_equals_one_run(tmp_path):
     assert not any(p.name.startswith(".") for p in out.iterdir())
 
 
+def test_jobs_write_the_upstream_pickle_byte_identically(tmp_path):
+    """--jobs 2 on the upstream pickle: worker processes format and write the motions; the
+    folders and the summary equal the upstream converter's, byte for byte."""
+    pkl = shared_path("fixtures", "sonic_pkl", "small.pkl")
+    expected = shared_path("fixtures", "sonic_pkl", "expected_output")
+    result = runner.invoke(app, ["convert", str(pkl), str(tmp_path / "out"), "--jobs", "2"])
+    assert result.exit_code == 0, result.output
+    assert _tree(tmp_path / "out") == _tree(expected)
+
+
 def test_jobs_split_a_many_motion_pickle(tmp_path):
     """--jobs cuts one many-motion file into slices (one task each); the output equals serial."""
     from motionref import BatchOptions, ConvertOptions, convert, edit

@@ -250,7 +250,7 @@ class Format(ABC):
     def convert_file(self, path: Path, output: Path | None, options: ReadOptions, *, precision: int,
                      force: bool, resume: bool = False, jobs: int = 1) -> Any:
         """Convert one input file on its own, the way its own tools do (None: the generic
-        convert job applies; ``jobs`` threads write motions concurrently). The SONIC pickle
+        convert job applies; ``jobs`` worker processes write motions side by side). The SONIC pickle
         overrides this to match the upstream converter."""
         return None
 

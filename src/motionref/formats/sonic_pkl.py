@@ -12,15 +12,15 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
-from contextlib import nullcontext
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import joblib
 import numpy as np
 
+from motionref.datasets import BatchOptions, run_motions
 from motionref.errors import MotionIOError, SourceError
 from motionref.formats.base import (
     PICKLE,
@@ -203,7 +203,7 @@ def default_output_dir(pkl: Path) -> Path:
 class UpstreamWrite:
     """How `write_upstream_folders` writes: CSV ``precision``, existing motion folders replaced
     (``force``) or complete ones kept (``resume``), unsafe names renamed (``rename_unsafe``)
-    instead of skipped, ``jobs`` threads formatting and writing motions concurrently."""
+    instead of skipped, ``jobs`` worker processes formatting and writing motions side by side."""
 
     precision: int = 6
     force: bool = False
@@ -245,6 +245,21 @@ def _checked_path(pkl: str | os.PathLike[str]) -> Path:
     return pkl
 
 
+def _write_upstream_folder(item: tuple[str, str, dict[str, Any]], out: Path, how: UpstreamWrite) -> str | None:
+    """One motion folder of `write_upstream_folders` (None), or why it could not be written."""
+    name, folder_name, entry = item
+    target = out / folder_name
+    if how.resume and (target / "metadata.txt").is_file() and (target / "joint_pos.csv").is_file():
+        return None
+    try:
+        write_files_atomically(target, upstream_files(name, entry, how.precision), force=how.force or how.resume)
+    except OSError as exc:  # disk full, read-only output: this motion is skipped, the others go on
+        if isinstance(exc, MotionIOError):
+            return str(exc)
+        return f"{exc.filename or target}: cannot write ({exc.strerror or exc})"
+    return None
+
+
 def write_upstream_folders(data: dict[Any, Any], out: Path, how: UpstreamWrite = UpstreamWrite(),
                            progress: Callable[[str], None] | None = None) -> ConversionResult:
     """The motion folders and ``motion_summary.txt`` of loaded pickle ``data`` (a dict of dicts,
@@ -279,33 +294,19 @@ def write_upstream_folders(data: dict[Any, Any], out: Path, how: UpstreamWrite =
             )
     out.mkdir(parents=True, exist_ok=True)
 
-    def write(item: tuple[str, str, dict[str, Any]]) -> str | None:
-        """One motion folder (None), or why it could not be written."""
-        name, folder_name, entry = item
-        target = out / folder_name
-        if how.resume and (target / "metadata.txt").is_file() and (target / "joint_pos.csv").is_file():
-            return None
-        try:
-            write_files_atomically(target, upstream_files(name, entry, how.precision), force=how.force or how.resume)
-        except OSError as exc:  # disk full, read-only output: this motion is skipped, the others go on
-            if isinstance(exc, MotionIOError):
-                return str(exc)
-            return f"{exc.filename or target}: cannot write ({exc.strerror or exc})"
-        return None
-
     summary: list[tuple[str, int, int, int]] = []
-    with ThreadPoolExecutor(max_workers=how.jobs) if how.jobs > 1 else nullcontext() as pool:
-        # numpy's formatting releases the GIL: threads use the cores (in plan order)
-        outcomes = pool.map(write, plan) if pool is not None else map(write, plan)
-        for (name, folder_name, entry), failure in zip(plan, outcomes, strict=True):
-            if failure is not None:
-                result.skipped[name] = failure
-                continue
-            result.written.append(folder_name)
-            summary.append((name, entry["joint_pos"].shape[0], entry["joint_pos"].shape[1],
-                            entry["body_pos_w"].shape[1]))
-            if progress is not None:
-                progress(name)
+    # one motion per item on the one batch runner (--jobs N: forked workers format and write
+    # motions side by side; the formatting is Python-bound, so threads would not use the cores)
+    job = partial(_write_upstream_folder, out=out, how=how)
+    outcomes = run_motions(job, plan, [name for name, _, _ in plan], BatchOptions(jobs=how.jobs), progress)
+    for (name, folder_name, entry), outcome in zip(plan, outcomes, strict=True):
+        failure = outcome.error if outcome.error is not None else outcome.value
+        if failure is not None:
+            result.skipped[name] = failure
+            continue
+        result.written.append(folder_name)
+        summary.append((name, entry["joint_pos"].shape[0], entry["joint_pos"].shape[1],
+                        entry["body_pos_w"].shape[1]))
     try:
         write_file_atomically(out / "motion_summary.txt", format_summary(summary).encode())
     except OSError as exc:

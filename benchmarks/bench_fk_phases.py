@@ -59,14 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     q, f, half = buffers.quat, buffers.features, buffers.half[: angles.shape[0]]
 
     def trig() -> None:
-        hc, hs = half[:, 0], half[:, 1]
-        np.multiply(angles, 0.25, out=hs)
-        np.tan(hs, out=hs)
-        np.multiply(hs, hs, out=hc)
-        hc += 1.0
-        np.divide(2.0, hc, out=hc)
-        hs *= hc
-        hc -= 1.0
+        kin._half_angle_cos_sin(angles, half)
 
     def orientations() -> None:
         for level in plan.levels:

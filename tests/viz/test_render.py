@@ -19,6 +19,7 @@ from motionref.robot.kinematics import forward_kinematics  # noqa: E402
 from motionref.robot.model import load_model  # noqa: E402
 from motionref.viz.scene import PoseWriter  # noqa: E402
 from tests.conftest import shared_path  # noqa: E402
+from tests.viz.spiky import save_spiky_motion
 
 runner = CliRunner()
 
@@ -180,18 +181,9 @@ def test_render_check_marks_only_the_frames_a_finding_covers(tmp_path, monkeypat
     # finding would span frames 4..206 and stamp every tile between; each tile is marked only
     # when a finding (of the full list) covers its frame
     import motionref.viz.render as render_module
-    from motionref.robot.kinematics import motion_from_root_and_joints
     from motionref.validate.physical import EVERY_FINDING, check_motion
 
-    frames = 210
-    joints = np.tile(g1.DEFAULT_JOINT_POS_ISAACLAB, (frames, 1))
-    column = g1.JOINT_NAMES_ISAACLAB.index("left_shoulder_pitch")  # wide limits: jumps only
-    for k in range(40):
-        joints[5 + 5 * k, column] += 0.5
-    root_pos = np.tile([0.0, 0.0, g1.STANDING_PELVIS_HEIGHT], (frames, 1))
-    root_quat = np.tile([1.0, 0.0, 0.0, 0.0], (frames, 1))
-    motion = motion_from_root_and_joints("jumpy", root_pos, root_quat, joints)
-    motionref.save_motion(motion, tmp_path / "ds" / "jumpy", precision=17)
+    save_spiky_motion(tmp_path / "ds")
     marked: dict[int, list[str]] = {}
     real = render_module.flagged_codes
 

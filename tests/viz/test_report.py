@@ -8,7 +8,6 @@ import re
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -16,6 +15,7 @@ import motionref
 from motionref.cli import app
 from motionref.generate import generate
 from motionref.robot import g1
+from tests.viz.spiky import save_spiky_motion
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 runner = CliRunner()
@@ -89,19 +89,10 @@ def test_report_shades_only_the_frames_a_finding_covers(tmp_path, monkeypatch):
     # 40 one-frame joint spikes 5 frames apart: the table keeps the largest per code and one
     # "N more" row whose span covers frames 4..206; the plots and the sheet get every finding
     import motionref.viz.plots as plots
-    from motionref.robot.kinematics import motion_from_root_and_joints
     from motionref.validate.physical import EVERY_FINDING, check_motion
     from motionref.viz.report import CheckReport
 
-    frames = 210
-    joints = np.tile(g1.DEFAULT_JOINT_POS_ISAACLAB, (frames, 1))
-    column = g1.JOINT_NAMES_ISAACLAB.index("left_shoulder_pitch")  # wide limits: jumps only
-    for k in range(40):
-        joints[5 + 5 * k, column] += 0.5
-    root_pos = np.tile([0.0, 0.0, g1.STANDING_PELVIS_HEIGHT], (frames, 1))
-    root_quat = np.tile([1.0, 0.0, 0.0, 0.0], (frames, 1))
-    motion = motion_from_root_and_joints("jumpy", root_pos, root_quat, joints)
-    motionref.save_motion(motion, tmp_path / "ds" / "jumpy", precision=17)
+    save_spiky_motion(tmp_path / "ds")
     shaded: list[list] = []
     real = plots.joint_figure
 

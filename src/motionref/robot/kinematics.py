@@ -234,6 +234,20 @@ def _write_monomials(features: np.ndarray, q: np.ndarray) -> None:
         np.multiply(q[:, i : i + 1], q[:, i:], out=features[:, row : row + 4 - i])
 
 
+def _half_angle_cos_sin(angles: np.ndarray, half: np.ndarray) -> None:
+    """half[:, 0] / half[:, 1] (joints, n) <- cos / sin of half the ``angles`` (joints, n), from
+    t = tan(angle / 4) (numpy's tan is much faster than cos and sin):
+    cos = (1 - t^2) / (1 + t^2) = 2 / (1 + t^2) - 1, sin = 2t / (1 + t^2)."""
+    hc, hs = half[:, 0], half[:, 1]
+    np.multiply(angles, 0.25, out=hs)
+    np.tan(hs, out=hs)
+    np.multiply(hs, hs, out=hc)
+    hc += 1.0
+    np.divide(2.0, hc, out=hc)
+    hs *= hc
+    hc -= 1.0
+
+
 def _fk_block(
     plan: _FKPlan, buffers: _FKBuffers, root_pos: np.ndarray, root_quat: np.ndarray, angles: np.ndarray
 ) -> None:
@@ -247,16 +261,7 @@ def _fk_block(
     if not plan.levels:
         return
     half = buffers.half[: angles.shape[0]]
-    hc, hs = half[:, 0], half[:, 1]
-    # cos / sin of half the angles from t = tan(angle / 4) (numpy's tan is much faster):
-    # cos = (1 - t^2) / (1 + t^2) = 2 / (1 + t^2) - 1, sin = 2t / (1 + t^2)
-    np.multiply(angles, 0.25, out=hs)
-    np.tan(hs, out=hs)
-    np.multiply(hs, hs, out=hc)
-    hc += 1.0
-    np.divide(2.0, hc, out=hc)
-    hs *= hc
-    hc -= 1.0
+    _half_angle_cos_sin(angles, half)
     for level in plan.levels:
         a, b, parents = level.first, level.stop, level.parents
         x = scaled[: b - a]

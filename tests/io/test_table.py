@@ -11,7 +11,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from motionref.io.cells import split_cells, stod_prefix, strict_number
-from motionref.io.table import _read_exact, _read_fast, format_rows, read_table
+from motionref import native
+from motionref.io.table import _parse_clean_rows, _read_exact, _read_fast, format_rows, read_table
 
 # --- cells: std::stod semantics (READER_BEHAVIOR.md, "Cell parsing, exactly") -----------------
 
@@ -192,3 +193,66 @@ def test_resource_limits_give_clear_errors(tmp_path):
     big = _write(tmp_path, b"joint_0\n" + b"1\n" * 20)
     assert read_table(big, limits=small).findings[0].code == "resource_limit"
     assert "limit" in read_table(big, limits=small).findings[0].message
+
+
+needs_csv_kernel = pytest.mark.skipif(native.library("motionref.io._csv") is None, reason="the compiled CSV kernel is not built")
+
+EDGE_FILES = [
+    b"a,b\n1,2\n3,4\n", b"a,b\n1,2\n3,4", b"a,b\r\n1,2\r\n3,4\r\n", b"a\n-0\n+1.\n.5\n", b"a,b\n1e5,1.5E-3\n",
+    b"a\n1e-305\n", b"a\n1e-400\n", b"a\n" + b"0." + b"0" * 400 + b"1\n", b"a\n12345678901234567890123\n",
+    b"a\n1.7976931348623157e308\n", b"a\n1e309\n", b"a\n inf\n", b"a\nnan\n", b"a,b\n1,2,\n", b"a,b\n1,2\n\n",
+    b"a,b\n1,,2\n", b"a\n1\r2\n", b"a\n1\r", b"a\n0.1234567890123456789\n", b"a\n9007199254740993\n",
+    b"a\n123.456e-20\n", b"a\n4.9e-324\n", b"a\n2.2250738585072011e-308\n", b"a\n\"1\"\n", b"a\n1 \n",
+    b"a\n\xff\n", b"a\n1\x002\n", b"a\n-\n", b"a\n.\n", b"a\n1e\n", b"a\n1e+\n", b"a,b\n1,2\n3\n",
+    b"a\n0.000000\n-0.000000\n", b"a\n" + b"9" * 300 + b"\n",
+]
+
+
+def _tables_both_ways(monkeypatch, path: Path, data: bytes):
+    compiled = read_table(path, data)
+    monkeypatch.setenv("MOTIONREF_NATIVE", "0")
+    fallback = read_table(path, data)
+    monkeypatch.delenv("MOTIONREF_NATIVE")
+    return compiled, fallback
+
+
+def _assert_same_table(a, b):
+    assert a.reader == b.reader
+    assert [(f.code, f.line, f.column) for f in a.findings] == [(f.code, f.line, f.column) for f in b.findings]
+    assert (a.values is None) == (b.values is None)
+    if a.values is not None:
+        assert a.values.shape == b.values.shape
+        np.testing.assert_array_equal(a.values.view(np.int64), b.values.view(np.int64))  # -0.0 too
+
+
+@needs_csv_kernel
+@pytest.mark.parametrize("data", EDGE_FILES)
+def test_compiled_csv_agrees_on_edge_cases(tmp_path, monkeypatch, data):
+    path = _write(tmp_path, data)
+    _assert_same_table(*_tables_both_ways(monkeypatch, path, data))
+
+
+@needs_csv_kernel
+@settings(max_examples=200, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.integers(min_value=0, max_value=2**32 - 1), st.sampled_from(["%.6f", "%.9f", "%.18e", "%r", "%.17g", "%g", "%.3e"]),
+       st.sampled_from(MUTATIONS + [""] * 6), st.integers(0, 10**6))
+def test_compiled_csv_agrees_on_numbers_of_every_form(tmp_path, monkeypatch, seed, form, insert, where):
+    """Numbers as writers print them (fixed, exponent, shortest repr, 17 digits), over 60 orders of
+    magnitude, with one mutation or none: the compiled path gives the fallback's table exactly."""
+    rng = np.random.default_rng(seed)
+    values = rng.normal(size=(int(rng.integers(1, 30)), int(rng.integers(1, 8)))) * 10.0 ** rng.integers(-30, 30)
+    rows = [",".join(repr(float(x)) if form == "%r" else form % x for x in row) for row in values]
+    data = ("h\n" + "\n".join(rows) + "\n").encode()
+    pos = where % (len(data) + 1)
+    data = data[:pos] + insert.encode() + data[pos:]
+    _assert_same_table(*_tables_both_ways(monkeypatch, _write(tmp_path, data), data))
+
+
+@needs_csv_kernel
+def test_compiled_csv_takes_clean_files():
+    values = np.random.default_rng(3).normal(size=(40, 29))
+    body = format_rows(values, 6)
+    parsed = _parse_clean_rows(body)
+    assert parsed is not None and parsed.shape == (40, 29)
+    np.testing.assert_array_equal(parsed, np.array([[float(c) for c in line.split(",")] for line in body.decode().splitlines()]))
+    assert _parse_clean_rows(body.replace(b",", b", ", 1)) is None  # a blank: the general parsers

@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from motionref import quat
+from motionref import native, quat
 from motionref.motion import Motion
 from motionref.robot import g1
 from motionref.robot.kinematics import (
@@ -19,6 +19,7 @@ from motionref.robot.kinematics import (
     angular_velocity,
     body_velocities,
     forward_kinematics,
+    forward_kinematics_many,
     gaussian_smooth,
     joint_velocities,
     linear_velocity,
@@ -659,3 +660,22 @@ def test_joint_velocities_do_not_depend_on_memory_layout():
 
     q = np.cumsum(np.random.default_rng(1).normal(size=(60, 40)), axis=0)[:, ::2][:, :29]
     np.testing.assert_array_equal(joint_velocities(q), joint_velocities(np.ascontiguousarray(q)))
+
+
+@pytest.mark.skipif(native.library("motionref.robot._fk") is None, reason="the compiled FK kernel is not built")
+@pytest.mark.parametrize("bodies", [None, [0], [29, 0, 5], list(g1.TRACKING_BODIES), [3, 3]])
+def test_compiled_and_numpy_fk_agree(monkeypatch, bodies):
+    """The two forms of the FK (robot/_fk.c and the numpy blocks) on motions of more than one block,
+    with root quaternions off unit length (both use them as given, like the stack)."""
+    root_pos, root_quat, joint_pos = random_configurations(2503, seed=21)
+    root_quat = root_quat * np.random.default_rng(2).uniform(0.9, 1.1, (2503, 1))
+    motions = [(root_pos[:7], root_quat[:7], joint_pos[:7]), (root_pos[7:], root_quat[7:], joint_pos[7:])]
+    compiled = forward_kinematics(root_pos, root_quat, joint_pos, bodies)
+    compiled_many = forward_kinematics_many(motions, bodies)
+    monkeypatch.setenv("MOTIONREF_NATIVE", "0")
+    numpy_form = forward_kinematics(root_pos, root_quat, joint_pos, bodies)
+    numpy_many = forward_kinematics_many(motions, bodies)
+    for ours, theirs in zip((*compiled, *compiled_many[0], *compiled_many[1]),
+                            (*numpy_form, *numpy_many[0], *numpy_many[1]), strict=True):
+        assert ours.shape == theirs.shape
+        np.testing.assert_allclose(ours, theirs, atol=1e-13, rtol=0)

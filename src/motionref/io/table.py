@@ -8,13 +8,15 @@ Reading gives two answers at once for every file:
 - a strict parse (`Table.values`) with a `Finding` for every problem, located by file, line
   (1 = header) and column (1-based cell number).
 
-Well-formed files (the common case) take a fast path through pyarrow's multithreaded CSV parser;
-anything unusual falls back to an exact line-by-line parser. Both give the same result on the
-files the fast path accepts.
+Well-formed files (the common case) take a fast path: the compiled kernel (``_csv.c``, one pass
+over the bytes) where it is built and the text is plain decimal cells, else pyarrow's compute
+kernels; anything unusual falls back to an exact line-by-line parser. All three give the same
+result on the files the fast paths accept.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import re
@@ -24,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from motionref import native
 from motionref.findings import Finding
 from motionref.io.cells import DBL_MIN, CellProblem, split_cells, stod_prefix, strict_number
 from motionref.io.limits import DEFAULT_LIMITS, Limits, ResourceLimitError, read_bytes
@@ -103,37 +106,77 @@ def read_table(path: str | os.PathLike[str], data: bytes | None = None, limits: 
 
 
 def _read_fast(path: Path, data: bytes, newlines: int | None = None) -> Table | None:
-    """Vectorized path for clean files (pyarrow compute kernels, GIL released).
+    """Fast path for clean files (the compiled kernel, else pyarrow's compute kernels).
 
     Returns None when the file needs the exact parser: blank lines, quotes, NUL bytes, ragged
-    rows, cells pyarrow does not parse as a whole number, non-finite or out-of-range values.
+    rows, cells that are not one whole number, non-finite or out-of-range values.
     """
-    # lazy: pyarrow takes ~0.2 s to import, and writing (convert, save) never needs it
-    import pyarrow as pa
-    import pyarrow.compute as pc
-
     first_nl = data.find(b"\n")
     if first_nl < 0:
         return None
     body = data[first_nl + 1 :]
     if not body:
         return None
-    if b"\r" in body:
-        if body.count(b"\r") != body.count(b"\r\n"):
-            return None
-        body = body.replace(b"\r\n", b"\n")
     header_line = data[:first_nl].decode("utf-8", errors="replace")
     header_cells = split_cells(header_line)
     if _looks_like_data(header_cells):
         return None
+    values = _parse_clean_rows(body)
+    if values is None:
+        values = _parse_rows_pyarrow(body, newlines - 1 if newlines is not None else None, data.endswith(b"\n"))
+    if values is None:
+        return None
+    header = [c.strip(" \t\r") for c in header_cells]
+    findings: list[Finding] = []
+    if header and len(header) != values.shape[1]:
+        findings.append(
+            Finding(
+                code="header_mismatch", file=path.name, line=1,
+                message=f"the header names {len(header)} columns but the rows hold {values.shape[1]}",
+                severity="warning",
+            )
+        )
+    return Table(path, header, values, ReaderView(values.shape[0], int(values.size)), findings)
+
+
+def _parse_clean_rows(body: bytes) -> np.ndarray | None:
+    """The rows of ``body`` by the compiled kernel (``io/_csv.c``: one pass, plain decimal cells
+    only, correctly rounded), or None when it is not built or the text is not that clean."""
+    kernel = native.library("motionref.io._csv")
+    if kernel is None:
+        return None
+    capacity = len(body) // 2 + 1  # cells at most (each takes a byte and a separator); pages
+    flat = np.empty(capacity)  # not written are never touched, so never resident
+    rows, cols = ctypes.c_long(0), ctypes.c_long(0)
+    failed = kernel.motionref_parse_rows(
+        ctypes.c_char_p(body), ctypes.c_long(len(body)), ctypes.c_void_p(flat.ctypes.data), ctypes.c_long(capacity),
+        ctypes.byref(rows), ctypes.byref(cols),
+    )
+    if failed:
+        return None
+    values = flat[: rows.value * cols.value].reshape(rows.value, cols.value).copy()  # not a view of `flat`
+    if values.size and ((values != 0) & (np.abs(values) < DBL_MIN)).any():
+        return None  # a subnormal: strtod's ERANGE, the exact parser reports it
+    return values
+
+
+def _parse_rows_pyarrow(body: bytes, body_newlines: int | None, final_newline: bool) -> np.ndarray | None:
+    """The rows of ``body`` by pyarrow's compute kernels (GIL released), or None when the text
+    needs the exact parser (see `_read_fast`)."""
+    # lazy: pyarrow takes ~0.2 s to import, and writing (convert, save) never needs it
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    # one row per line after the header; a final newline ends the last row, it adds none
+    rows = (body.count(b"\n") if body_newlines is None else body_newlines) + (0 if final_newline else 1)
+    if b"\r" in body:
+        if body.count(b"\r") != body.count(b"\r\n"):
+            return None
+        body = body.replace(b"\r\n", b"\n")
     if body.endswith(b"\n"):
         body = body[:-1]
     # Blank lines, quotes, NUL bytes, empty cells and text all fail the uniform-rows check or
     # the float cast below, and go to the exact parser.
-    if newlines is None:
-        newlines = data.count(b"\n")
-    # one row per line after the header; a final newline ends the last row, it adds none
-    rows = newlines - (1 if data.endswith(b"\n") else 0)
     flat_text = body.replace(b"\n", b",")
     try:
         # zero-copy view of the bytes as one string; a non-UTF-8 byte fails the float cast
@@ -165,17 +208,7 @@ def _read_fast(path: Path, data: bytes, newlines: int | None = None) -> Table | 
         # (a run over 3 digits is large without int(), which refuses 4300-digit strings)
         if any(len(e) > 3 or (len(e) == 3 and int(e) >= _MAX_EXPONENT_SAFE) for e in _EXPONENT.findall(body)):
             return None
-    header = [c.strip(" \t\r") for c in header_cells]
-    findings: list[Finding] = []
-    if header and len(header) != values.shape[1]:
-        findings.append(
-            Finding(
-                code="header_mismatch", file=path.name, line=1,
-                message=f"the header names {len(header)} columns but the rows hold {values.shape[1]}",
-                severity="warning",
-            )
-        )
-    return Table(path, header, np.ascontiguousarray(values), ReaderView(rows, int(values.size)), findings)
+    return np.ascontiguousarray(values)
 
 
 def _read_exact(path: Path, data: bytes, limits: Limits = DEFAULT_LIMITS) -> Table:

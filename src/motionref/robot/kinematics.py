@@ -17,6 +17,7 @@ order; bodies by IsaacLab body index (0 = pelvis). Everything is vectorized over
 
 from __future__ import annotations
 
+import ctypes
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ from typing import Literal
 
 import numpy as np
 
-from motionref import quat
+from motionref import native, quat
 from motionref.errors import InputError
 from motionref.io.limits import check_frames
 from motionref.motion import FPS, Motion
@@ -235,7 +236,7 @@ def _write_monomials(features: np.ndarray, q: np.ndarray) -> None:
 
 
 def _half_angle_cos_sin(angles: np.ndarray, half: np.ndarray) -> None:
-    """half[:, 0] / half[:, 1] (joints, n) <- cos / sin of half the ``angles`` (joints, n), from
+    """half[:, 0] / half[:, 1] (a, b) <- cos / sin of half the ``angles`` (a, b), from
     t = tan(angle / 4) (numpy's tan is much faster than cos and sin):
     cos = (1 - t^2) / (1 + t^2) = 2 / (1 + t^2) - 1, sin = 2t / (1 + t^2)."""
     hc, hs = half[:, 0], half[:, 1]
@@ -313,6 +314,10 @@ def forward_kinematics(
         )
 
     plan = _fk_plan(tree, tuple(sorted(set(bodies))))
+    kernel = native.library("motionref.robot._fk")
+    if kernel is not None:
+        return _fk_compiled(kernel, _native_tree(tree, tuple(sorted(set(bodies)))), plan.slot_of_body[bodies],
+                            (root_pos, root_quat, joint_pos_isaaclab))
     out_slots = plan.slot_of_body[bodies]
     # a run of consecutive slots (e.g. all 30 bodies in index order) is read by slicing, not gathering
     out_index: slice | np.ndarray = out_slots
@@ -339,6 +344,62 @@ def forward_kinematics(
     return out_pos, out_quat
 
 
+@dataclass(frozen=True)
+class _NativeTree:
+    """A plan's slots as the compiled kernel (``robot/_fk.c``) takes them, C-contiguous."""
+
+    parent: np.ndarray  # (slots,) C long: parent slot (slot 0: 0)
+    joint_column: np.ndarray  # (slots,) C long: IsaacLab joint column (slot 0: 0)
+    rest: np.ndarray  # (slots, 4) rest rotation as the MJCF writes it
+    axis: np.ndarray  # (slots, 3) hinge axis in the parent frame (`_world_axis`)
+    offset: np.ndarray  # (slots, 3) body origin in the parent frame (m)
+
+
+@lru_cache(maxsize=16)
+def _native_tree(tree: KinematicTree, needed: tuple[int, ...]) -> _NativeTree:
+    """The slots of ``_fk_plan(tree, needed)`` for the kernel."""
+    plan = _fk_plan(tree, needed)
+    slot_bodies = np.argsort(np.where(plan.slot_of_body >= 0, plan.slot_of_body, plan.num_slots + 1))[: plan.num_slots]
+    parent = np.zeros(plan.num_slots, dtype=ctypes.c_long)
+    column = np.zeros(plan.num_slots, dtype=ctypes.c_long)
+    axis = np.zeros((plan.num_slots, 3))
+    for slot, body in enumerate(slot_bodies[1:], start=1):
+        parent[slot] = plan.slot_of_body[tree.parent[body]]
+        column[slot] = tree.joint_index_isaaclab[body]
+        axis[slot] = _world_axis(tree, int(body))
+    return _NativeTree(parent, column, np.ascontiguousarray(tree.rest_quat[slot_bodies], dtype=np.float64),
+                       axis, np.ascontiguousarray(tree.offset_pos[slot_bodies], dtype=np.float64))
+
+
+def _fk_compiled(
+    kernel: ctypes.CDLL, tree: _NativeTree, out_slots: np.ndarray, motion: tuple[np.ndarray, np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """`forward_kinematics` by the compiled kernel, a block of frames per call (the half-angle
+    cosines and sines of a block come from numpy first)."""
+    root_pos, root_quat, joints = (np.ascontiguousarray(a, dtype=np.float64) for a in motion)
+    frames, slots, width = root_pos.shape[0], tree.parent.shape[0], joints.shape[1]
+    out_slots = np.ascontiguousarray(out_slots, dtype=ctypes.c_long)
+    pos = np.empty((frames, len(out_slots), 3))
+    rot = np.empty((frames, len(out_slots), 4))
+    chunk = max(1, min(_CHUNK_FRAMES, frames))
+    half = np.empty((2, chunk, width))  # cos(a/2), sin(a/2) of every angle (each contiguous: numpy's SIMD loops)
+    work_pos, work_quat = np.empty((slots, 3)), np.empty((slots, 4))
+    pointer = ctypes.c_void_p
+    tree_args = [pointer(a.ctypes.data) for a in (tree.parent, tree.joint_column, tree.rest, tree.axis, tree.offset)]
+    out_args = [ctypes.c_long(len(out_slots)), *(pointer(a.ctypes.data) for a in (out_slots, work_pos, work_quat))]
+    for start in range(0, frames, chunk):
+        n = min(chunk, frames - start)
+        block = half[:, :n]
+        _half_angle_cos_sin(joints[start : start + n], block.transpose(1, 0, 2))
+        kernel.motionref_fk(
+            ctypes.c_long(n), ctypes.c_long(slots), *tree_args,
+            pointer(root_pos[start].ctypes.data), pointer(root_quat[start].ctypes.data),
+            pointer(block[0].ctypes.data), pointer(block[1].ctypes.data), ctypes.c_long(width),
+            *out_args, pointer(pos[start].ctypes.data), pointer(rot[start].ctypes.data),
+        )
+    return pos, rot
+
+
 def forward_kinematics_many(
     motions: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
     bodies: list[int] | None = None,
@@ -351,7 +412,7 @@ def forward_kinematics_many(
     together (blocks of frames run across motion boundaries: FK is per frame), so a dataset of
     short motions costs no per-motion overhead. Returns ``(body_pos, body_quat)`` per motion, each
     a view into one array for all frames; the numbers are `forward_kinematics`'s on each motion to
-    the last bits (BLAS may round a block of another width differently, ~1e-16).
+    the last bits (numpy form: BLAS may round a block of another width differently, ~1e-16).
     """
     if not motions:
         return []

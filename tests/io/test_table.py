@@ -10,8 +10,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from motionref.io.cells import split_cells, stod_prefix, strict_number
 from motionref import native
+from motionref.io.cells import split_cells, stod_prefix, strict_number
 from motionref.io.table import _parse_clean_rows, _read_exact, _read_fast, format_rows, read_table
 
 # --- cells: std::stod semantics (READER_BEHAVIOR.md, "Cell parsing, exactly") -----------------

@@ -7,11 +7,14 @@
  * and nothing else: no blanks, quotes, empty cells, inf or nan. Anything else returns failure
  * and the caller's general parsers take the file (they find and locate every problem).
  *
- * Values are correctly rounded, as strtod gives them: a cell of at most 19 significant digits
+ * A subnormal value fails too (the C++ reader's std::stod refuses it). Values are correctly
+ * rounded, as strtod gives them: a cell of at most 19 significant digits
  * whose integer fits in 53 bits and whose power of ten is at most 22 is one exact IEEE division
  * or multiplication of two exactly represented numbers (correctly rounded by definition); any
  * other cell goes to the C library's strtod. */
 
+#include <float.h>
+#include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -96,6 +99,7 @@ static long parse_number(const char *text, long start, long size, double *out)
     char *stop = NULL;
     const double value = strtod(cell, &stop);
     if (stop != cell + (i - start)) return -1; /* e.g. another locale's decimal point */
+    if (value != 0.0 && fabs(value) < DBL_MIN) return -1; /* subnormal: std::stod's ERANGE */
     *out = value;
     return i;
 }

@@ -21,7 +21,7 @@ import math
 import os
 import re
 from dataclasses import dataclass, field
-from functools import cache
+from functools import cache, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -117,16 +117,14 @@ def _read_fast(path: Path, data: bytes, newlines: int | None = None) -> Table | 
     body = data[first_nl + 1 :]
     if not body:
         return None
-    header_line = data[:first_nl].decode("utf-8", errors="replace")
-    header_cells = split_cells(header_line)
-    if _looks_like_data(header_cells):
+    header, header_is_data = _fast_header(data[:first_nl])
+    if header_is_data:
         return None
     values = _parse_clean_rows(body)
     if values is None:
         values = _parse_rows_pyarrow(body, newlines - 1 if newlines is not None else None, data.endswith(b"\n"))
     if values is None:
         return None
-    header = [c.strip(" \t\r") for c in header_cells]
     findings: list[Finding] = []
     if header and len(header) != values.shape[1]:
         findings.append(
@@ -136,12 +134,21 @@ def _read_fast(path: Path, data: bytes, newlines: int | None = None) -> Table | 
                 severity="warning",
             )
         )
-    return Table(path, header, values, ReaderView(values.shape[0], int(values.size)), findings)
+    return Table(path, list(header), values, ReaderView(values.shape[0], int(values.size)), findings)
+
+
+@lru_cache(maxsize=64)
+def _fast_header(line: bytes) -> tuple[tuple[str, ...], bool]:
+    """The header names of a first line and whether it holds numbers instead (cached: the files
+    of a dataset share a few headers, and checking each name is most of a small file's time)."""
+    cells = split_cells(line.decode("utf-8", errors="replace"))
+    return tuple(c.strip(" \t\r") for c in cells), _looks_like_data(cells)
 
 
 def _parse_clean_rows(body: bytes) -> np.ndarray | None:
     """The rows of ``body`` by the compiled kernel (``io/_csv.c``: one pass, plain decimal cells
-    only, correctly rounded), or None when it is not built or the text is not that clean."""
+    only, correctly rounded, no subnormal), or None when it is not built or the text is not that
+    clean."""
     kernel = native.library("motionref.io._csv")
     if kernel is None:
         return None
@@ -154,10 +161,8 @@ def _parse_clean_rows(body: bytes) -> np.ndarray | None:
     )
     if failed:
         return None
-    values = flat[: rows.value * cols.value].reshape(rows.value, cols.value).copy()  # not a view of `flat`
-    if values.size and ((values != 0) & (np.abs(values) < DBL_MIN)).any():
-        return None  # a subnormal: strtod's ERANGE, the exact parser reports it
-    return values
+    flat.resize(rows.value * cols.value, refcheck=False)  # in place: the unused pages are given back
+    return flat.reshape(rows.value, cols.value)
 
 
 def _parse_rows_pyarrow(body: bytes, body_newlines: int | None, final_newline: bool) -> np.ndarray | None:

@@ -98,7 +98,11 @@ def test_overlay_names_motion_frame_and_flags():
 
 
 def test_folder_motions_load_a_motion_when_shown_and_keep_the_last_few(tmp_path, monkeypatch):
+    import builtins
+
     from motionref.viz import viewer as viewer_module
+
+    open_ = builtins.open
 
     for i in range(7):
         motionref.save_motion(generate("stand", seconds=0.2 + 0.02 * i, name=f"m{i}"), tmp_path / f"m{i}")
@@ -108,8 +112,12 @@ def test_folder_motions_load_a_motion_when_shown_and_keep_the_last_few(tmp_path,
     monkeypatch.setattr(viewer_module, "load_motion", lambda f: reads.append(f.name) or motionref.load_motion(f))
     motions = FolderMotions(folders)
     assert len(motions) == 7 and reads == [] and motions.loaded() == []
-    assert motions.frame_counts == [10 + i for i in range(3)] + [2] + [10 + i for i in range(4, 7)]
-    assert reads == []  # counted from the line counts, nothing loaded
+    opened = []
+    monkeypatch.setattr("builtins.open", lambda *a, **k: opened.append(a) or open_(*a, **k))
+    assert motions.frame_counts == [0] * 7
+    assert reads == [] and opened == []  # nothing read for motions not shown
+    monkeypatch.undo()
+    monkeypatch.setattr(viewer_module, "load_motion", lambda f: reads.append(f.name) or motionref.load_motion(f))
     first = motions[0]
     np.testing.assert_array_equal(first.joint_pos, motionref.load_motion(folders[0]).joint_pos)
     assert motions[0] is first and reads == ["m0"]  # shown again: not read again
@@ -118,7 +126,7 @@ def test_folder_motions_load_a_motion_when_shown_and_keep_the_last_few(tmp_path,
     for i in (4, 5, 6, -1):
         assert motions[i].name == f"m{i % 7}"
     assert motions.loaded() == ["m3", "m4", "m5", "m6"] and reads == ["m0", "m3", "m4", "m5", "m6"]
-    assert motions.frame_counts[0] == 10 and motions.frame_counts[3] == 0  # a loaded motion: its own count
+    assert motions.frame_counts == [0, 0, 0, 0, 14, 15, 16]  # loaded ones: their own count; m3 does not load
     assert [m.name for m in motions[1:3]] == ["m1", "m2"]
 
 

@@ -27,7 +27,7 @@ from typing import Any, overload
 from motionref.errors import MotionFormatError
 from motionref.io.folder import load_motion
 from motionref.motion import FPS, Motion
-from motionref.viz.catalog import FRAMES_FILE, OPEN_MOTIONS, count_frames
+from motionref.viz.catalog import OPEN_MOTIONS
 
 # GLFW key codes, as the MuJoCo viewer passes them to key_callback
 KEY_SPACE = 32
@@ -127,8 +127,9 @@ class ViewerState:
 class FolderMotions(Sequence[Motion]):
     """Motion folders as a sequence of motions for `run_viewer`, each loaded when it is shown (the
     last `OPEN_MOTIONS` kept loaded). A folder that does not load is an empty motion whose
-    ``info["problem"]`` says why. ``frame_counts``: the line counts of each ``joint_pos.csv``
-    (read on first use), until a motion is loaded."""
+    ``info["problem"]`` says why. ``frame_counts``: the frames of each motion kept loaded, 0 for
+    the others (nothing is read for them: a library of 142k clips opens at once; the viewer takes
+    a motion's count when it shows it)."""
 
     def __init__(self, folders: Sequence[Path]) -> None:
         self.folders = list(folders)
@@ -167,8 +168,7 @@ class FolderMotions(Sequence[Motion]):
 
     @property
     def frame_counts(self) -> list[int]:
-        return [self._loaded[i].frames if i in self._loaded else count_frames(f / FRAMES_FILE) or 0
-                for i, f in enumerate(self.folders)]
+        return [self._loaded[i].frames if i in self._loaded else 0 for i in range(len(self.folders))]
 
 
 def overlay_lines(state: ViewerState, name: str, flagged: Sequence[str]) -> tuple[str, str]:

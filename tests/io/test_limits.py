@@ -75,6 +75,25 @@ def test_a_file_over_the_size_limit_and_a_growing_file(tmp_path):
     assert read_bytes(path) == HEADER
 
 
+def test_a_file_that_grows_after_its_size_was_taken_is_read_whole_or_refused(tmp_path, monkeypatch):
+    import os
+
+    from motionref.io import limits as limits_module
+
+    path = tmp_path / "a.csv"
+    path.write_bytes(b"x" * 100)
+    real_stat, real_fstat = os.stat, os.fstat
+
+    def small(result: os.stat_result) -> os.stat_result:  # st_size (field 6) says 10 bytes
+        return os.stat_result((*result[:6], 10, *result[7:]))
+
+    monkeypatch.setattr(limits_module.os, "stat", lambda p, *a, **k: small(real_stat(p, *a, **k)))
+    monkeypatch.setattr(limits_module.os, "fstat", lambda fd: small(real_fstat(fd)))
+    assert read_bytes(path) == b"x" * 100  # the size said 10 bytes: the rest is read too
+    with pytest.raises(ResourceLimitError, match="more than 50 bytes"):
+        read_bytes(path, Limits(max_file_bytes=50))
+
+
 def test_a_header_wider_than_the_row_limit_is_not_split(tmp_path):
     path = tmp_path / "joint_pos.csv"
     path.write_bytes(b",".join(b"c%d" % i for i in range(10_001)) + b"\n1\n")
@@ -196,3 +215,17 @@ def test_pickle_module_is_used(tmp_path):
     path = tmp_path / "ok.pkl"
     path.write_bytes(pickle.dumps({"m": {"a": 1}}))
     assert load_pickle(path) == {"m": {"a": 1}}
+
+
+def test_reading_a_small_file_allocates_its_size_not_the_limit(tmp_path):
+    import tracemalloc
+
+    path = tmp_path / "a.csv"
+    path.write_bytes(b"x" * 1000)
+    tracemalloc.start()
+    try:
+        assert read_bytes(path) == b"x" * 1000
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 1_000_000  # read(limit + 1) would take 2 GiB first (refused without overcommit)

@@ -109,7 +109,12 @@ def read_bytes(path: os.PathLike[str] | str, limits: Limits = DEFAULT_LIMITS) ->
     """The bytes of a regular file, at most ``limits.max_file_bytes`` (a growing file is cut off
     with `ResourceLimitError`, never read without end)."""
     with open_regular(path, limits) as fh:
-        data = fh.read(limits.max_file_bytes + 1)
+        # read(n) allocates n bytes first (2 GiB for the default limit, which a machine without
+        # memory overcommit refuses): ask for the size the file has, then for what it grew by
+        size = min(os.fstat(fh.fileno()).st_size, limits.max_file_bytes) + 1
+        data = fh.read(size)
+        if len(data) == size:
+            data += fh.read(limits.max_file_bytes + 1 - size)
     if len(data) > limits.max_file_bytes:
         raise ResourceLimitError(f"{path}: more than {limits.max_file_bytes} bytes {_BYTES_HINT}")
     return data

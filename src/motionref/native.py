@@ -33,6 +33,11 @@ def _library(module: str) -> ctypes.CDLL | None:
     return None
 
 
+def built(module: str) -> bool:
+    """Whether the kernel ``module`` was built and loads (whatever ``MOTIONREF_NATIVE`` says)."""
+    return _library(module) is not None
+
+
 def library(module: str) -> ctypes.CDLL | None:
     """The built kernel ``module`` (e.g. ``"motionref.robot._fk"``), or None when it was not built
     or ``MOTIONREF_NATIVE=0``."""

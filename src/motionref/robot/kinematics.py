@@ -8,6 +8,8 @@ order; bodies by IsaacLab body index (0 = pelvis). Everything is vectorized over
   ``rot = parent_rot * axis_angle(rotate(rest_rot, axis), angle) * rest_rot`` with the rest
   rotations as the MJCF writes them (unnormalised, like the stack; with unit rest rotations this
   is MuJoCo's ``mj_kinematics``). `forward_kinematics_many`: the same for many motions in one pass.
+  Computed by the compiled kernel ``_fk.c`` where it is built (`motionref.native`), else by the
+  numpy blocks below; the two agree to 1e-13 (tests/robot/test_kinematics.py).
 - `body_velocities`, `joint_velocities`: the stack's ``ComputeGlobalVelocities``: one-frame
   differences at the edges and central differences inside (lin), one-frame quaternion
   differences (ang), then a Gaussian of sigma 2 frames (radius 8, edges clamped).
@@ -57,7 +59,7 @@ class KinematicsError(InputError):
 
 
 # ---- forward kinematics ------------------------------------------------------------------------
-# Layout: per block of n frames, body orientations q (slots, 4, n) and features f (slots, 14, n),
+# The numpy form (the compiled kernel's fallback). Layout: per block of n frames, body orientations q (slots, 4, n) and features f (slots, 14, n),
 # components first so that every elementwise operation runs over n contiguous frames. A slot's
 # features are the 10 monomials q_i q_j (i <= j) of its quaternion, a constant 1 and its position
 # (rows 11..13: the position array is a view of them). Slots are the bodies sorted by depth and

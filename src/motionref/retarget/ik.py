@@ -88,8 +88,17 @@ ELBOW_HYPEREXTENSION = 0.1
 """rad the IK lets an elbow bend past straight (the G1's range allows 40 deg, a human's a few)."""
 
 
+STRAIGHT_GRID = 400
+"""Joint angles tried (evenly over the joint's range) for `straight_joint_angle`."""
+
+
 def straight_joint_angle(model: mujoco.MjModel, joint_name: str) -> float:
-    """The angle (rad) of a knee or elbow joint at which its two bones are aligned (zero pose)."""
+    """The angle (rad) of a knee or elbow joint at which its two bones are aligned (zero pose):
+    the one of `STRAIGHT_GRID` angles over its range where the bones are closest to aligned.
+
+    The bend angle falls and then rises over the range (one straight pose), so every 8th angle
+    is tried first and then the angles around the best of those: the same answer as trying all
+    of them, with a sixth of the kinematics calls (the IK's start-up)."""
     side, kind = joint_name.split("_")[:2]
     parent, middle, child = (("hip", "knee", "ankle") if kind == "knee" else ("shoulder", "elbow", "wrist"))
     data = mujoco.MjData(model)
@@ -98,16 +107,24 @@ def straight_joint_angle(model: mujoco.MjModel, joint_name: str) -> float:
     bodies = key_bodies(model)
     a, b, c = (bodies[f"{side}_{r}"] for r in (parent, middle, child))
     low, high = model.jnt_range[joint.id]
-    best, best_angle = float(high), math.inf
-    for q in np.linspace(low, high, 400):
+    grid = np.linspace(low, high, STRAIGHT_GRID)
+
+    def bend(q: float) -> float:
         data.qpos[:] = model.qpos0
         data.qpos[address] = q
         mujoco.mj_kinematics(model, data)
         upper = data.xpos[b] - data.xpos[a]
         lower = data.xpos[c] - data.xpos[b]
-        angle = math.acos(float(np.clip(upper @ lower / np.linalg.norm(upper) / np.linalg.norm(lower), -1, 1)))
+        return math.acos(float(np.clip(upper @ lower / np.linalg.norm(upper) / np.linalg.norm(lower), -1, 1)))
+
+    stride = 8
+    coarse = range(0, STRAIGHT_GRID, stride)
+    centre = min(coarse, key=lambda i: (bend(grid[i]), i))
+    best, best_angle = float(high), math.inf
+    for i in range(max(0, centre - stride), min(STRAIGHT_GRID, centre + stride + 1)):
+        angle = bend(grid[i])
         if angle < best_angle:
-            best, best_angle = float(q), angle
+            best, best_angle = float(grid[i]), angle
     return best
 
 
@@ -186,7 +203,54 @@ class StepCollisionLimit(mink.Limit):
         self.limit = limit
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> mink.Constraint:
-        return self.limit.compute_qp_inequalities(configuration, 1.0)
+        # only the rows of pairs within the detection distance: the others are ``0 <= inf``
+        # (mink returns a row for every pair), which leaves the QP the same but makes it bigger
+        G, h = self.limit.compute_qp_inequalities(configuration, 1.0)
+        if G is None or h is None:
+            return mink.Constraint()
+        active = np.isfinite(h)
+        if not active.any():
+            return mink.Constraint()
+        return mink.Constraint(G=G[active], h=h[active])
+
+
+class BoxBounds:
+    """mink limits whose rows each bound one tangent coordinate (the configuration and velocity
+    limits: ``G = [P; -P]``) as (lower, upper) bounds on the QP variable: the QP's simple bounds
+    instead of its general inequalities (the same feasible set, a smaller problem for the
+    solver). Each limit's ``G`` is read once and checked to be the same at every call."""
+
+    def __init__(self, limits: list[mink.Limit], nv: int):
+        self.limits = limits
+        self.nv = nv
+        self._layout: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def _rows(self, k: int, G: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        layout = self._layout.get(k)
+        if layout is not None and layout[0].shape == G.shape and np.array_equal(layout[0], G):
+            return layout
+        if np.count_nonzero(G) != G.shape[0]:
+            raise ValueError(f"{type(self.limits[k]).__name__} does not bound single coordinates")
+        column = np.argmax(np.abs(G), axis=1)
+        coefficient = G[np.arange(G.shape[0]), column]
+        up = coefficient > 0
+        if len(set(column[up].tolist())) != int(up.sum()) or len(set(column[~up].tolist())) != int((~up).sum()):
+            raise ValueError(f"{type(self.limits[k]).__name__} bounds a coordinate twice")
+        layout = (G.copy(), column, coefficient, up)
+        self._layout[k] = layout
+        return layout
+
+    def __call__(self, configuration: mink.Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        lower, upper = np.full(self.nv, -np.inf), np.full(self.nv, np.inf)
+        for k, limit in enumerate(self.limits):
+            G, h = limit.compute_qp_inequalities(configuration, dt)
+            if G is None or h is None:
+                continue
+            _, column, coefficient, up = self._rows(k, G)
+            bound = h / coefficient
+            upper[column[up]] = np.minimum(upper[column[up]], bound[up])
+            lower[column[~up]] = np.maximum(lower[column[~up]], bound[~up])
+        return lower, upper
 
 
 class IKSolver:
@@ -244,13 +308,14 @@ class IKSolver:
 
         self.solver_calls = 0
         self.joint_step = float(joint_step)
-        limits: list[mink.Limit] = [mink.ConfigurationLimit(model=model)]
+        # the joint-position and joint-velocity limits go to the QP as bounds on the step
+        # (`box_bounds`), the collision limits as its inequalities
+        self.configuration_limit = mink.ConfigurationLimit(model=model)
         self.velocity_limit = mink.VelocityLimit(
             model=model, velocities={n: self.joint_step * FPS for n in self.joint_names})
-        if collision_avoidance:
-            limits.extend(self._collision_limits(model))
-        self.limits_first = list(limits)
-        self.limits = [*limits, self.velocity_limit]
+        self.collision_limits = self._collision_limits(model) if collision_avoidance else []
+        self.bounds_first = BoxBounds([self.configuration_limit], model.nv)
+        self.bounds = BoxBounds([self.configuration_limit, self.velocity_limit], model.nv)
 
     @staticmethod
     def _collision_limits(model: mujoco.MjModel) -> list[mink.Limit]:
@@ -305,14 +370,17 @@ class IKSolver:
         self._foot_quat = matrix_to_quat(targets.foot_rot.reshape(-1, 3, 3)).reshape(frames, 2, 4)
         self._prepared = targets
 
-    def _step(self, limits: list[mink.Limit], dt: float) -> np.ndarray:
-        """One IK step: the QP of the tasks under ``limits`` solved by the settings' solver
-        (without the collision limits if that QP has no solution); returns the tangent step."""
+    def _step(self, bounds: BoxBounds, dt: float) -> np.ndarray:
+        """One IK step: the QP of the tasks under the ``bounds`` limits and the collision limits,
+        solved by the settings' solver (without the collision limits if that QP has no
+        solution); returns the tangent step."""
         s = self.settings
         self.solver_calls += 1
-        for chosen in (limits, [self.limits[0], self.velocity_limit]):
+        lower, upper = bounds(self.configuration, dt)
+        for chosen in (self.collision_limits, []):
             problem = mink.build_ik(configuration=self.configuration, tasks=self.tasks, dt=dt,
                                     damping=s.damping, limits=chosen)
+            problem.lb, problem.ub = lower, upper
             result = qpsolvers.solve_problem(problem, solver=s.solver)
             if result.found and result.x is not None:
                 return result.x
@@ -336,10 +404,10 @@ class IKSolver:
             self.flexion.set_target(q)
         iterations = s.first_iterations if first else s.iterations
         dt = 1.0 / FPS / iterations
-        limits = self.limits_first if first else self.limits
+        bounds = self.bounds_first if first else self.bounds
         for _ in range(iterations):
             self._set_relative_targets(targets.directions, t, geometry)
-            step = self._step(limits, dt)
+            step = self._step(bounds, dt)
             self.configuration.integrate_inplace(step / dt, dt)
             if not first and np.max(np.abs(step[self.dof_index])) < s.converged_step:
                 break
@@ -368,6 +436,8 @@ class RetargetResult:
             fastest limb-angle change (rad per frame).
         scale: G1 leg / human leg; arm_scale: G1 arm / human arm.
         solver_calls_per_frame: mean QP solves per frame after the first (warm-started).
+        tree: the kinematic tree of the IK model the motion's FK was computed on (for more FK
+            of the same model: the FK's plans are kept per tree).
     """
 
     motion: Motion
@@ -378,6 +448,7 @@ class RetargetResult:
     scale: float
     arm_scale: float
     solver_calls_per_frame: float = 0.0
+    tree: KinematicTree | None = None
 
 
 def ground_root_height(root_pos: np.ndarray, root_quat: np.ndarray, joint_pos: np.ndarray,
@@ -449,4 +520,4 @@ def retarget_human(
     motion = motion_from_root_and_joints(human.name, root_pos, root_quat, joint_pos, FPS, bodies, tree=tree)
     arm_scale = geometry.arm / arm_length(at50.points)
     calls = (solver.solver_calls - first_calls) / max(1, frames - 1)
-    return RetargetResult(motion, at50, targets, bound, fastest, targets.scale, arm_scale, calls)
+    return RetargetResult(motion, at50, targets, bound, fastest, targets.scale, arm_scale, calls, tree)

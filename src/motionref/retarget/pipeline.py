@@ -133,7 +133,7 @@ def retarget_performer(
     model, bodies = options.model, options.bodies
     ik = _cached_ik_model(model)
     result = retarget_human(human, model=ik, bodies=None if bodies is None else list(bodies), progress=progress)
-    tree = KinematicTree.from_model(ik)
+    tree = KinematicTree.from_model(ik) if result.tree is None else result.tree
     quality = measure(result.motion, result.human, result.joint_step_bound, tree, options.self_collision_check)
     motion = result.motion
     stance = result.targets.stance.mean(axis=0) * 100.0

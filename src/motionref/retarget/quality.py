@@ -219,10 +219,11 @@ def measure(
 def _g1_leg_length(tree: KinematicTree) -> float:
     """Hip-to-ankle length (m) of the G1 in its zero pose (both legs' mean)."""
     names = [f"{s}_{link}" for s in SIDES for link in ("hip_roll_link", "knee_link", "ankle_roll_link")]
-    bodies = [g1.body_index(n) for n in names]
+    # the FK of the limb key points' bodies (`g1_limb_points`), picked from: one FK plan for both
+    limb_bodies = [g1.body_index(LIMB_BODIES[r]) for r in LIMB_BODIES]
     pos, _ = forward_kinematics(np.zeros((1, 3)), np.array([[1.0, 0, 0, 0]]), np.zeros((1, g1.NUM_JOINTS)),
-                                bodies, tree)
-    p = pos[0]
+                                limb_bodies, tree)
+    p = pos[0][[limb_bodies.index(g1.body_index(n)) for n in names]]
     legs = [np.linalg.norm(p[1] - p[0]) + np.linalg.norm(p[2] - p[1]),
             np.linalg.norm(p[4] - p[3]) + np.linalg.norm(p[5] - p[4])]
     return float(np.mean(legs))

@@ -7,12 +7,14 @@ The steps (`retarget_human`):
 
 1. to 3. **Scale, targets and feet** from the human (`motionref.retarget.targets`): the G1's
    scale, pelvis, torso, bone directions, ankle and foot targets with the stance feet pinned.
-4. **IK** with mink on the G1 model (`IKSolver`): frame tasks on pelvis, torso, knees, ankles,
-   elbows and wrists, a joint-space task on the knee and elbow flexion (the human's), a weak
-   posture task, joint-position limits (elbows not past straight), joint-velocity limits (the
-   smoothness bound of the clip), collision avoidance (arms vs torso / pelvis / legs, hand vs
-   hand, leg vs leg, foot contact spheres vs the floor); warm-started from the previous frame,
-   at most 3 solver calls per frame. mink's limits are passed by keyword.
+4. **IK** with mink on the G1 model (`IKSolver`): frame tasks on pelvis, torso and ankles, a
+   bone task on thighs, upper arms and forearms (`BoneTask`: each along the human's), a
+   joint-space task on the knee and elbow flexion (the human's), a weak posture task,
+   joint-position limits (elbows not past straight, hips not turned past `HIP_TURN_RANGE`),
+   joint-velocity limits (the smoothness bound of the clip), collision avoidance (arms vs torso
+   / pelvis / legs, hand vs hand, leg vs leg, foot contact spheres vs the floor); warm-started
+   from the previous frame, at most 3 solver calls per frame. mink's limits are passed by
+   keyword; the joint-position and velocity limits reach the QP as bounds on its variable.
 5. **Grounding**: the clip is shifted so the stance feet touch z = 0, and lifted where a foot
    would still be below the floor.
 """
@@ -59,6 +61,9 @@ BODY_LINKS = ("pelvis", "waist_yaw_link", "torso_link") + tuple(
 """Links the arms stay clear of."""
 LEG_LINKS = ("hip_yaw_link", "knee_link", "ankle_roll_link")
 """Links of each leg kept away from the other leg."""
+BONES = (("thigh", "hip", "knee"), ("upper_arm", "shoulder", "elbow"), ("forearm", "elbow", "wrist"))
+"""The bones the IK aims along the human's: (direction name in `Targets.directions` and length
+in `G1Geometry`, parent role, child role of `key_bodies`)."""
 
 
 def _geoms_of(model: mujoco.MjModel, bodies: list[str]) -> list[int]:
@@ -86,6 +91,12 @@ def _foot_geoms(model: mujoco.MjModel) -> list[int]:
 
 ELBOW_HYPEREXTENSION = 0.1
 """rad the IK lets an elbow bend past straight (the G1's range allows 40 deg, a human's a few)."""
+
+HIP_TURN_RANGE = 1.5
+"""rad: the IK keeps each hip's yaw and roll within +-this (the G1's reach 2.76 and 2.97 rad, a
+human's about 0.8). With the full range a hip can turn through its gimbal onto the other branch
+of the same leg pose (pitch, roll and yaw all near +-pi) and then stay there, the leg twisted
+against the human's for the rest of the clip (measured on a Bandai kick and dance)."""
 
 
 STRAIGHT_GRID = 400
@@ -138,14 +149,18 @@ def flexion_direction(model: mujoco.MjModel, joint_name: str, straight: float) -
 def ik_model(model_path: str | Path | None = None) -> mujoco.MjModel:
     """The G1 model the IK runs on: the bundled (or a user) MJCF, with the geoms of the
     collision pairs (`ARM_LINKS` vs `BODY_LINKS`, the two hands, the two legs, foot spheres vs the
-    floor) made collidable (contype / conaffinity 1) and every other geom left out, and
-    the elbows' range ending `ELBOW_HYPEREXTENSION` past straight (so an arm never reaches a
-    pose by bending its elbow backwards with the upper arm turned round)."""
+    floor) made collidable (contype / conaffinity 1) and every other geom left out, the
+    elbows' range ending `ELBOW_HYPEREXTENSION` past straight (so an arm never reaches a
+    pose by bending its elbow backwards with the upper arm turned round) and the hips' yaw and
+    roll within `HIP_TURN_RANGE`."""
     model = load_model(model_path)
     for side in SIDES:
         joint = model.joint(f"{side}_elbow_joint").id
         straight = straight_joint_angle(model, f"{side}_elbow_joint")
         model.jnt_range[joint, 1] = min(model.jnt_range[joint, 1], straight + ELBOW_HYPEREXTENSION)
+        for turn in ("yaw", "roll"):
+            joint = model.joint(f"{side}_hip_{turn}_joint").id
+            model.jnt_range[joint] = np.clip(model.jnt_range[joint], -HIP_TURN_RANGE, HIP_TURN_RANGE)
     model.geom_contype[:] = 0
     model.geom_conaffinity[:] = 0
     arms = [f"{s}_{link}" for s in SIDES for link in ARM_LINKS]
@@ -160,10 +175,11 @@ def ik_model(model_path: str | Path | None = None) -> mujoco.MjModel:
 class IKSettings:
     """Costs (mink units: per m and per rad) and iteration counts of the IK.
 
-    Position costs: pelvis, knees, ankles (free / pinned), elbows, wrists; orientation costs:
-    pelvis, torso, feet (free / pinned); a posture task towards the zero pose (weak, keeps the
-    wrists and the waist from drifting). ``iterations``: solver calls per frame at most
-    (warm-started), fewer once a call moves no joint by more than ``converged_step`` (rad);
+    Position costs: pelvis, ankles (free / pinned); bone costs (`BoneTask`, per m): thigh
+    (``knee_position``), upper arm (``elbow_position``), forearm (``wrist_position``);
+    orientation costs: pelvis, torso, feet (free / pinned); a posture task towards the zero pose
+    (weak, keeps the wrists and the waist from drifting). ``iterations``: solver calls per frame
+    at most (warm-started), fewer once a call moves no joint by more than ``converged_step`` (rad);
     ``first_iterations``: for the first frame (from the default pose).
     """
 
@@ -185,7 +201,7 @@ class IKSettings:
     damping: float = 1e-3
     iterations: int = 3
     first_iterations: int = 40
-    converged_step: float = 0.005
+    converged_step: float = 0.02
     solver: str = "daqp"
 
 
@@ -253,6 +269,55 @@ class BoxBounds:
         return lower, upper
 
 
+class BoneTask(mink.Task):
+    """Bone vectors of the G1 towards targets: for each (parent, child) body pair, the child's
+    position minus the parent's (world frame, m) towards a target vector (the human bone's
+    direction times the G1 bone length). One task for all the bones: error ``(x_child -
+    x_parent) - target`` per bone, Jacobian the difference of the two bodies' position
+    Jacobians (`mujoco.mj_jacBody`), ``cost`` per bone (mink units: per m).
+
+    Unlike a frame task towards ``x_parent + target`` (a target set from the parent's position
+    before the step), the parent's motion is part of the step: the step solves for the bone as
+    it will be, so a frame's IK converges in a step or two instead of chasing its parent."""
+
+    def __init__(self, model: mujoco.MjModel, bones: list[tuple[int, int]], costs: list[float],
+                 lm_damping: float = 1.0):
+        super().__init__(cost=np.repeat(np.asarray(costs, dtype=float), 3), gain=1.0, lm_damping=lm_damping)
+        self.model = model
+        bodies = sorted({b for bone in bones for b in bone})
+        self.bodies = np.array(bodies, dtype=np.intp)
+        self._parent_rows = np.array([bodies.index(p) for p, _ in bones], dtype=np.intp)
+        self._child_rows = np.array([bodies.index(c) for _, c in bones], dtype=np.intp)
+        self.parents = self.bodies[self._parent_rows]
+        self.children = self.bodies[self._child_rows]
+        self._jacobians = np.zeros((len(bodies), 3, model.nv))
+        self.target = np.zeros((len(bones), 3))
+
+    def set_target(self, vectors: np.ndarray) -> None:
+        """(bones, 3) target vectors, child minus parent (m, world frame)."""
+        vectors = np.asarray(vectors, dtype=float)
+        if vectors.shape != self.target.shape:
+            raise ValueError(f"bone targets of shape {vectors.shape}, expected {self.target.shape}")
+        self.target = vectors.copy()
+
+    def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
+        x = configuration.data.xpos
+        return ((x[self.children] - x[self.parents]) - self.target).ravel()
+
+    def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
+        for row, body in enumerate(self.bodies):
+            mujoco.mj_jacBody(self.model, configuration.data, self._jacobians[row], None, int(body))
+        j = self._jacobians
+        return (j[self._child_rows] - j[self._parent_rows]).reshape(-1, self.model.nv)
+
+    def compute_qp_residual(self, configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, float]:
+        """(cost-weighted Jacobian, cost-weighted error, Levenberg-Marquardt term), the form of
+        mink's `BaseTask.compute_qp_residual`."""
+        weighted_error = self.cost * (-self.gain * self.compute_error(configuration))
+        weighted_jacobian = self.cost[:, None] * self.compute_jacobian(configuration)
+        return weighted_jacobian, weighted_error, self.lm_damping * float(weighted_error @ weighted_error)
+
+
 class IKSolver:
     """mink differential IK on one G1 model, warm-started from frame to frame."""
 
@@ -279,10 +344,11 @@ class IKSolver:
 
         self.pelvis = task("pelvis", s.pelvis_position, s.pelvis_orientation)
         self.torso = task("torso", 0.0, s.torso_orientation)
-        self.knees = [task(f"{x}_knee", s.knee_position, 0.0) for x in SIDES]
         self.ankles = [task(f"{x}_ankle", s.ankle_position, s.foot_orientation) for x in SIDES]
-        self.elbows = [task(f"{x}_elbow", s.elbow_position, 0.0) for x in SIDES]
-        self.wrists = [task(f"{x}_wrist", s.wrist_position, 0.0) for x in SIDES]
+        # thigh, upper arm, forearm of each side (`BONES`): knee, elbow, wrist placed from their parent
+        b = self.body
+        self.bones = BoneTask(model, [(b[f"{x}_{parent}"], b[f"{x}_{child}"]) for x in SIDES for _, parent, child in BONES],
+                              [getattr(s, f"{child}_position") for _ in SIDES for _, _, child in BONES])
         posture_cost = np.zeros(model.nv)
         for name in self.joint_names:
             dof = model.jnt_dofadr[model.joint(name).id]
@@ -303,8 +369,7 @@ class IKSolver:
             flexion_cost[model.jnt_dofadr[model.joint(n).id]] = s.knee_flexion if "knee" in n else s.elbow_flexion
         self.flexion = mink.PostureTask(model=model, cost=flexion_cost)
         self.flexion.set_target(model.qpos0.copy())
-        self.tasks = [self.pelvis, self.torso, *self.knees, *self.ankles, *self.elbows, *self.wrists,
-                      self.posture, self.flexion]
+        self.tasks = [self.pelvis, self.torso, *self.ankles, self.bones, self.posture, self.flexion]
 
         self.solver_calls = 0
         self.joint_step = float(joint_step)
@@ -349,18 +414,11 @@ class IKSolver:
         q[self.root_qpos + 3:self.root_qpos + 7] = quat
         self.configuration.update(q)
 
-    def _set_relative_targets(self, directions: dict[str, np.ndarray], t: int, geometry: G1Geometry) -> None:
-        """Knee, elbow, wrist targets: the current parent joint plus the human bone direction
-        times the G1 bone length."""
-        xpos = self.data.xpos
-        b = self.body
-        for k, side in enumerate(SIDES):
-            knee = xpos[b[f"{side}_hip"]] + directions[f"{side}_thigh"][t] * geometry.thigh
-            elbow = xpos[b[f"{side}_shoulder"]] + directions[f"{side}_upper_arm"][t] * geometry.upper_arm
-            wrist = xpos[b[f"{side}_elbow"]] + directions[f"{side}_forearm"][t] * geometry.forearm
-            self.knees[k].set_target(_pose(_IDENTITY, knee))
-            self.elbows[k].set_target(_pose(_IDENTITY, elbow))
-            self.wrists[k].set_target(_pose(_IDENTITY, wrist))
+    def _set_bone_targets(self, directions: dict[str, np.ndarray], t: int, geometry: G1Geometry) -> None:
+        """Thigh, upper-arm and forearm targets of frame ``t``: the human bone direction times the
+        G1 bone length."""
+        self.bones.set_target(np.array([directions[f"{x}_{bone}"][t] * getattr(geometry, bone)
+                                        for x in SIDES for bone, _, _ in BONES]))
 
     def prepare(self, targets: Targets) -> None:
         """Convert a clip's target orientations to quaternions once (before `solve_frame`)."""
@@ -405,8 +463,8 @@ class IKSolver:
         iterations = s.first_iterations if first else s.iterations
         dt = 1.0 / FPS / iterations
         bounds = self.bounds_first if first else self.bounds
+        self._set_bone_targets(targets.directions, t, geometry)
         for _ in range(iterations):
-            self._set_relative_targets(targets.directions, t, geometry)
             step = self._step(bounds, dt)
             self.configuration.integrate_inplace(step / dt, dt)
             if not first and np.max(np.abs(step[self.dof_index])) < s.converged_step:
@@ -414,7 +472,6 @@ class IKSolver:
         return self.configuration.q.copy()
 
 
-_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 _ORIGIN = np.zeros(3)
 
 

@@ -139,8 +139,8 @@ def retarget_performer(
     stance = result.targets.stance.mean(axis=0) * 100.0
     motion.info = {
         **human.info,
-        "retargeted": "motionref retarget (mink IK, frame tasks on pelvis, torso, knees, ankles, elbows, "
-                      "wrists; joint, velocity and collision limits; stance feet pinned)",
+        "retargeted": "motionref retarget (mink IK, frame tasks on pelvis, torso, ankles, bone tasks on "
+                      "thighs, upper arms, forearms; joint, velocity and collision limits; stance feet pinned)",
         "model": "bundled G1" if model is None else model,
         "scale": f"{result.scale:.4f} (G1 leg / human leg; arms {result.arm_scale:.4f})",
         "ik": f"{result.solver_calls_per_frame:.2f} QP solves per frame (warm-started from the previous frame)",

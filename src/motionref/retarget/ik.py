@@ -180,7 +180,8 @@ class IKSettings:
     orientation costs: pelvis, torso, feet (free / pinned); a posture task towards the zero pose
     (weak, keeps the wrists and the waist from drifting). ``iterations``: solver calls per frame
     at most (warm-started), fewer once a call moves no joint by more than ``converged_step`` (rad);
-    ``first_iterations``: for the first frame (from the default pose).
+    ``first_iterations``, ``first_converged_step``: the same for the first frame (from the
+    default pose).
     """
 
     pelvis_position: float = 30.0
@@ -202,6 +203,7 @@ class IKSettings:
     iterations: int = 3
     first_iterations: int = 40
     converged_step: float = 0.02
+    first_converged_step: float = 1e-4
     solver: str = "daqp"
 
 
@@ -234,12 +236,16 @@ class BoxBounds:
     """mink limits whose rows each bound one tangent coordinate (the configuration and velocity
     limits: ``G = [P; -P]``) as (lower, upper) bounds on the QP variable: the QP's simple bounds
     instead of its general inequalities (the same feasible set, a smaller problem for the
-    solver). Each limit's ``G`` is read once and checked to be the same at every call."""
+    solver). Each limit's ``G`` is read once and checked to be the same at every call. The
+    bounds of the ``steady`` limits (mink's `VelocityLimit`: ``dt`` times the velocity limits,
+    whatever the configuration) are kept per ``dt``."""
 
-    def __init__(self, limits: list[mink.Limit], nv: int):
+    def __init__(self, limits: list[mink.Limit], nv: int, steady: tuple[mink.Limit, ...] = ()):
         self.limits = limits
         self.nv = nv
+        self.steady = [any(limit is other for other in steady) for limit in limits]
         self._layout: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._steady_bounds: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
     def _rows(self, k: int, G: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         layout = self._layout.get(k)
@@ -256,16 +262,28 @@ class BoxBounds:
         self._layout[k] = layout
         return layout
 
+    def _bounds(self, k: int, configuration: mink.Configuration, dt: float,
+                lower: np.ndarray, upper: np.ndarray) -> None:
+        G, h = self.limits[k].compute_qp_inequalities(configuration, dt)
+        if G is None or h is None:
+            return
+        _, column, coefficient, up = self._rows(k, G)
+        bound = h / coefficient
+        upper[column[up]] = np.minimum(upper[column[up]], bound[up])
+        lower[column[~up]] = np.maximum(lower[column[~up]], bound[~up])
+
     def __call__(self, configuration: mink.Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        lower, upper = np.full(self.nv, -np.inf), np.full(self.nv, np.inf)
-        for k, limit in enumerate(self.limits):
-            G, h = limit.compute_qp_inequalities(configuration, dt)
-            if G is None or h is None:
-                continue
-            _, column, coefficient, up = self._rows(k, G)
-            bound = h / coefficient
-            upper[column[up]] = np.minimum(upper[column[up]], bound[up])
-            lower[column[~up]] = np.maximum(lower[column[~up]], bound[~up])
+        steady = self._steady_bounds.get(dt)
+        if steady is None:
+            steady = np.full(self.nv, -np.inf), np.full(self.nv, np.inf)
+            for k in range(len(self.limits)):
+                if self.steady[k]:
+                    self._bounds(k, configuration, dt, *steady)
+            self._steady_bounds[dt] = steady
+        lower, upper = steady[0].copy(), steady[1].copy()
+        for k in range(len(self.limits)):
+            if not self.steady[k]:
+                self._bounds(k, configuration, dt, lower, upper)
         return lower, upper
 
 
@@ -345,6 +363,7 @@ class IKSolver:
         self.pelvis = task("pelvis", s.pelvis_position, s.pelvis_orientation)
         self.torso = task("torso", 0.0, s.torso_orientation)
         self.ankles = [task(f"{x}_ankle", s.ankle_position, s.foot_orientation) for x in SIDES]
+        self._ankle_pin = [0.0, 0.0]  # the pin weight the ankles' costs are set for
         # thigh, upper arm, forearm of each side (`BONES`): knee, elbow, wrist placed from their parent
         b = self.body
         self.bones = BoneTask(model, [(b[f"{x}_{parent}"], b[f"{x}_{child}"]) for x in SIDES for _, parent, child in BONES],
@@ -354,22 +373,26 @@ class IKSolver:
             dof = model.jnt_dofadr[model.joint(name).id]
             posture_cost[dof] = (s.wrist_posture if "wrist" in name else
                                  s.shoulder_yaw_posture if "shoulder_yaw" in name else s.posture)
-        self.posture = mink.PostureTask(model=model, cost=posture_cost)
-        q_zero = model.qpos0.copy()
-        self.posture.set_target(q_zero)
         # knee and elbow flexion straight from the human's (a joint-space target that keeps the
         # IK off solutions that bend a limb the wrong way round)
         flexion_cost = np.zeros(model.nv)
         self.flexion_joints = [f"{x}_{j}_joint" for j in ("knee", "elbow") for x in SIDES]
         self.flexion_qpos = np.array([model.jnt_qposadr[model.joint(n).id] for n in self.flexion_joints])
+        flexion_dof = np.array([model.jnt_dofadr[model.joint(n).id] for n in self.flexion_joints])
         self.flexion_zero = np.array([straight_joint_angle(model, n) for n in self.flexion_joints])
         self.flexion_sign = np.array([flexion_direction(model, n, z)
                                       for n, z in zip(self.flexion_joints, self.flexion_zero, strict=True)])
-        for n in self.flexion_joints:
-            flexion_cost[model.jnt_dofadr[model.joint(n).id]] = s.knee_flexion if "knee" in n else s.elbow_flexion
-        self.flexion = mink.PostureTask(model=model, cost=flexion_cost)
-        self.flexion.set_target(model.qpos0.copy())
-        self.tasks = [self.pelvis, self.torso, *self.ankles, self.bones, self.posture, self.flexion]
+        for n, dof in zip(self.flexion_joints, flexion_dof, strict=True):
+            flexion_cost[dof] = s.knee_flexion if "knee" in n else s.elbow_flexion
+        # the posture (towards the zero pose) and the flexion (towards the human's) as one mink
+        # posture task: per joint, costs a and b towards x and y are the cost sqrt(a^2 + b^2)
+        # towards (a^2 x + b^2 y) / (a^2 + b^2) (the same QP, one task less per solve)
+        posture_w, flexion_w = posture_cost[flexion_dof] ** 2, flexion_cost[flexion_dof] ** 2
+        self._flexion_share = flexion_w / (posture_w + flexion_w)
+        self.posture = mink.PostureTask(model=model, cost=np.sqrt(posture_cost ** 2 + flexion_cost ** 2))
+        self._posture_target = model.qpos0.copy()
+        self._set_flexion_target(model.qpos0[self.flexion_qpos])
+        self.tasks = [self.pelvis, self.torso, *self.ankles, self.bones, self.posture]
 
         self.solver_calls = 0
         self.joint_step = float(joint_step)
@@ -380,7 +403,7 @@ class IKSolver:
             model=model, velocities={n: self.joint_step * FPS for n in self.joint_names})
         self.collision_limits = self._collision_limits(model) if collision_avoidance else []
         self.bounds_first = BoxBounds([self.configuration_limit], model.nv)
-        self.bounds = BoxBounds([self.configuration_limit, self.velocity_limit], model.nv)
+        self.bounds = BoxBounds([self.configuration_limit, self.velocity_limit], model.nv, steady=(self.velocity_limit,))
 
     @staticmethod
     def _collision_limits(model: mujoco.MjModel) -> list[mink.Limit]:
@@ -413,6 +436,13 @@ class IKSolver:
         mujoco.mju_mat2Quat(quat, np.ascontiguousarray(pelvis_rot).ravel())
         q[self.root_qpos + 3:self.root_qpos + 7] = quat
         self.configuration.update(q)
+
+    def _set_flexion_target(self, flexion: np.ndarray) -> None:
+        """The posture task's target: the zero pose, the knees and elbows between it and
+        ``flexion`` (their angles, rad) by the shares of the two costs."""
+        zero = self.model.qpos0[self.flexion_qpos]
+        self._posture_target[self.flexion_qpos] = zero + self._flexion_share * (flexion - zero)
+        self.posture.set_target(self._posture_target)
 
     def _set_bone_targets(self, directions: dict[str, np.ndarray], t: int, geometry: G1Geometry) -> None:
         """Thigh, upper-arm and forearm targets of frame ``t``: the human bone direction times the
@@ -452,14 +482,14 @@ class IKSolver:
         self.pelvis.set_target(_pose(self._pelvis_quat[t], targets.pelvis_pos[t]))
         self.torso.set_target(_pose(self._torso_quat[t], _ORIGIN))
         for k in range(2):
-            w = targets.pin[t, k]
-            self.ankles[k].set_position_cost((1 - w) * s.ankle_position + w * s.ankle_position_pinned)
-            self.ankles[k].set_orientation_cost((1 - w) * s.foot_orientation + w * s.foot_orientation_pinned)
+            w = float(targets.pin[t, k])
+            if w != self._ankle_pin[k]:
+                self.ankles[k].set_position_cost((1 - w) * s.ankle_position + w * s.ankle_position_pinned)
+                self.ankles[k].set_orientation_cost((1 - w) * s.foot_orientation + w * s.foot_orientation_pinned)
+                self._ankle_pin[k] = w
             self.ankles[k].set_target(_pose(self._foot_quat[t, k], targets.ankle_pos[t, k]))
         if targets.flexion is not None:
-            q = self.configuration.q.copy()
-            q[self.flexion_qpos] = self.flexion_zero + self.flexion_sign * targets.flexion[t]
-            self.flexion.set_target(q)
+            self._set_flexion_target(self.flexion_zero + self.flexion_sign * targets.flexion[t])
         iterations = s.first_iterations if first else s.iterations
         dt = 1.0 / FPS / iterations
         bounds = self.bounds_first if first else self.bounds
@@ -467,7 +497,7 @@ class IKSolver:
         for _ in range(iterations):
             step = self._step(bounds, dt)
             self.configuration.integrate_inplace(step / dt, dt)
-            if not first and np.max(np.abs(step[self.dof_index])) < s.converged_step:
+            if np.max(np.abs(step[self.dof_index])) < (s.first_converged_step if first else s.converged_step):
                 break
         return self.configuration.q.copy()
 

@@ -217,7 +217,7 @@ class StepCollisionLimit(mink.Limit):
     each step closes at most that fraction of the gap.
     """
 
-    def __init__(self, limit: mink.CollisionAvoidanceLimit):
+    def __init__(self, limit: mink.Limit):
         self.limit = limit
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> mink.Constraint:
@@ -230,6 +230,46 @@ class StepCollisionLimit(mink.Limit):
         if not active.any():
             return mink.Constraint()
         return mink.Constraint(G=G[active], h=h[active])
+
+
+class FloorLimit(mink.Limit):
+    """`mink.CollisionAvoidanceLimit`'s constraint for spheres against planes, in closed form:
+    the distance of a sphere (centre c, radius r) from a plane (point p, normal n) is
+    ``n . (c - p) - r``, and the row of a pair closer than ``detection_distance`` is ``-n . J``
+    (J: the translational Jacobian of the sphere's centre; along n it is the same at any point
+    of the line through c, so at mink's nearest point too) with the bound ``gain * (d - d_min) /
+    dt`` (0 once d <= d_min). The same rows as mink's limit, without its per-pair distance and
+    contact calls (the foot spheres vs the floor are near on most frames)."""
+
+    def __init__(self, model: mujoco.MjModel, spheres: list[int], planes: list[int], gain: float,
+                 minimum_distance: float, detection_distance: float):
+        if any(model.geom_type[g] != mujoco.mjtGeom.mjGEOM_SPHERE for g in spheres) or \
+                any(model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE for g in planes):
+            raise ValueError("FloorLimit takes sphere and plane geoms")
+        self.model = model
+        self.spheres = np.array(spheres, dtype=np.intp)
+        self.planes = np.array(planes, dtype=np.intp)
+        self.radius = model.geom_size[self.spheres, 0].copy()
+        self.gain = gain
+        self.minimum_distance = minimum_distance
+        self.detection_distance = detection_distance
+        self._jac = np.zeros((3, model.nv))
+
+    def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> mink.Constraint:
+        data = configuration.data
+        centres = data.geom_xpos[self.spheres]
+        rows, bounds = [], []
+        for plane in self.planes:
+            normal = data.geom_xmat[plane].reshape(3, 3)[:, 2]
+            distance = (centres - data.geom_xpos[plane]) @ normal - self.radius
+            for k in np.flatnonzero(distance < self.detection_distance):
+                mujoco.mj_jacGeom(self.model, data, self._jac, None, int(self.spheres[k]))
+                rows.append(-(normal @ self._jac))
+                gap = float(distance[k]) - self.minimum_distance
+                bounds.append(self.gain * gap / dt if gap > 0 else 0.0)
+        if not rows:
+            return mink.Constraint()
+        return mink.Constraint(G=np.array(rows), h=np.array(bounds))
 
 
 class BoxBounds:
@@ -422,9 +462,8 @@ class IKSolver:
                 collision_detection_distance=0.05)))
         floor, feet = _floor_geoms(model), _foot_geoms(model)
         if floor and feet:
-            limits.append(StepCollisionLimit(mink.CollisionAvoidanceLimit(
-                model=model, geom_pairs=[(feet, floor)], gain=0.85, minimum_distance_from_collisions=0.0,
-                collision_detection_distance=0.1)))
+            limits.append(StepCollisionLimit(FloorLimit(
+                model, feet, floor, gain=0.85, minimum_distance=0.0, detection_distance=0.1)))
         return limits
 
     def start(self, pelvis_pos: np.ndarray, pelvis_rot: np.ndarray) -> None:

@@ -133,14 +133,14 @@ def retarget_performer(
     model, bodies = options.model, options.bodies
     ik = _cached_ik_model(model)
     result = retarget_human(human, model=ik, bodies=None if bodies is None else list(bodies), progress=progress)
-    tree = KinematicTree.from_model(ik)
+    tree = KinematicTree.from_model(ik) if result.tree is None else result.tree
     quality = measure(result.motion, result.human, result.joint_step_bound, tree, options.self_collision_check)
     motion = result.motion
     stance = result.targets.stance.mean(axis=0) * 100.0
     motion.info = {
         **human.info,
-        "retargeted": "motionref retarget (mink IK, frame tasks on pelvis, torso, knees, ankles, elbows, "
-                      "wrists; joint, velocity and collision limits; stance feet pinned)",
+        "retargeted": "motionref retarget (mink IK, frame tasks on pelvis, torso, ankles, bone tasks on "
+                      "thighs, upper arms, forearms; joint, velocity and collision limits; stance feet pinned)",
         "model": "bundled G1" if model is None else model,
         "scale": f"{result.scale:.4f} (G1 leg / human leg; arms {result.arm_scale:.4f})",
         "ik": f"{result.solver_calls_per_frame:.2f} QP solves per frame (warm-started from the previous frame)",

@@ -315,11 +315,12 @@ def forward_kinematics(
             f"joint_pos_isaaclab must be ({frames}, {num_joints}), got {joint_pos_isaaclab.shape}"
         )
 
-    plan = _fk_plan(tree, tuple(sorted(set(bodies))))
     kernel = native.library("motionref.robot._fk")
     if kernel is not None:
-        return _fk_compiled(kernel, _native_tree(tree, tuple(sorted(set(bodies)))), plan.slot_of_body[bodies],
+        native_tree = _native_tree(tree, tuple(sorted(set(bodies))))
+        return _fk_compiled(kernel, native_tree, native_tree.slot_of_body[bodies],
                             (root_pos, root_quat, joint_pos_isaaclab))
+    plan = _fk_plan(tree, tuple(sorted(set(bodies))))
     out_slots = plan.slot_of_body[bodies]
     # a run of consecutive slots (e.g. all 30 bodies in index order) is read by slicing, not gathering
     out_index: slice | np.ndarray = out_slots
@@ -355,22 +356,30 @@ class _NativeTree:
     rest: np.ndarray  # (slots, 4) rest rotation as the MJCF writes it
     axis: np.ndarray  # (slots, 3) hinge axis in the parent frame (`_world_axis`)
     offset: np.ndarray  # (slots, 3) body origin in the parent frame (m)
+    slot_of_body: np.ndarray  # (num_bodies,) slot of each body index, -1 if not computed
 
 
 @lru_cache(maxsize=16)
 def _native_tree(tree: KinematicTree, needed: tuple[int, ...]) -> _NativeTree:
-    """The slots of ``_fk_plan(tree, needed)`` for the kernel."""
-    plan = _fk_plan(tree, needed)
-    slot_bodies = np.argsort(np.where(plan.slot_of_body >= 0, plan.slot_of_body, plan.num_slots + 1))[: plan.num_slots]
-    parent = np.zeros(plan.num_slots, dtype=ctypes.c_long)
-    column = np.zeros(plan.num_slots, dtype=ctypes.c_long)
-    axis = np.zeros((plan.num_slots, 3))
+    """The bodies ``needed`` and their ancestors in topological order (the root first), for the
+    kernel: a few array lookups, none of the numpy form's weight matrices."""
+    slot_of_body = np.full(tree.num_bodies, -1, dtype=np.intp)
+    required = set()
+    for b in needed:
+        while b >= 0 and b not in required:
+            required.add(b)
+            b = int(tree.parent[b])
+    slot_bodies = [b for b in tree.topological_order() if b in required]
+    slot_of_body[slot_bodies] = np.arange(len(slot_bodies))
+    parent = np.zeros(len(slot_bodies), dtype=ctypes.c_long)
+    column = np.zeros(len(slot_bodies), dtype=ctypes.c_long)
+    axis = np.zeros((len(slot_bodies), 3))
     for slot, body in enumerate(slot_bodies[1:], start=1):
-        parent[slot] = plan.slot_of_body[tree.parent[body]]
+        parent[slot] = slot_of_body[tree.parent[body]]
         column[slot] = tree.joint_index_isaaclab[body]
         axis[slot] = _world_axis(tree, int(body))
     return _NativeTree(parent, column, np.ascontiguousarray(tree.rest_quat[slot_bodies], dtype=np.float64),
-                       axis, np.ascontiguousarray(tree.offset_pos[slot_bodies], dtype=np.float64))
+                       axis, np.ascontiguousarray(tree.offset_pos[slot_bodies], dtype=np.float64), slot_of_body)
 
 
 def _fk_compiled(

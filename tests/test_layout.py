@@ -125,7 +125,7 @@ def _parameter_count(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
 
 def _typer_commands() -> set[str]:
     """``module.function`` of every command the app registers (their parameters are its flags)."""
-    from motionref.cli.app import app
+    from motionref.cli import app
 
     def walk(typer_app):  # noqa: ANN001, ANN202
         for command in typer_app.registered_commands:

@@ -14,8 +14,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from motionref.cli import app
-from motionref.cli.app import main
+from motionref.cli import app, main
 
 runner = CliRunner()
 
@@ -222,7 +221,7 @@ def test_a_newline_in_a_file_name_does_not_split_a_line(tmp_path, motion_folder)
 # ---- bounded memory: every hostile input of issue 23 in one process, its peak RSS measured ----------
 MEMORY_DRIVER = r'''
 import contextlib, io, json, sys
-from motionref.cli.app import main
+from motionref.cli import main
 results = []
 for argv in json.loads(sys.argv[1]):
     err = io.StringIO()  # what the user sees, both streams

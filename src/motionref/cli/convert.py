@@ -1,5 +1,6 @@
-"""What ``convert`` prints (its typer signature lives in `motionref.cli.format`; the work is
-`motionref.conversion.convert`).
+"""The ``convert`` command: its flags and what it prints (the work is `motionref.conversion.convert`).
+It has a module of its own, so that ``motionref convert`` imports only what converting needs (see
+`motionref.cli.application`); `motionref.cli.format` registers it among the format commands.
 
 Exit codes: 0 ok, 1 some motions failed or were skipped, 2 usage or I/O error.
 """
@@ -11,20 +12,69 @@ from collections import Counter
 from collections.abc import Callable
 from contextlib import ExitStack
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
 from motionref import formats
 from motionref.cli import console
 from motionref.cli.console import text
+from motionref.cli.options import Executor, Force, Jobs, Precision, RayAddress, Resume
 from motionref.conversion import ConvertOptions, ConvertPlan, ConvertResult, InputResult, convert
 from motionref.datasets import BatchOptions, Row
+from motionref.formats import ImportOptions
+
+PANEL = "Format"
+"""The help panel of the format commands (`motionref.cli.format`), `convert` among them."""
+FROM_HELP = f"Input format: auto, {', '.join(formats.names())}."
+EXAMPLES = "Examples:  motionref convert clips.pkl my_dataset  ·  motionref convert lafan_csvs/ my_dataset -j 2 --resume"
 
 MAX_LISTED = 30
 """Failures / warnings printed one per line before the rest are only counted."""
 
 _print = console.say
 """A message on stderr: rich markup, with every user-supplied part escaped by `text`."""
+
+
+def convert_command(
+    input: Annotated[Path, typer.Argument(help="An input file, or a folder (tree) of them: one dataset.")],
+    output: Annotated[Path | None, typer.Argument(help="Output dataset folder (default: next to the input, named after it).")] = None,
+    source_format: Annotated[str, typer.Option("--from", help=FROM_HELP)] = "auto",
+    force: Force = False,
+    precision: Precision = 6,
+    allow_unsafe_pickle: Annotated[bool, typer.Option("--allow-unsafe-pickle", help="Load pickles with joblib (runs any code in the file). Only for files you trust.")] = False,
+    rename_unsafe: Annotated[bool, typer.Option("--rename-unsafe", help="Map unsafe motion names to safe folder names instead of skipping them.")] = False,
+    input_fps: Annotated[float | None, typer.Option("--input-fps", help="Source frame rate (Hz), overriding the file's or the format's default; resampled to 50 Hz.")] = None,
+    bodies: Annotated[str | None, typer.Option("--bodies", help="IsaacLab bodies to store: tracking (default), all, root, or indexes like 0,4,10.")] = None,
+    body_indexes: Annotated[str | None, typer.Option("--body-indexes", help="npz files with B != 30 bodies: the IsaacLab body of each column, e.g. 0,4,10.")] = None,
+    joint_names: Annotated[Path | None, typer.Option("--joint-names", help="File naming the joint columns (one G1 joint name per line, in column order).")] = None,
+    layout: Annotated[str | None, typer.Option("--layout", help="Joint layout of the files' joint columns (see `motionref layouts`); default: the format's, else decided from the data.")] = None,
+    joint_order: Annotated[str, typer.Option("--joint-order", help="npz joint (and body) order: auto (FK check), isaaclab, mujoco.")] = "auto",
+    up_axis: Annotated[str, typer.Option("--up-axis", help="The source's up axis: auto (Z; a Y-up looking source is refused), z, or y (rotated onto +Z).")] = "auto",
+    length_unit: Annotated[str | None, typer.Option("--length-unit", help="Source length unit: m, cm or mm (default: the format's).")] = None,
+    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None, resume: Resume = False,
+) -> None:
+    """Convert motions into the format: resampled to 50 Hz, IsaacLab order, FK bodies, velocities.
+
+    `--from auto` detects each input's format and prints what it picked. A folder of inputs
+    becomes one dataset (`--jobs N` processes or `--executor ray`); a bad input does not stop the
+    rest; `OUTPUT/manifest.csv` lists every motion. A single upstream pickle is converted
+    byte-identically to the upstream converter.
+    """
+    options = console.run_user(lambda: ConvertOptions(
+        source_format=source_format, precision=precision, rename_unsafe=rename_unsafe,
+        importer=ImportOptions.from_flags(input_fps=input_fps, bodies=bodies, body_indexes=body_indexes,
+                                          joint_names=joint_names, layout=layout, joint_order=joint_order,
+                                          up_axis=up_axis, length_unit=length_unit,
+                                          allow_unsafe_pickle=allow_unsafe_pickle)))
+    batch = console.run_user(lambda: BatchOptions(jobs, executor, ray_address, resume, force))
+    given = {"--input-fps": input_fps, "--bodies": bodies, "--body-indexes": body_indexes,
+             "--joint-names": joint_names, "--layout": layout}
+    run_convert(input, output, options, batch, [flag for flag, value in given.items() if value is not None])
+
+
+def register(app: typer.Typer) -> None:
+    app.command("convert", rich_help_panel=PANEL, epilog=EXAMPLES)(convert_command)
 
 
 def run_convert(input_path: Path, output: Path | None, options: ConvertOptions, batch: BatchOptions,
@@ -157,4 +207,4 @@ def _print_results(result: ConvertResult) -> None:
     _print(summary)
 
 
-__all__ = ["run_convert"]
+__all__ = ["convert_command", "register", "run_convert"]

@@ -1,4 +1,5 @@
-"""Format commands: ``validate``, ``info``, ``convert``, ``export``, ``layouts``."""
+"""Format commands: ``validate``, ``info``, ``convert`` (in `motionref.cli.convert`), ``export``,
+``layouts``, ``formats``."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import typer
 from rich.table import Table
 
 from motionref import formats
+from motionref.cli import convert as convert_command
 from motionref.cli.console import (
     err,
     fail,
@@ -25,11 +27,8 @@ from motionref.cli.console import (
     run_user,
     text,
 )
-from motionref.cli.convert import run_convert
-from motionref.cli.options import Executor, Force, Jobs, Json, Precision, RayAddress, Resume
-from motionref.conversion import ConvertOptions
+from motionref.cli.options import Executor, Force, Jobs, Json, RayAddress, Resume
 from motionref.datasets import BatchOptions, motion_folders
-from motionref.formats import ImportOptions
 from motionref.io import save_dataset
 from motionref.jobs import export_dataset, export_path, export_rate
 from motionref.motion import FPS
@@ -37,8 +36,8 @@ from motionref.robot.layouts import LAYOUTS
 from motionref.validate import validate as run_validate
 from motionref.validate.info import dataset_info
 
-PANEL = "Format"
-FROM_HELP = f"Input format: auto, {', '.join(formats.names())}."
+PANEL = convert_command.PANEL
+"""The help panel of the format commands (`convert`, in its own module, among them)."""
 TO_HELP = f"Output format: {', '.join(formats.writable())}."
 
 
@@ -156,48 +155,6 @@ def info(
     out.print(table)
 
 
-# ---------------------------------------------------------------------------------------------
-# convert
-# ---------------------------------------------------------------------------------------------
-
-
-def convert(
-    input: Annotated[Path, typer.Argument(help="An input file, or a folder (tree) of them: one dataset.")],
-    output: Annotated[Path | None, typer.Argument(help="Output dataset folder (default: next to the input, named after it).")] = None,
-    source_format: Annotated[str, typer.Option("--from", help=FROM_HELP)] = "auto",
-    force: Force = False,
-    precision: Precision = 6,
-    allow_unsafe_pickle: Annotated[bool, typer.Option("--allow-unsafe-pickle", help="Load pickles with joblib (runs any code in the file). Only for files you trust.")] = False,
-    rename_unsafe: Annotated[bool, typer.Option("--rename-unsafe", help="Map unsafe motion names to safe folder names instead of skipping them.")] = False,
-    input_fps: Annotated[float | None, typer.Option("--input-fps", help="Source frame rate (Hz), overriding the file's or the format's default; resampled to 50 Hz.")] = None,
-    bodies: Annotated[str | None, typer.Option("--bodies", help="IsaacLab bodies to store: tracking (default), all, root, or indexes like 0,4,10.")] = None,
-    body_indexes: Annotated[str | None, typer.Option("--body-indexes", help="npz files with B != 30 bodies: the IsaacLab body of each column, e.g. 0,4,10.")] = None,
-    joint_names: Annotated[Path | None, typer.Option("--joint-names", help="File naming the joint columns (one G1 joint name per line, in column order).")] = None,
-    layout: Annotated[str | None, typer.Option("--layout", help="Joint layout of the files' joint columns (see `motionref layouts`); default: the format's, else decided from the data.")] = None,
-    joint_order: Annotated[str, typer.Option("--joint-order", help="npz joint (and body) order: auto (FK check), isaaclab, mujoco.")] = "auto",
-    up_axis: Annotated[str, typer.Option("--up-axis", help="The source's up axis: auto (Z; a Y-up looking source is refused), z, or y (rotated onto +Z).")] = "auto",
-    length_unit: Annotated[str | None, typer.Option("--length-unit", help="Source length unit: m, cm or mm (default: the format's).")] = None,
-    jobs: Jobs = 1, executor: Executor = "process", ray_address: RayAddress = None, resume: Resume = False,
-) -> None:
-    """Convert motions into the format: resampled to 50 Hz, IsaacLab order, FK bodies, velocities.
-
-    `--from auto` detects each input's format and prints what it picked. A folder of inputs
-    becomes one dataset (`--jobs N` processes or `--executor ray`); a bad input does not stop the
-    rest; `OUTPUT/manifest.csv` lists every motion. A single upstream pickle is converted
-    byte-identically to the upstream converter.
-    """
-    options = run_user(lambda: ConvertOptions(
-        source_format=source_format, precision=precision, rename_unsafe=rename_unsafe,
-        importer=ImportOptions.from_flags(input_fps=input_fps, bodies=bodies, body_indexes=body_indexes,
-                                          joint_names=joint_names, layout=layout, joint_order=joint_order,
-                                          up_axis=up_axis, length_unit=length_unit,
-                                          allow_unsafe_pickle=allow_unsafe_pickle)))
-    batch = run_user(lambda: BatchOptions(jobs, executor, ray_address, resume, force))
-    given = {"--input-fps": input_fps, "--bodies": bodies, "--body-indexes": body_indexes,
-             "--joint-names": joint_names, "--layout": layout}
-    run_convert(input, output, options, batch, [flag for flag, value in given.items() if value is not None])
-
-
 def layouts(
     as_json: Json = False,
 ) -> None:
@@ -274,13 +231,14 @@ EXAMPLES = {
     "formats": "Examples:  motionref formats  ·  motionref formats --json",
     "validate": "Examples:  motionref validate motionref_demo  ·  motionref validate my_dataset --json > verdict.json",
     "info": "Examples:  motionref info motionref_demo  ·  motionref info motionref_demo/demo_squat --json",
-    "convert": "Examples:  motionref convert clips.pkl my_dataset  ·  motionref convert lafan_csvs/ my_dataset -j 2 --resume",
     "layouts": "Examples:  motionref layouts  ·  motionref convert squat.pkl my_dataset --layout humanoidverse-23",
     "export": "Examples:  motionref export motionref_demo npz_out --to beyondmimic-npz  ·  motionref export motionref_demo all.pkl --to sonic-pkl",
 }
 
 
 def register(app: typer.Typer) -> None:
-    for name, command in (("validate", validate), ("info", info), ("convert", convert), ("layouts", layouts),
-                          ("export", export), ("formats", formats_command)):
+    for name, command in (("validate", validate), ("info", info)):
+        app.command(name, rich_help_panel=PANEL, epilog=EXAMPLES[name])(command)
+    convert_command.register(app)  # in its place in the help; `motionref convert` registers it alone
+    for name, command in (("layouts", layouts), ("export", export), ("formats", formats_command)):
         app.command(name, rich_help_panel=PANEL, epilog=EXAMPLES[name])(command)

@@ -1,4 +1,13 @@
-"""The ``motionref`` application: every command, grouped as the help shows them.
+"""The ``motionref`` application: every command, grouped as the help shows them, and the
+console-script entry point.
+
+`main` assembles only the command it runs: ``motionref convert ...`` imports
+`motionref.cli.convert` and what converting needs, not the viewers, the simulator or the
+retargeter (their imports took about a third of a second of every command). `COMMANDS` names
+the module that registers each command; no arguments, ``--help``, ``--version`` or an unknown
+name assemble every command, so the help and the errors are the same as the whole application's
+(`app`, assembled on first use; `tests/cli/test_application.py` keeps `COMMANDS` and `app` in
+step).
 
 Exit codes everywhere: 0 ok, 1 findings (or skipped motions), 2 usage or I/O error, 130
 interrupted. Machine-readable output (``--json``) goes to stdout alone; messages and progress go to
@@ -7,26 +16,33 @@ stderr.
 
 from __future__ import annotations
 
+import importlib
 import inspect
 import re
+from collections.abc import Iterable
 from typing import Annotated, Any
 
 import typer
 import typer.core
 import typer.main
 
-from motionref.cli import create, edit, format, playback, retarget, verify
 from motionref.cli.console import EXIT_INTERRUPTED, EXIT_USAGE, err, os_error_message, text
 
-app = typer.Typer(
-    name="motionref",
-    help="Reference motions for the SONIC G1 deployment stack (29 joints, 50 Hz): read and write "
-    "motion folders exactly, predict the C++ reader's verdict, bring your own data, create, verify, "
-    "play and deploy.\n\nStart with: motionref demo",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-)
+MODULES = ("format", "create", "retarget", "edit", "verify", "playback")
+"""The modules of `motionref.cli` whose ``register(app)`` add the commands, in the help's order."""
+
+COMMANDS = {
+    # command (or group) -> the module of `motionref.cli` whose register(app) adds it alone
+    "validate": "format", "info": "format", "convert": "convert", "layouts": "format",
+    "export": "format", "formats": "format",
+    "record": "create", "fk": "create",
+    "retarget": "retarget",
+    "generate": "edit", "edit": "edit",
+    "check": "verify", "render": "verify", "view": "verify", "serve": "verify", "simulate": "verify",
+    "play": "playback", "deploy": "playback", "demo": "playback", "stream": "playback",
+    "observations": "playback",
+}
+"""Which module registers each command (``convert`` has its own, which `format` registers too)."""
 
 
 def _version(value: bool) -> None:
@@ -37,15 +53,37 @@ def _version(value: bool) -> None:
         raise typer.Exit(0)
 
 
-@app.callback()
 def _root(
     version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")] = False,
 ) -> None:
     """Reference motions for the SONIC G1 deployment stack."""
 
 
-for module in (format, create, retarget, edit, verify, playback):
-    module.register(app)
+def build_app(modules: Iterable[str] = MODULES) -> typer.Typer:
+    """The application with the commands that ``modules`` (names from `MODULES` or `COMMANDS`)
+    register; every command by default."""
+    typer_app = typer.Typer(
+        name="motionref",
+        help="Reference motions for the SONIC G1 deployment stack (29 joints, 50 Hz): read and write "
+        "motion folders exactly, predict the C++ reader's verdict, bring your own data, create, verify, "
+        "play and deploy.\n\nStart with: motionref demo",
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+    )
+    typer_app.callback()(_root)
+    for name in modules:
+        # by name, so that a command imports only its own module (see the module's docstring)
+        importlib.import_module(f"motionref.cli.{name}").register(typer_app)
+    _use_help_classes(typer_app)
+    return typer_app
+
+
+def __getattr__(name: str) -> Any:
+    if name == "app":  # every command, assembled once on first use
+        value = globals()["app"] = build_app()
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ---- help that reads at any width (80 columns too) -----------------------------------------------
@@ -112,9 +150,6 @@ def _use_help_classes(typer_app: typer.Typer) -> None:
             _use_help_classes(group.typer_instance)
 
 
-_use_help_classes(app)
-
-
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point. Ctrl-C ends with one line and exit 130, never a traceback
     (every output is written atomically, so what was finished is complete and nothing is half)."""
@@ -122,7 +157,9 @@ def main(argv: list[str] | None = None) -> None:
 
     click_exception = typer.BadParameter.__mro__[2]  # typer's ClickException (typer vendors click)
 
-    command = typer.main.get_command(app)
+    args = sys.argv[1:] if argv is None else argv
+    module = COMMANDS.get(args[0]) if args else None
+    command = typer.main.get_command(build_app([module] if module else MODULES))
     try:
         code = command.main(args=argv, prog_name="motionref", standalone_mode=False)
     except (KeyboardInterrupt, typer.Abort, *_abort_types()):

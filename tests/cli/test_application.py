@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from motionref.cli import app, application
 
 runner = CliRunner()
-ENV = {"COLUMNS": "100", "TERMINAL_WIDTH": "100"}
+ENV = {"COLUMNS": "80", "TERMINAL_WIDTH": "80"}  # as tests/cli/test_help.py: typer reads the width once
 
 
 def _names(typer_app) -> list[str]:  # noqa: ANN001

@@ -2,12 +2,11 @@
 console-script entry point.
 
 `main` assembles only the command it runs: ``motionref convert ...`` imports
-`motionref.cli.convert` and what converting needs, not the viewers, the simulator or the
-retargeter (their imports took about a third of a second of every command). `COMMANDS` names
-the module that registers each command; no arguments, ``--help``, ``--version`` or an unknown
-name assemble every command, so the help and the errors are the same as the whole application's
-(`app`, assembled on first use; `tests/cli/test_application.py` keeps `COMMANDS` and `app` in
-step).
+`motionref.cli.convert` and what converting needs, not the other command modules and the
+library modules they import. `COMMANDS` names the module that registers each command; no
+arguments, ``--help``, ``--version`` or an unknown name assemble every command, so the help and
+the errors are the same as the whole application's (`app`, assembled on first use;
+`tests/cli/test_application.py` keeps `COMMANDS` and `app` in step).
 
 Exit codes everywhere: 0 ok, 1 findings (or skipped motions), 2 usage or I/O error, 130
 interrupted. Machine-readable output (``--json``) goes to stdout alone; messages and progress go to

@@ -24,16 +24,6 @@ from typing import Any, NoReturn, TypeVar
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    ProgressColumn,
-    Task,
-    TaskProgressColumn,
-    TextColumn,
-    TimeRemainingColumn,
-)
 from rich.text import Text
 
 from motionref.errors import EXIT_FINDINGS, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, MotionrefError  # noqa: F401 - re-exported
@@ -112,13 +102,6 @@ def check_new_output(path: Path, force: bool, what: str = "") -> None:
         fail(f"{path.parent}: no such directory{' for ' + what if what else ''}")
 
 
-class RateColumn(ProgressColumn):
-    """Items per second of a task (blank until rich has measured a speed)."""
-
-    def render(self, task: Task) -> Text:
-        return Text("" if task.speed is None else f"{task.speed:.1f}/s", style="progress.data.speed")
-
-
 @contextmanager
 def progress_bar(total: int, label: str) -> Iterator[Callable[[str], None]]:
     """The progress bar on stderr (done / total, percent, rate, ETA); yields ``advance(name)``.
@@ -127,6 +110,25 @@ def progress_bar(total: int, label: str) -> Iterator[Callable[[str], None]]:
     from a thread of its own, so that batch workers can be forked from this process safely.
     """
     import time
+
+    # imported here, by the commands that show a bar: rich.progress brings rich.live and
+    # rich.table (~20 ms), which the others (a converted pickle, --help) would pay for nothing
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        ProgressColumn,
+        Task,
+        TaskProgressColumn,
+        TextColumn,
+        TimeRemainingColumn,
+    )
+
+    class RateColumn(ProgressColumn):
+        """Items per second of a task (blank until rich has measured a speed)."""
+
+        def render(self, task: Task) -> Text:
+            return Text("" if task.speed is None else f"{task.speed:.1f}/s", style="progress.data.speed")
 
     with Progress(
         TextColumn("[bold]{task.description}"),

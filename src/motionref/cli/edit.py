@@ -1,4 +1,4 @@
-"""Create commands: ``generate`` and ``edit ...`` (registered by `motionref.cli.app`).
+"""Create commands: ``generate`` and ``edit ...`` (assembled by `motionref.cli.application`).
 
 ``generate KIND OUT``: OUT is the motion folder to write (its name becomes the motion name);
 with ``--dataset`` OUT is a dataset folder and the motion goes to ``OUT/<name>`` (name: ``--name``,

@@ -4,7 +4,9 @@
 from __future__ import annotations
 
 import json
+import pickle
 import shutil
+import sys
 from functools import partial
 from pathlib import Path
 
@@ -40,6 +42,29 @@ def test_run_batch_keeps_order_and_isolates_failures(jobs):
     assert [o.value for o in outcomes if o.ok] == [i * i for i in items if i != 7]
     assert outcomes[7].error == "item 7 is bad" and outcomes[7].value is None
     assert sorted(seen) == sorted(f"m{i}" for i in items)
+
+
+class _Unpicklable:
+    """An item that cannot cross a pipe (as a converted pickle's arrays should not)."""
+
+    def __init__(self, value: int) -> None:
+        self.value = value
+
+    def __reduce__(self):  # noqa: ANN204
+        raise TypeError("the item was pickled")
+
+
+def _double(item: _Unpicklable) -> int:
+    return 2 * item.value
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork is the Linux start method")
+def test_forked_workers_get_indexes_not_the_items():
+    items = [_Unpicklable(i) for i in range(9)]
+    outcomes = run_batch(_double, items, jobs=2, pool=PoolOptions(chunk_size=2, start_method="fork"))
+    assert [o.value for o in outcomes] == [2 * i for i in range(9)]
+    with pytest.raises(TypeError):  # the same items, sent to forkserver workers, are pickled
+        pickle.dumps(items[0])
 
 
 def test_chunks_cover_every_item_once():

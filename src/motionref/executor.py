@@ -83,6 +83,17 @@ def _run_chunk(fn: Callable[[Any], Any], chunk: list[tuple[int, str, Any]]) -> l
     return done
 
 
+_INHERITED: list[tuple[int, str, Any]] = []
+"""The items of the batch that forked workers run (set before the pool forks them)."""
+
+
+def _run_inherited_chunk(fn: Callable[[Any], Any], indexes: list[int]) -> list[tuple[int, Outcome[Any]]]:
+    """`_run_chunk` in a forked worker on the items it inherited: only their indexes cross the
+    pipe, not the items (a converted pickle's arrays, 50 MB for 100 motions, were pickled to
+    workers that already held them)."""
+    return _run_chunk(fn, [_INHERITED[i] for i in indexes])
+
+
 def _run_ray_chunk(fn: Callable[[Any], Any], chunk: list[tuple[int, str, Any]],
                    driver: int | None) -> list[tuple[int, Outcome[Any]]]:
     """`_run_chunk` in a Ray worker; on a local Ray the worker dies with the ``driver`` process."""
@@ -167,21 +178,34 @@ def _run_processes(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]],
         context.set_forkserver_preload(sorted({"motionref", getattr(target, "__module__", "motionref")}))
     chunks = [list(c) for c in chunk_items(len(tagged), min(jobs, len(tagged)), chunk_size)]
     lost: list[int] = []
-    with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context,
-                             initializer=watch_parent, initargs=(os.getpid(),)) as pool:
-        futures = {pool.submit(_run_chunk, fn, [tagged[i] for i in chunk]): chunk for chunk in chunks}
-        try:
-            for future in as_completed(futures):
-                try:
-                    collect(future.result())
-                except Exception:  # a worker died (killed, out of memory, crashed): the pool is broken
-                    lost += futures[future]
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
-    if lost:
-        _retry_alone(fn, tagged, sorted(lost), context, collect)
+    _INHERITED[:] = tagged if start_method == "fork" else []
+    try:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context,
+                                 initializer=watch_parent, initargs=(os.getpid(),)) as pool:
+            futures = {_submit(pool, fn, tagged, chunk): chunk for chunk in chunks}
+            try:
+                for future in as_completed(futures):
+                    try:
+                        collect(future.result())
+                    except Exception:  # a worker died (killed, out of memory, crashed): the pool is broken
+                        lost += futures[future]
+            except BaseException:
+                for future in futures:
+                    future.cancel()
+                raise
+        if lost:
+            _retry_alone(fn, tagged, sorted(lost), context, collect)
+    finally:
+        _INHERITED.clear()
+
+
+def _submit(pool: ProcessPoolExecutor, fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]],
+            chunk: list[int]) -> Any:
+    """One chunk to the pool: its indexes when the workers are forked with the items
+    (`_INHERITED`), else the items themselves."""
+    if _INHERITED:
+        return pool.submit(_run_inherited_chunk, fn, chunk)
+    return pool.submit(_run_chunk, fn, [tagged[i] for i in chunk])
 
 
 def _retry_alone(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]], remaining: list[int],
@@ -192,7 +216,7 @@ def _retry_alone(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]], r
     while remaining:
         with ProcessPoolExecutor(max_workers=1, mp_context=context, initializer=watch_parent,
                                  initargs=(os.getpid(),)) as pool:
-            futures = [pool.submit(_run_chunk, fn, [tagged[i]]) for i in remaining]
+            futures = [_submit(pool, fn, tagged, [i]) for i in remaining]
             for position, future in enumerate(futures):
                 try:
                     collect(future.result())

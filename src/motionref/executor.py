@@ -83,15 +83,16 @@ def _run_chunk(fn: Callable[[Any], Any], chunk: list[tuple[int, str, Any]]) -> l
     return done
 
 
-_INHERITED: list[tuple[int, str, Any]] = []
-"""The items of the batch that forked workers run (set before the pool forks them)."""
+_INHERITED: dict[int, list[tuple[int, str, Any]]] = {}
+"""The items of each batch whose workers are forked, by batch token (set before the pool forks
+them; one entry per batch, so batches run from several threads at once keep their own)."""
 
 
-def _run_inherited_chunk(fn: Callable[[Any], Any], indexes: list[int]) -> list[tuple[int, Outcome[Any]]]:
+def _run_inherited_chunk(fn: Callable[[Any], Any], token: int, indexes: list[int]) -> list[tuple[int, Outcome[Any]]]:
     """`_run_chunk` in a forked worker on the items it inherited: only their indexes cross the
     pipe, not the items (a converted pickle's arrays, 50 MB for 100 motions, were pickled to
     workers that already held them)."""
-    return _run_chunk(fn, [_INHERITED[i] for i in indexes])
+    return _run_chunk(fn, [_INHERITED[token][i] for i in indexes])
 
 
 def _run_ray_chunk(fn: Callable[[Any], Any], chunk: list[tuple[int, str, Any]],
@@ -178,7 +179,9 @@ def _run_processes(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]],
         context.set_forkserver_preload(sorted({"motionref", getattr(target, "__module__", "motionref")}))
     chunks = [list(c) for c in chunk_items(len(tagged), min(jobs, len(tagged)), chunk_size)]
     lost: list[int] = []
-    _INHERITED[:] = tagged if start_method == "fork" else []
+    token = id(tagged)  # unique while this batch runs (`tagged` lives until it returns)
+    if start_method == "fork":
+        _INHERITED[token] = tagged
     try:
         with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context,
                                  initializer=watch_parent, initargs=(os.getpid(),)) as pool:
@@ -196,15 +199,15 @@ def _run_processes(fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]],
         if lost:
             _retry_alone(fn, tagged, sorted(lost), context, collect)
     finally:
-        _INHERITED.clear()
+        _INHERITED.pop(token, None)
 
 
 def _submit(pool: ProcessPoolExecutor, fn: Callable[[Any], Any], tagged: list[tuple[int, str, Any]],
             chunk: list[int]) -> Any:
     """One chunk to the pool: its indexes when the workers are forked with the items
     (`_INHERITED`), else the items themselves."""
-    if _INHERITED:
-        return pool.submit(_run_inherited_chunk, fn, chunk)
+    if _INHERITED.get(id(tagged)) is tagged:
+        return pool.submit(_run_inherited_chunk, fn, id(tagged), chunk)
     return pool.submit(_run_chunk, fn, [tagged[i] for i in chunk])
 
 

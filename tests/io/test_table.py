@@ -256,3 +256,13 @@ def test_compiled_csv_takes_clean_files():
     assert parsed is not None and parsed.shape == (40, 29)
     np.testing.assert_array_equal(parsed, np.array([[float(c) for c in line.split(",")] for line in body.decode().splitlines()]))
     assert _parse_clean_rows(body.replace(b",", b", ", 1)) is None  # a blank: the general parsers
+
+
+def test_long_header_lines_are_not_kept():
+    from motionref.io import table
+
+    before = table._parse_header_cached.cache_info().currsize
+    names, is_data = table._fast_header(b"joint_0," + b"x" * (table._CACHED_HEADER_BYTES + 1))
+    assert names[0] == "joint_0" and not is_data
+    assert table._parse_header_cached.cache_info().currsize == before  # parsed, not cached
+    assert table._fast_header(b"joint_0,joint_1") == (("joint_0", "joint_1"), False)

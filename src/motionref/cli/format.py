@@ -14,7 +14,7 @@ import typer
 from rich.table import Table
 
 from motionref import formats
-from motionref.cli import convert as convert_command
+from motionref.cli import convert as convert_module
 from motionref.cli.console import (
     err,
     fail,
@@ -36,7 +36,7 @@ from motionref.robot.layouts import LAYOUTS
 from motionref.validate import validate as run_validate
 from motionref.validate.info import dataset_info
 
-PANEL = convert_command.PANEL
+PANEL = convert_module.PANEL
 """The help panel of the format commands (`convert`, in its own module, among them)."""
 TO_HELP = f"Output format: {', '.join(formats.writable())}."
 
@@ -239,6 +239,6 @@ EXAMPLES = {
 def register(app: typer.Typer) -> None:
     for name, command in (("validate", validate), ("info", info)):
         app.command(name, rich_help_panel=PANEL, epilog=EXAMPLES[name])(command)
-    convert_command.register(app)  # in its place in the help; `motionref convert` registers it alone
+    convert_module.register(app)  # in its place in the help; `motionref convert` registers it alone
     for name, command in (("layouts", layouts), ("export", export), ("formats", formats_command)):
         app.command(name, rich_help_panel=PANEL, epilog=EXAMPLES[name])(command)

@@ -137,12 +137,23 @@ def _read_fast(path: Path, data: bytes, newlines: int | None = None) -> Table | 
     return Table(path, list(header), values, ReaderView(values.shape[0], int(values.size)), findings)
 
 
-@lru_cache(maxsize=64)
+_CACHED_HEADER_BYTES = 65536
+"""Header lines up to this size are parsed once per process (`_fast_header`); a longer one (a
+hostile file's) is parsed each time rather than kept."""
+
+
 def _fast_header(line: bytes) -> tuple[tuple[str, ...], bool]:
     """The header names of a first line and whether it holds numbers instead (cached: the files
     of a dataset share a few headers, and checking each name is most of a small file's time)."""
+    return _parse_header(line) if len(line) > _CACHED_HEADER_BYTES else _parse_header_cached(line)
+
+
+def _parse_header(line: bytes) -> tuple[tuple[str, ...], bool]:
     cells = split_cells(line.decode("utf-8", errors="replace"))
     return tuple(c.strip(" \t\r") for c in cells), _looks_like_data(cells)
+
+
+_parse_header_cached = lru_cache(maxsize=64)(_parse_header)
 
 
 def _parse_clean_rows(body: bytes) -> np.ndarray | None:

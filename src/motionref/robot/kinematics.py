@@ -164,14 +164,20 @@ def _parent_index(parents: list[int]) -> slice | np.ndarray:
     return np.array(parents, dtype=np.intp)
 
 
-@lru_cache(maxsize=16)
-def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
-    """The computation order for the bodies ``needed`` (and their ancestors) of ``tree``."""
+def _with_ancestors(tree: KinematicTree, needed: tuple[int, ...]) -> np.ndarray:
+    """(num_bodies,) bool: the bodies ``needed`` and every ancestor of them (the root included)."""
     required = np.zeros(tree.num_bodies, dtype=bool)
     for b in needed:
         while b >= 0 and not required[b]:
             required[b] = True
             b = int(tree.parent[b])
+    return required
+
+
+@lru_cache(maxsize=16)
+def _fk_plan(tree: KinematicTree, needed: tuple[int, ...]) -> _FKPlan:
+    """The computation order for the bodies ``needed`` (and their ancestors) of ``tree``."""
+    required = _with_ancestors(tree, needed)
     depth = np.zeros(tree.num_bodies, dtype=np.intp)
     for b in tree.topological_order():
         if tree.parent[b] >= 0:
@@ -349,7 +355,8 @@ def forward_kinematics(
 
 @dataclass(frozen=True)
 class _NativeTree:
-    """A plan's slots as the compiled kernel (``robot/_fk.c``) takes them, C-contiguous."""
+    """The tree's slots (the bodies computed, parents first) as the compiled kernel
+    (``robot/_fk.c``) takes them, C-contiguous."""
 
     parent: np.ndarray  # (slots,) C long: parent slot (slot 0: 0)
     joint_column: np.ndarray  # (slots,) C long: IsaacLab joint column (slot 0: 0)
@@ -364,12 +371,8 @@ def _native_tree(tree: KinematicTree, needed: tuple[int, ...]) -> _NativeTree:
     """The bodies ``needed`` and their ancestors in topological order (the root first), for the
     kernel: a few array lookups, none of the numpy form's weight matrices."""
     slot_of_body = np.full(tree.num_bodies, -1, dtype=np.intp)
-    required = set()
-    for b in needed:
-        while b >= 0 and b not in required:
-            required.add(b)
-            b = int(tree.parent[b])
-    slot_bodies = [b for b in tree.topological_order() if b in required]
+    required = _with_ancestors(tree, needed)
+    slot_bodies = [b for b in tree.topological_order() if required[b]]
     slot_of_body[slot_bodies] = np.arange(len(slot_bodies))
     parent = np.zeros(len(slot_bodies), dtype=ctypes.c_long)
     column = np.zeros(len(slot_bodies), dtype=ctypes.c_long)
